@@ -1,0 +1,29 @@
+// Config files: YAML parsed once (yaml-cpp) into twosq::ConfigNode with marks, `base:` inheritance and
+// `--set a.b.c=value` overrides.
+#pragma once
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "twosq/config_node.hpp"
+
+namespace twosq::core {
+
+/// Parses YAML text. `file` names the source in marks and messages.
+ConfigNode parse_yaml(const std::string& text, const std::string& file);
+/// Parses a YAML file (no inheritance). Errors: missing/unreadable file, malformed YAML (line/column),
+/// duplicate keys.
+ConfigNode parse_yaml_file(const std::filesystem::path& path);
+
+/// Loads a config file, resolving `base: other.yaml` (relative to the file; maps merge key by key, the
+/// child wins; lists and scalars are replaced) recursively, with cycle detection.
+ConfigNode load_config(const std::filesystem::path& path);
+
+/// Applies one `a.b.c=value` override (value parsed as YAML, so `[1, 2]` is a list). Missing maps on the
+/// way are created. Throws ConfigError for a malformed override.
+void apply_override(ConfigNode& root, const std::string& assignment);
+
+/// Emits a tree as YAML text.
+std::string to_yaml(const ConfigNode& node);
+
+}  // namespace twosq::core

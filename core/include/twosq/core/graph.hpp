@@ -1,0 +1,56 @@
+// The pipeline graph: nodes with an id, a stage kind, a plugin type, params and named inputs.
+// build_graph() validates everything (structure, plugins, inputs, cycles, params) before any stage runs.
+#pragma once
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "twosq/config_node.hpp"
+#include "twosq/core/registry.hpp"
+#include "twosq/params.hpp"
+#include "twosq/stage.hpp"
+
+namespace twosq::core {
+
+/// One named input of a stage kind: which kind of node it takes and whether it is required.
+struct Port {
+  std::string name;
+  StageKind from;
+  bool required;
+  std::string doc;
+};
+/// The inputs a stage kind accepts.
+const std::vector<Port>& ports(StageKind kind);
+
+struct Node {
+  std::string id;
+  StageKind kind;
+  std::string plugin;
+  const RegisteredType* type = nullptr;
+  std::unique_ptr<Stage> stage;            ///< configured
+  std::optional<Params> params;
+  std::map<std::string, std::string> inputs;  ///< port -> node id
+  Mark mark;
+};
+
+struct RunSettings {
+  std::uint64_t seed = 0;
+  int threads = 0;  ///< resolved: ≥ 1
+};
+
+struct Graph {
+  std::vector<Node> nodes;  ///< in execution (topological) order
+  RunSettings settings;
+  ConfigNode config;        ///< the merged config the graph was built from
+  const Node& node(std::string_view id) const;
+};
+
+/// Validates a loaded config and builds its graph (stages constructed and configured). Throws ConfigError.
+Graph build_graph(const ConfigNode& config, const Registry& registry);
+
+/// The fully resolved config of a graph (every parameter with its value, defaults included) as a tree.
+ConfigNode resolved_config(const Graph& graph);
+
+}  // namespace twosq::core

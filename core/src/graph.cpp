@@ -1,0 +1,320 @@
+#include "twosq/core/graph.hpp"
+
+#include <algorithm>
+#include <functional>
+#include <thread>
+
+#include "twosq/error.hpp"
+
+namespace twosq::core {
+
+const std::vector<Port>& ports(StageKind kind) {
+  static const std::map<StageKind, std::vector<Port>> table = {
+      {StageKind::generator, {}},
+      {StageKind::descriptor, {{"mesh", StageKind::generator, true, "the mesh to describe"}}},
+      {StageKind::matcher,
+       {{"source", StageKind::generator, true, "source mesh"},
+        {"target", StageKind::generator, true, "target mesh"},
+        {"source_features", StageKind::descriptor, false, "features of the source mesh"},
+        {"target_features", StageKind::descriptor, false, "features of the target mesh"}}},
+      {StageKind::deformer,
+       {{"source", StageKind::generator, true, "source mesh S0"},
+        {"target", StageKind::generator, true, "target mesh S1"},
+        {"correspondences", StageKind::matcher, true, "matches from source to target"}}},
+      {StageKind::exporter,
+       {{"deformation", StageKind::deformer, true, "the deformation to export"},
+        {"mesh", StageKind::generator, false, "mesh to move (default: the deformer's source)"}}},
+  };
+  return table.at(kind);
+}
+
+const Node& Graph::node(std::string_view id) const {
+  for (const auto& n : nodes)
+    if (n.id == id) return n;
+  throw Error("no node '" + std::string(id) + "'");
+}
+
+namespace {
+
+std::string join(const std::vector<std::string>& items) {
+  std::string out;
+  for (const auto& s : items) out += (out.empty() ? "" : ", ") + s;
+  return out;
+}
+
+// "a generator", "an exporter": the kind with its article.
+std::string a(std::string_view kind) {
+  const bool vowel = !kind.empty() && std::string_view("aeiou").find(kind.front()) != std::string_view::npos;
+  return (vowel ? "an " : "a ") + std::string(kind);
+}
+
+std::string suggestion(const std::string& word, const std::vector<std::string>& candidates) {
+  const std::string guess = closest_match(word, candidates);
+  return guess.empty() ? "" : "; did you mean '" + guess + "'?";
+}
+
+// `noun` names the key ("top-level key", "key"), `where` the map it is in (" in node 'a'", or "").
+void check_keys(const ConfigNode& map, const std::vector<std::string>& allowed, const std::string& noun,
+                const std::string& where) {
+  for (const auto& [key, value] : map.entries)
+    if (std::find(allowed.begin(), allowed.end(), key) == allowed.end())
+      throw ConfigError(value.key_mark, value.path,
+                        "unknown " + noun + " '" + key + "'" + where + " (accepted: " + join(allowed) + ")" +
+                            suggestion(key, allowed));
+}
+
+// Where a key missing from `map` should be reported: at the map's own key when it has one.
+const Mark& missing_key_mark(const ConfigNode& map) { return map.key_mark.known() ? map.key_mark : map.mark; }
+
+const ConfigNode& require_scalar(const ConfigNode& map, const std::string& key, const std::string& what) {
+  const ConfigNode* v = map.find(key);
+  if (!v) throw ConfigError(missing_key_mark(map), join_path(map.path, key), "missing '" + key + "' (" + what + ")");
+  if (!v->is_scalar() || v->scalar.empty())
+    throw ConfigError(v->mark, v->path, "expected " + what + ", got " + v->describe());
+  return *v;
+}
+
+bool valid_id(const std::string& id) {
+  if (id.empty() || !(id[0] >= 'a' && id[0] <= 'z')) return false;
+  return std::all_of(id.begin(), id.end(), [](char c) { return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_'; });
+}
+
+ParamSpecs run_specs() {
+  ParamSpecs specs;
+  specs.integer("seed", 0, "seed for every random choice of every stage").at_least(0);
+  specs.integer("threads", 0, "worker threads per stage (0: all cores)").at_least(0);
+  return specs;
+}
+
+// Raw node declarations before plugins are involved.
+struct Declaration {
+  std::string id;
+  const ConfigNode* node;
+  std::map<std::string, std::pair<std::string, const ConfigNode*>> inputs;  // port -> (id, value node)
+};
+
+}  // namespace
+
+Graph build_graph(const ConfigNode& config, const Registry& registry) {
+  Graph graph;
+  graph.config = config;
+  check_keys(config, {"nodes", "run"}, "top-level key", "");
+
+  const Params run(run_specs(), config.find("run"), "run", "run settings");
+  graph.settings.seed = static_cast<std::uint64_t>(run.get_int("seed"));
+  graph.settings.threads = static_cast<int>(run.get_int("threads"));
+  if (graph.settings.threads == 0) graph.settings.threads = std::max(1u, std::thread::hardware_concurrency());
+
+  const ConfigNode* nodes = config.find("nodes");
+  if (!nodes) throw ConfigError(config.mark, "nodes", "missing 'nodes' (a map from node id to node)");
+  if (!nodes->is_map() || nodes->entries.empty())
+    throw ConfigError(nodes->mark, "nodes",
+                      "expected a non-empty map from node id to node, got " +
+                          (nodes->is_map() ? std::string("an empty map") : nodes->describe()));
+
+  // 1. Structure of every node, and its input references.
+  std::vector<Declaration> decls;
+  std::vector<std::string> ids;
+  for (const auto& [id, node] : nodes->entries) ids.push_back(id);
+  for (const auto& [id, node] : nodes->entries) {
+    if (!valid_id(id))
+      throw ConfigError(node.key_mark, node.path,
+                        "node id '" + id + "' must start with a lower-case letter and contain only a-z, 0-9 and _");
+    if (!node.is_map()) throw ConfigError(node.mark, node.path, "expected a node (a map), got " + node.describe());
+    check_keys(node, {"stage", "plugin", "params", "inputs"}, "key", " in node '" + id + "'");
+    Declaration d{id, &node, {}};
+    if (const ConfigNode* inputs = node.find("inputs")) {
+      if (!inputs->is_null() && !inputs->is_map())
+        throw ConfigError(inputs->mark, inputs->path, "expected a map from input name to node id, got " + inputs->describe());
+      for (const auto& [port, ref] : inputs->entries) {
+        if (!ref.is_scalar() || ref.scalar.empty())
+          throw ConfigError(ref.mark, ref.path, "expected a node id, got " + ref.describe());
+        if (!nodes->find(ref.scalar)) {
+          std::vector<std::string> others;
+          for (const auto& other : ids)
+            if (other != id) others.push_back(other);
+          throw ConfigError(ref.mark, ref.path,
+                            "input '" + port + "' refers to unknown node '" + ref.scalar + "'" + suggestion(ref.scalar, others));
+        }
+        d.inputs[port] = {ref.scalar, &ref};
+      }
+    }
+    decls.push_back(std::move(d));
+  }
+
+  // 2. Cycles, and the execution order (Kahn's algorithm, ties in declaration order).
+  std::map<std::string, std::size_t> index;
+  for (std::size_t i = 0; i < decls.size(); ++i) index[decls[i].id] = i;
+  {
+    std::vector<int> state(decls.size(), 0);  // 0 new, 1 on stack, 2 done
+    std::vector<std::string> stack;
+    std::function<void(std::size_t)> visit = [&](std::size_t i) {
+      state[i] = 1;
+      stack.push_back(decls[i].id);
+      for (const auto& [port, ref] : decls[i].inputs) {
+        const std::size_t j = index.at(ref.first);
+        if (state[j] == 1) {
+          auto start = std::find(stack.begin(), stack.end(), ref.first);
+          std::string cycle;
+          for (auto it = start; it != stack.end(); ++it) cycle += *it + " -> ";
+          cycle += ref.first;
+          throw ConfigError(ref.second->mark, ref.second->path, "the graph has a cycle: " + cycle);
+        }
+        if (state[j] == 0) visit(j);
+      }
+      stack.pop_back();
+      state[i] = 2;
+    };
+    for (std::size_t i = 0; i < decls.size(); ++i)
+      if (state[i] == 0) visit(i);
+  }
+  std::vector<std::size_t> order;
+  {
+    std::vector<bool> placed(decls.size(), false);
+    while (order.size() < decls.size()) {
+      for (std::size_t i = 0; i < decls.size(); ++i) {
+        if (placed[i]) continue;
+        const bool ready = std::all_of(decls[i].inputs.begin(), decls[i].inputs.end(),
+                                       [&](const auto& in) { return placed[index.at(in.second.first)]; });
+        if (ready) {
+          placed[i] = true;
+          order.push_back(i);
+          break;
+        }
+      }
+    }
+  }
+
+  // 3. Stage kinds and plugin types.
+  std::vector<std::string> kind_names;
+  for (StageKind k : all_stage_kinds()) kind_names.emplace_back(to_string(k));
+  std::vector<StageKind> kinds(decls.size());
+  for (std::size_t i = 0; i < decls.size(); ++i) {
+    const ConfigNode& stage = require_scalar(*decls[i].node, "stage", "a stage kind: " + join(kind_names));
+    auto kind = stage_kind_from_string(stage.scalar);
+    if (!kind)
+      throw ConfigError(stage.mark, stage.path,
+                        "unknown stage '" + stage.scalar + "' (accepted: " + join(kind_names) + ")" +
+                            suggestion(stage.scalar, kind_names));
+    kinds[i] = *kind;
+  }
+
+  // 4. Build nodes in execution order: plugin, inputs, params.
+  for (std::size_t i : order) {
+    const Declaration& d = decls[i];
+    const ConfigNode& cfg = *d.node;
+    Node node;
+    node.id = d.id;
+    node.kind = kinds[i];
+    node.mark = cfg.key_mark;
+    const std::string kind_text(to_string(node.kind));
+    const ConfigNode& plugin = require_scalar(cfg, "plugin", a(kind_text) + " plugin type");
+    const std::vector<std::string> available = registry.names(node.kind);
+    node.type = registry.find(plugin.scalar);
+    if (!node.type) {
+      throw ConfigError(plugin.mark, plugin.path,
+                        "unknown " + kind_text + " plugin '" + plugin.scalar + "' (available: " +
+                            (available.empty() ? std::string("none") : join(available)) + ")" +
+                            suggestion(plugin.scalar, available));
+    }
+    if (node.type->type.kind != node.kind)
+      throw ConfigError(plugin.mark, plugin.path,
+                        "plugin '" + plugin.scalar + "' is " + a(to_string(node.type->type.kind)) +
+                            ", not " + a(kind_text) + " (" + kind_text + " plugins: " +
+                            (available.empty() ? std::string("none") : join(available)) + ")");
+    node.plugin = plugin.scalar;
+
+    const std::vector<Port>& accepted = ports(node.kind);
+    std::vector<std::string> port_names;
+    for (const auto& p : accepted) port_names.push_back(p.name);
+    for (const auto& [port, ref] : d.inputs) {
+      auto p = std::find_if(accepted.begin(), accepted.end(), [&](const Port& x) { return x.name == port; });
+      if (p == accepted.end())
+        throw ConfigError(ref.second->key_mark, ref.second->path,
+                          "unknown input '" + port + "' of " + a(kind_text) +
+                              (port_names.empty() ? std::string(" (it takes no inputs)") : " (accepted: " + join(port_names) + ")") +
+                              suggestion(port, port_names));
+      const StageKind from = kinds[index.at(ref.first)];
+      if (from != p->from)
+        throw ConfigError(ref.second->mark, ref.second->path,
+                          "input '" + port + "' must be " + a(to_string(p->from)) + " node, but '" +
+                              ref.first + "' is " + a(to_string(from)));
+      node.inputs[port] = ref.first;
+    }
+
+    node.stage = node.type->type.create();
+    if (!node.stage || node.stage->kind() != node.kind)
+      throw PluginError("plugin type '" + node.plugin + "' from " + node.type->library.string() +
+                        " created no stage or one of the wrong kind");
+    auto needs = [&](const Port& p) {
+      if (p.required) return true;
+      auto* matcher = dynamic_cast<const Matcher*>(node.stage.get());
+      return matcher && matcher->needs_features() && (p.name == "source_features" || p.name == "target_features");
+    };
+    for (const auto& p : accepted)
+      if (needs(p) && !node.inputs.count(p.name)) {
+        const ConfigNode* inputs = cfg.find("inputs");
+        throw ConfigError(inputs ? missing_key_mark(*inputs) : missing_key_mark(cfg), join_path(cfg.path, "inputs"),
+                          "missing input '" + p.name + "' (" + a(to_string(p.from)) + " node: " + p.doc +
+                              ") of " + node.plugin);
+      }
+    // A matcher's features must describe the meshes it matches.
+    for (const char* side : {"source", "target"}) {
+      auto f = node.inputs.find(std::string(side) + "_features");
+      if (f == node.inputs.end()) continue;
+      const Declaration& fd = decls[index.at(f->second)];
+      const std::string described = fd.inputs.count("mesh") ? fd.inputs.at("mesh").first : "";
+      if (described != node.inputs.at(side)) {
+        const ConfigNode* ref = d.inputs.at(f->first).second;
+        throw ConfigError(ref->mark, ref->path,
+                          "'" + f->second + "' describes mesh '" + described + "', but the " + side + " mesh is '" +
+                              node.inputs.at(side) + "'");
+      }
+    }
+
+    node.params.emplace(node.stage->parameters(), cfg.find("params"), join_path(cfg.path, "params"), node.plugin);
+    node.stage->configure(*node.params);
+    graph.nodes.push_back(std::move(node));
+  }
+  return graph;
+}
+
+ConfigNode resolved_config(const Graph& graph) {
+  auto scalar = [](std::string text) {
+    ConfigNode n;
+    n.kind = ConfigNode::Kind::scalar;
+    n.scalar = std::move(text);
+    return n;
+  };
+  ConfigNode root;
+  ConfigNode& run = root.set("run", {});
+  run.set("seed", scalar(std::to_string(graph.settings.seed)));
+  run.set("threads", scalar(std::to_string(graph.settings.threads)));
+  ConfigNode& nodes = root.set("nodes", {});
+  for (const Node& n : graph.nodes) {
+    ConfigNode& out = nodes.set(n.id, {});
+    out.set("stage", scalar(std::string(to_string(n.kind))));
+    out.set("plugin", scalar(n.plugin));
+    if (!n.inputs.empty()) {
+      ConfigNode& inputs = out.set("inputs", {});
+      for (const auto& [port, id] : n.inputs) inputs.set(port, scalar(id));
+    }
+    ConfigNode& params = out.set("params", {});
+    params.kind = ConfigNode::Kind::map;
+    for (const auto& [name, value] : n.params->values()) {
+      if (const auto* list = std::get_if<std::vector<double>>(&value)) {
+        ConfigNode seq;
+        seq.kind = ConfigNode::Kind::sequence;
+        for (double v : *list) seq.items.push_back(scalar(format_value(v)));
+        params.set(name, std::move(seq));
+      } else if (const auto* s = std::get_if<std::string>(&value)) {
+        params.set(name, scalar(*s));
+      } else {
+        params.set(name, scalar(format_value(value)));
+      }
+    }
+  }
+  return root;
+}
+
+}  // namespace twosq::core

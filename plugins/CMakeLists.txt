@@ -1,0 +1,5 @@
+# Built-in plugins: each folder is laid out like a third-party plugin (twosq_add_plugin).
+add_subdirectory(mesh_file)
+add_subdirectory(sequence_exporters)
+add_subdirectory(correspondence_file)
+add_subdirectory(linear_interpolation)

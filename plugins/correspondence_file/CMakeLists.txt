@@ -1,0 +1,1 @@
+twosq_add_plugin(correspondence_file SOURCES correspondence_file.cpp)

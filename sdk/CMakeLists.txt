@@ -1,0 +1,27 @@
+# The SDK: installed headers plus small shared libraries. Plugins link only these.
+set(TWOSQ_ABI_VERSION 1)
+configure_file(include/twosq/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/include/twosq/version.hpp @ONLY)
+
+# twosquared::sdk — data types, stage interfaces, Params, errors, file formats, plugin handshake.
+add_library(twosq_sdk SHARED
+  src/error.cpp src/config_node.cpp src/params.cpp src/types.cpp src/stage.cpp src/io.cpp src/geometry.cpp)
+target_include_directories(twosq_sdk PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(twosq_sdk PUBLIC Eigen3::Eigen Boost::headers)
+target_compile_definitions(twosq_sdk PUBLIC BOOST_DLL_USE_STD_FS)
+set_target_properties(twosq_sdk PROPERTIES OUTPUT_NAME twosq_sdk EXPORT_NAME sdk
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+
+# twosquared::meshio — mesh files via OpenMesh (OBJ/PLY/OFF/STL) and tinygltf (glTF/GLB).
+add_library(twosq_meshio SHARED src/mesh_io.cpp)
+find_package(TinyGLTF REQUIRED)  # Debian ships the implementation (with stb_image) as libtinygltf.so
+target_link_libraries(twosq_meshio PUBLIC twosq_sdk PRIVATE OpenMeshCore TinyGLTF::TinyGLTF)
+set_target_properties(twosq_meshio PROPERTIES OUTPUT_NAME twosq_meshio EXPORT_NAME meshio
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+
+install(TARGETS twosq_sdk twosq_meshio EXPORT twosquaredTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY include/twosq DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp")
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/include/twosq/version.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/twosq)

@@ -1,0 +1,34 @@
+// Mesh files (library twosquared::meshio): OBJ, PLY (ascii/binary), OFF, STL through OpenMesh's
+// importer/exporter interfaces (a raw triangle soup, so non-manifold faces are kept, not dropped), and
+// glTF/GLB through tinygltf (positions, normals, UVs, base-colour texture).
+#pragma once
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "twosq/types.hpp"
+
+namespace twosq {
+
+/// Extensions read_mesh accepts: obj, ply, off, stl, gltf, glb (case-insensitive).
+const std::vector<std::string>& readable_mesh_extensions();
+
+/// Reads a mesh. Polygons are fan-triangulated. Throws InputError naming the file for a missing file,
+/// an unknown extension (listing the accepted ones), an unreadable or truncated file, or a file with no
+/// vertices or no faces. The result is not otherwise validated (see validate()).
+Mesh read_mesh(const std::filesystem::path& path);
+
+struct MeshWriteOptions {
+  bool binary = true;       ///< PLY only: binary little-endian (true) or ascii
+  bool normals = true;      ///< write normals when the mesh has them
+  bool colours = true;      ///< write vertex colours when the mesh has them
+  bool uvs = true;          ///< write texture coordinates when the mesh has them
+  int precision = 9;        ///< significant digits for ascii formats
+};
+
+/// Writes PLY or OBJ (by extension) atomically (temporary file + rename). For OBJ with UVs and a
+/// texture, also writes `<stem>.mtl` and `<stem>_texture.png` next to it (also atomically).
+/// Throws InputError for an unsupported extension, Error if writing fails.
+void write_mesh(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& options = {});
+
+}  // namespace twosq

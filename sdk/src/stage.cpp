@@ -1,0 +1,108 @@
+#include "twosq/stage.hpp"
+
+#include "twosq/error.hpp"
+#include "twosq/plugin.hpp"
+
+namespace twosq {
+
+std::string_view to_string(StageKind kind) {
+  switch (kind) {
+    case StageKind::generator: return "generator";
+    case StageKind::descriptor: return "descriptor";
+    case StageKind::matcher: return "matcher";
+    case StageKind::deformer: return "deformer";
+    case StageKind::exporter: return "exporter";
+  }
+  return "?";
+}
+
+const std::vector<StageKind>& all_stage_kinds() {
+  static const std::vector<StageKind> kinds = {StageKind::generator, StageKind::descriptor, StageKind::matcher,
+                                               StageKind::deformer, StageKind::exporter};
+  return kinds;
+}
+
+std::optional<StageKind> stage_kind_from_string(std::string_view text) {
+  for (StageKind k : all_stage_kinds())
+    if (to_string(k) == text) return k;
+  return std::nullopt;
+}
+
+Context::~Context() = default;
+Registrar::~Registrar() = default;
+
+BasicContext::BasicContext(std::filesystem::path output_dir, std::uint64_t seed, int threads)
+    : output_dir_(std::move(output_dir)), seed_(seed), threads_(threads) {}
+void BasicContext::log(const std::string& line) { lines_.push_back(line); }
+void BasicContext::metric(const std::string& name, double value) { metrics_[name] = value; }
+
+Stage::~Stage() = default;
+
+void Stage::configure(const Params& params) {
+  if (configured_) throw Error(params.owner() + ": configure() called twice");
+  do_configure(params);
+  configured_ = true;
+}
+
+void Stage::require_configured() const {
+  if (!configured_) throw Error(std::string(to_string(kind())) + " used before configure()");
+}
+
+Mesh Generator::generate(Context& context) {
+  require_configured();
+  Mesh mesh = do_generate(context);
+  validate(mesh, mesh.name.empty() ? "generated mesh" : mesh.name);
+  return mesh;
+}
+
+Features Descriptor::describe(const Mesh& mesh, Context& context) {
+  require_configured();
+  validate(mesh, mesh.name.empty() ? "descriptor input" : mesh.name);
+  Features f = do_describe(mesh, context);
+  validate(f, mesh.num_vertices(), "descriptor '" + f.descriptor + "' output");
+  return f;
+}
+
+Correspondences Matcher::match(const Mesh& source, const Mesh& target, const Features* source_features,
+                               const Features* target_features, Context& context) {
+  require_configured();
+  validate(source, source.name.empty() ? "source mesh" : source.name);
+  validate(target, target.name.empty() ? "target mesh" : target.name);
+  if (needs_features() && (!source_features || !target_features))
+    throw InputError("matcher needs source and target features");
+  if (source_features) validate(*source_features, source.num_vertices(), "source features");
+  if (target_features) validate(*target_features, target.num_vertices(), "target features");
+  if (source_features && target_features) {
+    if (source_features->dimension() != target_features->dimension())
+      throw InputError("source and target features differ in dimension: " +
+                       std::to_string(source_features->dimension()) + " ('" + source_features->descriptor + "') vs " +
+                       std::to_string(target_features->dimension()) + " ('" + target_features->descriptor + "')");
+    if (source_features->descriptor != target_features->descriptor)
+      throw InputError("source and target features come from different descriptors: '" +
+                       source_features->descriptor + "' vs '" + target_features->descriptor + "'");
+  }
+  Correspondences c = do_match(source, target, source_features, target_features, context);
+  validate(c, source.num_vertices(), target.num_vertices(), "matcher output");
+  return c;
+}
+
+std::shared_ptr<const Deformation> Deformer::deform(const Mesh& source, const Mesh& target,
+                                                    const Correspondences& correspondences, Context& context) {
+  require_configured();
+  validate(source, source.name.empty() ? "source mesh" : source.name);
+  validate(target, target.name.empty() ? "target mesh" : target.name);
+  validate(correspondences, source.num_vertices(), target.num_vertices(), "correspondences");
+  if (correspondences.size() == 0) throw InputError("deformer received no correspondences");
+  auto d = do_deform(source, target, correspondences, context);
+  if (!d) throw Error("deformer returned no deformation");
+  return d;
+}
+
+std::vector<std::filesystem::path> Exporter::write(const Deformation& deformation, const Mesh& mesh,
+                                                   Context& context) {
+  require_configured();
+  validate(mesh, mesh.name.empty() ? "exported mesh" : mesh.name);
+  return do_write(deformation, mesh, context);
+}
+
+}  // namespace twosq

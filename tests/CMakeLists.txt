@@ -1,0 +1,27 @@
+include(GoogleTest)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/mesh_io_test.cmake)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/mesh_io_test.cmake)
+endif()
+
+set(TWOSQ_BUILTIN_PLUGINS mesh_file sequence_exporters correspondence_file linear_interpolation)
+
+add_executable(sdk_test sdk_test.cpp)
+target_link_libraries(sdk_test PRIVATE twosq_testing GTest::gtest_main)
+gtest_discover_tests(sdk_test)
+
+add_executable(plugins_test plugins_test.cpp)
+target_link_libraries(plugins_test PRIVATE twosq_testing twosq_meshio GTest::gtest_main)
+add_dependencies(plugins_test ${TWOSQ_BUILTIN_PLUGINS})
+gtest_discover_tests(plugins_test)
+
+# The installed SDK, used by a third party: install, build examples/hello_plugin against it, run it.
+add_test(NAME sdk_install_and_hello_plugin
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk_install_test.sh ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR})
+if(CCACHE_PROGRAM)
+  set_tests_properties(sdk_install_and_hello_plugin PROPERTIES ENVIRONMENT "CMAKE_CXX_COMPILER_LAUNCHER=${CCACHE_PROGRAM}")
+endif()
+
+# The shipped example pair is exactly what scripts/make-example makes from the Debian package.
+add_test(NAME example_pair_is_reproducible
+  COMMAND bash -c "out=$(mktemp -d) && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/make-example $out >/dev/null && for f in bull_s0 bull_s1 bull_mid; do cmp $out/$f.off ${CMAKE_SOURCE_DIR}/examples/data/$f.off || exit 1; done; rm -rf $out")
+include(${CMAKE_CURRENT_SOURCE_DIR}/core_tests.cmake)

@@ -1,0 +1,52 @@
+# Golden tests of the core: config parsing, Params, graph validation, plugin loading and the `twosq` CLI.
+# Included from tests/CMakeLists.txt. ctest names are prefixed "core." (ctest -R '^core\.').
+find_package(nlohmann_json 3 REQUIRED)  # imported in core/ only; tests/ needs its own
+
+# Deliberately broken plugin libraries, one directory each so a case can be put on a search path alone.
+set(TWOSQ_BAD_PLUGIN_DIR ${CMAKE_CURRENT_BINARY_DIR}/bad_plugins)
+set(TWOSQ_BAD_PLUGIN_TARGETS)
+foreach(case bad_abi no_entry dup_a dup_b)
+  set(target twosq_test_plugin_${case})
+  add_library(${target} MODULE ${CMAKE_CURRENT_SOURCE_DIR}/plugins/${case}.cpp)
+  target_link_libraries(${target} PRIVATE twosq_sdk)
+  set_target_properties(${target} PROPERTIES
+    PREFIX "" OUTPUT_NAME ${case}
+    CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON
+    LIBRARY_OUTPUT_DIRECTORY ${TWOSQ_BAD_PLUGIN_DIR}/${case})
+  list(APPEND TWOSQ_BAD_PLUGIN_TARGETS ${target})
+endforeach()
+set(TWOSQ_BAD_PLUGIN_DEFINITIONS
+  TWOSQ_BAD_ABI_LIB="$<TARGET_FILE:twosq_test_plugin_bad_abi>"
+  TWOSQ_NO_ENTRY_LIB="$<TARGET_FILE:twosq_test_plugin_no_entry>"
+  TWOSQ_DUP_A_LIB="$<TARGET_FILE:twosq_test_plugin_dup_a>"
+  TWOSQ_DUP_B_LIB="$<TARGET_FILE:twosq_test_plugin_dup_b>"
+  TWOSQ_BAD_ABI_DIR="${TWOSQ_BAD_PLUGIN_DIR}/bad_abi"
+  TWOSQ_NO_ENTRY_DIR="${TWOSQ_BAD_PLUGIN_DIR}/no_entry"
+  TWOSQ_DUP_A_DIR="${TWOSQ_BAD_PLUGIN_DIR}/dup_a"
+  TWOSQ_DUP_B_DIR="${TWOSQ_BAD_PLUGIN_DIR}/dup_b")
+set(TWOSQ_BUILTIN_PLUGIN_TARGETS mesh_file sequence_exporters correspondence_file linear_interpolation)
+
+add_executable(twosq_config_test ${CMAKE_CURRENT_SOURCE_DIR}/config_test.cpp)
+target_link_libraries(twosq_config_test PRIVATE twosq_core GTest::gtest_main)
+gtest_discover_tests(twosq_config_test TEST_PREFIX core.)
+
+add_executable(twosq_params_test ${CMAKE_CURRENT_SOURCE_DIR}/params_test.cpp)
+target_link_libraries(twosq_params_test PRIVATE twosq_testing GTest::gtest_main)
+gtest_discover_tests(twosq_params_test TEST_PREFIX core.)
+
+add_executable(twosq_graph_test ${CMAKE_CURRENT_SOURCE_DIR}/graph_test.cpp)
+target_link_libraries(twosq_graph_test PRIVATE twosq_core GTest::gtest_main)
+add_dependencies(twosq_graph_test ${TWOSQ_BUILTIN_PLUGIN_TARGETS})
+gtest_discover_tests(twosq_graph_test TEST_PREFIX core.)
+
+add_executable(twosq_loader_test ${CMAKE_CURRENT_SOURCE_DIR}/loader_test.cpp)
+target_link_libraries(twosq_loader_test PRIVATE twosq_core GTest::gtest_main)
+target_compile_definitions(twosq_loader_test PRIVATE ${TWOSQ_BAD_PLUGIN_DEFINITIONS})
+add_dependencies(twosq_loader_test ${TWOSQ_BAD_PLUGIN_TARGETS} ${TWOSQ_BUILTIN_PLUGIN_TARGETS})
+gtest_discover_tests(twosq_loader_test TEST_PREFIX core.)
+
+add_executable(twosq_cli_test ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cpp)
+target_link_libraries(twosq_cli_test PRIVATE twosq_core twosq_meshio nlohmann_json::nlohmann_json GTest::gtest_main)
+target_compile_definitions(twosq_cli_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>" ${TWOSQ_BAD_PLUGIN_DEFINITIONS})
+add_dependencies(twosq_cli_test twosq ${TWOSQ_BAD_PLUGIN_TARGETS} ${TWOSQ_BUILTIN_PLUGIN_TARGETS})
+gtest_discover_tests(twosq_cli_test TEST_PREFIX core.)

@@ -1,0 +1,143 @@
+// Golden tests of plugin loading with deliberately broken libraries (tests/plugins/*.cpp, each built into
+// its own directory): wrong ABI, no entry point, a missing file, two libraries registering one name;
+// plus TWOSQ_PLUGIN_PATH parsing and the search-path rules.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "twosq/core/loader.hpp"
+#include "twosq/core/registry.hpp"
+#include "twosq/error.hpp"
+#include "twosq/version.hpp"
+
+namespace fs = std::filesystem;
+using namespace twosq;
+
+namespace {
+
+template <class F>
+std::string plugin_error(F&& f) {
+  try {
+    f();
+  } catch (const PluginError& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no PluginError thrown";
+  return "";
+}
+
+/// Sets (or, with nullopt, unsets) TWOSQ_PLUGIN_PATH for the lifetime of the object.
+class PluginPathEnv {
+ public:
+  explicit PluginPathEnv(const std::optional<std::string>& value) {
+    if (const char* old = std::getenv("TWOSQ_PLUGIN_PATH")) old_ = old;
+    if (value) ::setenv("TWOSQ_PLUGIN_PATH", value->c_str(), 1);
+    else ::unsetenv("TWOSQ_PLUGIN_PATH");
+  }
+  ~PluginPathEnv() {
+    if (old_) ::setenv("TWOSQ_PLUGIN_PATH", old_->c_str(), 1);
+    else ::unsetenv("TWOSQ_PLUGIN_PATH");
+  }
+
+ private:
+  std::optional<std::string> old_;
+};
+
+TEST(Loader, WrongAbiVersion) {
+  core::Registry registry;
+  EXPECT_EQ(plugin_error([&] { core::load_plugin(TWOSQ_BAD_ABI_LIB, registry); }),
+            std::string(TWOSQ_BAD_ABI_LIB) + ": plugin ABI version " + std::to_string(TWOSQ_ABI_VERSION + 1) +
+                " does not match this twosq (ABI version " + std::to_string(TWOSQ_ABI_VERSION) +
+                ", SDK " TWOSQ_SDK_VERSION "); rebuild the plugin against this SDK");
+  EXPECT_TRUE(registry.all().empty());  // (its register function aborts if called)
+}
+
+TEST(Loader, NoEntryPoint) {
+  core::Registry registry;
+  EXPECT_EQ(plugin_error([&] { core::load_plugin(TWOSQ_NO_ENTRY_LIB, registry); }),
+            std::string(TWOSQ_NO_ENTRY_LIB) +
+                ": not a twosquared plugin: it exports no entry point 'twosq_plugin' (define one with TWOSQ_PLUGIN)");
+}
+
+TEST(Loader, NonexistentFile) {
+  core::Registry registry;
+  const fs::path missing = fs::path(TWOSQ_DUP_A_DIR) / "no_such_plugin.so";
+  EXPECT_EQ(plugin_error([&] { core::load_plugin(missing, registry); }),
+            missing.string() + ": cannot load plugin: no such file");
+}
+
+TEST(Loader, DuplicateRegistrationNamesBothLibraries) {
+  core::Registry registry;
+  EXPECT_EQ(plugin_error([&] { core::load_plugins({TWOSQ_DUP_A_DIR, TWOSQ_DUP_B_DIR}, registry); }),
+            "plugin type 'duplicate_type' is registered twice: by " + std::string(TWOSQ_DUP_A_LIB) + " and by " +
+                std::string(TWOSQ_DUP_B_LIB));
+}
+
+TEST(Loader, LoadsEveryLibraryOfADirectoryAndTagsItsTypes) {
+  core::Registry registry;
+  core::load_plugins({TWOSQ_DUP_A_DIR}, registry);
+  const core::RegisteredType* t = registry.find("duplicate_type");
+  ASSERT_NE(t, nullptr);
+  EXPECT_EQ(t->type.kind, StageKind::generator);
+  EXPECT_EQ(t->plugin, "dup_a");
+  EXPECT_EQ(t->plugin_version, "0.0.1");
+  EXPECT_EQ(t->library, fs::path(TWOSQ_DUP_A_LIB));
+  EXPECT_EQ(t->type.create()->kind(), StageKind::generator);
+}
+
+TEST(Loader, SkipsMissingSearchPathEntries) {
+  core::Registry registry;
+  EXPECT_NO_THROW(core::load_plugins({"/nonexistent/twosq/plugins", TWOSQ_DUP_A_DIR}, registry));
+  EXPECT_NE(registry.find("duplicate_type"), nullptr);
+}
+
+TEST(Loader, LoadsTheSameFileOnlyOnce) {
+  const fs::path dir = fs::temp_directory_path() / ("twosq_loader_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  fs::create_symlink(TWOSQ_DUP_A_LIB, dir / "alias.so");  // the same file under another name
+  core::Registry registry;
+  // Registering dup_a's type twice would throw "registered twice".
+  EXPECT_NO_THROW(core::load_plugins({TWOSQ_DUP_A_DIR, TWOSQ_DUP_A_LIB, dir, TWOSQ_DUP_A_DIR}, registry));
+  EXPECT_EQ(registry.all().size(), 1u);
+  fs::remove_all(dir);
+}
+
+TEST(Loader, EveryRegistryGetsTheTypesOfAnAlreadyLoadedLibrary) {
+  core::Registry first, second;
+  core::load_plugin(TWOSQ_DUP_A_LIB, first);
+  core::load_plugin(TWOSQ_DUP_A_LIB, second);
+  EXPECT_NE(first.find("duplicate_type"), nullptr);
+  EXPECT_NE(second.find("duplicate_type"), nullptr);
+}
+
+TEST(Loader, BuiltInPluginsAreFoundBesideTheLibraries) {
+  const PluginPathEnv env(std::nullopt);
+  const auto path = core::plugin_search_path();
+  ASSERT_EQ(path.size(), 1u);
+  EXPECT_EQ(path[0].filename(), "plugins");
+  EXPECT_EQ(path[0].parent_path().filename(), "twosquared");
+  core::Registry registry;
+  core::load_plugins(path, registry);
+  for (const char* name : {"mesh_file", "ply_sequence", "obj_sequence", "correspondence_file", "linear_interpolation"})
+    EXPECT_NE(registry.find(name), nullptr) << name;
+}
+
+TEST(Loader, PluginPathEnvironmentIsColonSeparatedAndSkipsEmptyEntries) {
+  const PluginPathEnv env(std::string("/a/b::/c:"));
+  const auto path = core::plugin_search_path();
+  ASSERT_EQ(path.size(), 3u);
+  EXPECT_EQ(path[1], fs::path("/a/b"));
+  EXPECT_EQ(path[2], fs::path("/c"));
+}
+
+TEST(Loader, EmptyPluginPathEnvironmentAddsNothing) {
+  const PluginPathEnv env(std::string(""));
+  EXPECT_EQ(core::plugin_search_path().size(), 1u);
+}
+
+}  // namespace

@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Installs the SDK into a temporary prefix, builds examples/hello_plugin against the *installed*
+# package (find_package(twosquared)), runs the plugin's own tests, then loads it into the installed
+# twosq through TWOSQ_PLUGIN_PATH and runs a graph that mixes its types with built-in ones.
+# usage: sdk_install_test.sh BUILD_DIR SOURCE_DIR
+set -euo pipefail
+build=$1 source=$2
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+cmake --install "$build" --prefix "$work/prefix" > "$work/install.log"
+cmake -S "$source/examples/hello_plugin" -B "$work/hello" -G Ninja -DCMAKE_PREFIX_PATH="$work/prefix" \
+  -DCMAKE_BUILD_TYPE=Release ${CMAKE_CXX_COMPILER_LAUNCHER:+-DCMAKE_CXX_COMPILER_LAUNCHER=$CMAKE_CXX_COMPILER_LAUNCHER} > "$work/configure.log"
+cmake --build "$work/hello" > "$work/build.log" || { cat "$work/build.log"; exit 1; }
+if grep -q "warning:" "$work/build.log"; then cat "$work/build.log"; echo "hello_plugin built with warnings"; exit 1; fi
+ctest --test-dir "$work/hello" --output-on-failure
+export TWOSQ_PLUGIN_PATH="$work/hello/plugins"
+twosq="$work/prefix/bin/twosq"
+"$twosq" plugins > "$work/plugins.txt"
+for t in mesh_file ply_sequence obj_sequence hello_icosphere hello_height; do
+  grep -q " $t — " "$work/plugins.txt" || { cat "$work/plugins.txt"; echo "type $t not listed"; exit 1; }
+done
+grep -q "subdivisions (int, default 2, 0 <= subdivisions <= 7): loop subdivisions" "$work/plugins.txt"
+"$twosq" run "$source/examples/hello_plugin/hello.yaml" --out "$work/run"
+test -f "$work/run/height/features.npy"
+test -f "$work/run/export/frame_0002.ply"
+echo "sdk_install_test: installed SDK builds, tests and runs hello_plugin"

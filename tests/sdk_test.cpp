@@ -1,0 +1,190 @@
+// SDK basics: data validation messages, run-directory file formats, atomic writes, geometry measures.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <fstream>
+#include <numbers>
+
+#include "twosq/error.hpp"
+#include "twosq/geometry.hpp"
+#include "twosq/io.hpp"
+#include "twosq/testing/harness.hpp"
+
+namespace fs = std::filesystem;
+using namespace twosq;
+
+namespace {
+
+fs::path temp_dir(const std::string& tag) {
+  const fs::path dir = fs::temp_directory_path() / ("twosq_sdk_test_" + tag + "_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+std::string message_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "<no error>";
+}
+
+Mesh triangle() {
+  Mesh m;
+  m.vertices.resize(3, 3);
+  m.vertices << 0, 0, 0, 1, 0, 0, 0, 1, 0;
+  m.triangles.resize(1, 3);
+  m.triangles << 0, 1, 2;
+  return m;
+}
+
+}  // namespace
+
+TEST(Validate, AcceptsAGoodMesh) { EXPECT_NO_THROW(validate(twosq::testing::icosphere(1), "ico")); }
+
+TEST(Validate, RejectsEmptyMesh) {
+  EXPECT_EQ(message_of([] { validate(Mesh{}, "a.ply"); }), "a.ply: mesh has no vertices");
+}
+
+TEST(Validate, RejectsMeshWithoutFaces) {
+  Mesh m = triangle();
+  m.triangles.resize(0, 3);
+  EXPECT_EQ(message_of([&] { validate(m, "a.ply"); }), "a.ply: mesh has no faces (3 vertices, 0 triangles)");
+}
+
+TEST(Validate, RejectsNaNVertex) {
+  Mesh m = triangle();
+  m.vertices(1, 2) = std::nan("");
+  EXPECT_EQ(message_of([&] { validate(m, "a.ply"); }), "a.ply: vertex 1 has a non-finite coordinate (nan)");
+}
+
+TEST(Validate, RejectsFaceIdOutOfRange) {
+  Mesh m = triangle();
+  m.triangles(0, 2) = 3;
+  EXPECT_EQ(message_of([&] { validate(m, "a.ply"); }), "a.ply: triangle 0 refers to vertex 3, valid ids are 0..2");
+}
+
+TEST(Validate, RejectsAttributeOfWrongSize) {
+  Mesh m = triangle();
+  m.normals = Points::Zero(2, 3);
+  EXPECT_EQ(message_of([&] { validate(m, "a.ply"); }), "a.ply: normals has 2 rows for 3 vertices");
+}
+
+TEST(Validate, RejectsCorrespondenceOutOfRange) {
+  Correspondences c = twosq::testing::identity_correspondences(3);
+  c.target[2] = 7;
+  EXPECT_EQ(message_of([&] { validate(c, 3, 5, "matches"); }),
+            "matches: correspondence 2 has target id 7, valid ids are 0..4");
+}
+
+TEST(Validate, RejectsFeaturesOfWrongSize) {
+  Features f{"fpfh", FeatureMatrix::Zero(4, 33)};
+  EXPECT_EQ(message_of([&] { validate(f, 5, "features"); }), "features: features have 4 rows for a mesh of 5 vertices");
+}
+
+TEST(Npy, RoundTripsAndHasNumpyHeader) {
+  const fs::path dir = temp_dir("npy");
+  FeatureMatrix values(4, 3);
+  values << 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12.5f;
+  write_npy(dir / "f.npy", values);
+  EXPECT_EQ(read_npy(dir / "f.npy"), values);
+  std::ifstream in(dir / "f.npy", std::ios::binary);
+  std::string head(128, '\0');
+  in.read(head.data(), 128);
+  EXPECT_EQ(head.substr(1, 5), "NUMPY");
+  EXPECT_NE(head.find("{'descr': '<f4', 'fortran_order': False, 'shape': (4, 3), }"), std::string::npos);
+  EXPECT_EQ(fs::file_size(dir / "f.npy"), 128u + 12 * 4);  // header padded to 64-byte multiple
+  fs::remove_all(dir);
+}
+
+TEST(CorrespondencesCsv, RoundTrips) {
+  const fs::path dir = temp_dir("csv");
+  Correspondences c = twosq::testing::identity_correspondences(3);
+  c.target << 2, 0, 1;
+  c.confidence << 1.0f, 0.25f, 0.123456789f;
+  write_correspondences_csv(dir / "c.csv", c);
+  const Correspondences back = read_correspondences_csv(dir / "c.csv");
+  EXPECT_EQ(back.source, c.source);
+  EXPECT_EQ(back.target, c.target);
+  EXPECT_EQ(back.confidence, c.confidence);  // 9 significant digits round-trip float32
+  std::ifstream in(dir / "c.csv");
+  std::string header;
+  std::getline(in, header);
+  EXPECT_EQ(header, "source,target,confidence");
+  fs::remove_all(dir);
+}
+
+TEST(CorrespondencesCsv, ReportsFileAndLine) {
+  const fs::path dir = temp_dir("csvbad");
+  std::ofstream(dir / "c.csv") << "source,target,confidence\n0,1,1\n2,x,0.5\n";
+  EXPECT_EQ(message_of([&] { read_correspondences_csv(dir / "c.csv"); }),
+            (dir / "c.csv").string() + ":3: target id 'x' is not an integer");
+  std::ofstream(dir / "d.csv") << "a,b,c\n";
+  EXPECT_EQ(message_of([&] { read_correspondences_csv(dir / "d.csv"); }),
+            (dir / "d.csv").string() + ":1: expected header 'source,target,confidence', got 'a,b,c'");
+  fs::remove_all(dir);
+}
+
+TEST(WriteAtomically, LeavesTheOldFileAndNoTemporaryWhenTheWriterFails) {
+  const fs::path dir = temp_dir("atomic");
+  write_file_atomically(dir / "out.txt", "old");
+  EXPECT_THROW(write_atomically(dir / "out.txt",
+                                [](const fs::path& tmp) {
+                                  std::ofstream(tmp) << "half";
+                                  throw Error("disk full");
+                                }),
+               Error);
+  std::ifstream in(dir / "out.txt");
+  std::string content;
+  std::getline(in, content);
+  EXPECT_EQ(content, "old");
+  std::vector<fs::path> files;
+  for (const auto& entry : fs::directory_iterator(dir)) files.push_back(entry.path().filename());
+  EXPECT_EQ(files, std::vector<fs::path>{"out.txt"});
+  fs::remove_all(dir);
+}
+
+TEST(WriteAtomically, TemporaryKeepsTheExtension) {
+  const fs::path dir = temp_dir("ext");
+  fs::path seen;
+  write_atomically(dir / "mesh.ply", [&](const fs::path& tmp) {
+    seen = tmp;
+    std::ofstream(tmp) << "x";
+  });
+  EXPECT_EQ(seen.extension(), ".ply");
+  EXPECT_EQ(seen.parent_path(), dir);
+  EXPECT_TRUE(fs::exists(dir / "mesh.ply"));
+  fs::remove_all(dir);
+}
+
+TEST(Geometry, IcosphereMeasuresApproachTheSphere) {
+  const Mesh m = twosq::testing::icosphere(5);
+  // Inscribed polyhedron: area slightly below 4π (relative gap ~ edge² ≈ 1e-3 at 5 subdivisions).
+  EXPECT_NEAR(surface_area(m), 4 * std::numbers::pi, 4 * std::numbers::pi * 2e-3);
+  EXPECT_LT(surface_area(m), 4 * std::numbers::pi);
+  EXPECT_NEAR(bounding_box_diagonal(m.vertices), 2 * std::sqrt(3.0), 1e-9);
+  const Points n = vertex_normals(m);
+  for (Index i = 0; i < m.num_vertices(); ++i) EXPECT_GT(n.row(i).dot(m.vertices.row(i)), 0.9999);
+  EXPECT_LT(area_centroid(m).norm(), 1e-12);
+}
+
+TEST(Geometry, TriangleMeasures) {
+  const Mesh m = triangle();
+  EXPECT_DOUBLE_EQ(surface_area(m), 0.5);
+  EXPECT_DOUBLE_EQ(mean_edge_length(m), (2 + std::sqrt(2.0)) / 3);
+  const Points n = vertex_normals(m);
+  for (Index i = 0; i < 3; ++i) EXPECT_EQ(n.row(i), Eigen::RowVector3d(0, 0, 1));
+}
+
+TEST(Deformation, ValidatesTimeAndFrameCount) {
+  const auto d = twosq::testing::affine_deformation(2 * Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
+  const Points p = twosq::testing::icosphere(0).vertices;
+  EXPECT_EQ(message_of([&] { d->positions(p, 1.5); }), "deformation time must lie in [0,1], got 1.500000");
+  EXPECT_EQ(message_of([&] { d->trajectory(p, 1); }), "frame count must be at least 2, got 1");
+  const auto frames = d->trajectory(p, 3);
+  ASSERT_EQ(frames.size(), 3u);
+  EXPECT_TRUE(frames[1].isApprox(1.5 * p));  // x + t (2x − x) at t = 1/2
+}
