@@ -17,7 +17,8 @@ set_target_properties(twosq_sdk PROPERTIES OUTPUT_NAME twosq_sdk EXPORT_NAME sdk
 # twosquared::meshio — mesh files via OpenMesh (OBJ/PLY/OFF/STL) and tinygltf (glTF/GLB).
 add_library(twosq_meshio SHARED src/mesh_io.cpp)
 find_package(TinyGLTF REQUIRED)  # Debian ships the implementation (with stb_image) as libtinygltf.so
-target_link_libraries(twosq_meshio PUBLIC twosq_sdk PRIVATE OpenMeshCore TinyGLTF::TinyGLTF)
+# stb: stb_image_write for OBJ textures (libstb.so, which libtinygltf also uses).
+target_link_libraries(twosq_meshio PUBLIC twosq_sdk PRIVATE OpenMeshCore TinyGLTF::TinyGLTF stb)
 set_target_properties(twosq_meshio PROPERTIES OUTPUT_NAME twosq_meshio EXPORT_NAME meshio
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 

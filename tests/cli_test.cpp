@@ -23,7 +23,8 @@ namespace {
 
 const char* kTetrahedron = "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
 // The tetrahedron translated by (2, 0.5, -1).
-const char* kTetrahedronMoved = "OFF\n4 4 0\n2 0.5 -1\n3 0.5 -1\n2 1.5 -1\n2 0.5 0\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
+const char* kTetrahedronMoved =
+    "OFF\n4 4 0\n2 0.5 -1\n3 0.5 -1\n2 1.5 -1\n2 0.5 0\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
 
 std::string load_node(const std::string& id, const std::string& path) {
   return "  " + id + ":\n    stage: generator\n    plugin: mesh_file\n    params:\n      path: " + path + "\n";
@@ -33,7 +34,8 @@ const std::string kLoads = "nodes:\n" + load_node("load0", "tet.off") + load_nod
 // Lines 12-19 after kLoads.
 std::string match_node(const std::string& target = "load1") {
   return "  match:\n    stage: matcher\n    plugin: correspondence_file\n    inputs:\n      source: load0\n"
-         "      target: " + target + "\n    params:\n      mode: identity\n";
+         "      target: " +
+         target + "\n    params:\n      mode: identity\n";
 }
 // Lines 20-26 after kLoads + match_node().
 const std::string kDeform =
@@ -42,7 +44,8 @@ const std::string kDeform =
 // Lines 27-33 after kLoads + match_node() + kDeform.
 std::string export_node(const std::string& frames = "3") {
   return "  export:\n    stage: exporter\n    plugin: ply_sequence\n    inputs:\n      deformation: deform\n"
-         "    params:\n      frames: " + frames + "\n";
+         "    params:\n      frames: " +
+         frames + "\n";
 }
 const std::string kPipeline = kLoads + match_node() + kDeform + export_node();
 
@@ -82,7 +85,8 @@ class Cli : public ::testing::Test {
   /// Runs `twosq <args>` in the test directory; TWOSQ_PLUGIN_PATH is `plugin_path` (unset when empty).
   Result twosq(const std::string& args, const std::string& plugin_path = "") const {
     const fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
-    const std::string env = plugin_path.empty() ? "env -u TWOSQ_PLUGIN_PATH " : "env TWOSQ_PLUGIN_PATH=" + quote(plugin_path) + " ";
+    const std::string env =
+        plugin_path.empty() ? "env -u TWOSQ_PLUGIN_PATH " : "env TWOSQ_PLUGIN_PATH=" + quote(plugin_path) + " ";
     const std::string command = "cd " + quote(dir_.string()) + " && " + env + quote(TWOSQ_EXE) + " " + args + " >" +
                                 quote(out.string()) + " 2>" + quote(err.string());
     const int status = std::system(command.c_str());
@@ -114,7 +118,8 @@ class Cli : public ::testing::Test {
 // ---- config errors ------------------------------------------------------------------------------------
 
 TEST_F(Cli, MalformedYaml) {
-  expect_config_error("nodes:\n  a: b: c\n", "twosq: config error: " + config_ + ":2:7: malformed YAML: illegal map value");
+  expect_config_error("nodes:\n  a: b: c\n",
+                      "twosq: config error: " + config_ + ":2:7: malformed YAML: illegal map value");
 }
 
 TEST_F(Cli, UnknownKey) {
@@ -125,14 +130,16 @@ TEST_F(Cli, UnknownKey) {
 }
 
 TEST_F(Cli, WrongType) {
-  expect_config_error(kLoads + match_node() + kDeform + export_node("many"),
-                      "twosq: config error: " + config_ + ":33:15: nodes.export.params.frames: expected an integer, got 'many'");
+  expect_config_error(
+      kLoads + match_node() + kDeform + export_node("many"),
+      "twosq: config error: " + config_ + ":33:15: nodes.export.params.frames: expected an integer, got 'many'");
 }
 
 TEST_F(Cli, OutOfRange) {
-  expect_config_error(kLoads + match_node() + kDeform + export_node("1"),
-                      "twosq: config error: " + config_ +
-                          ":33:15: nodes.export.params.frames: frames = 1 violates the constraint 2 <= frames <= 100000");
+  expect_config_error(
+      kLoads + match_node() + kDeform + export_node("1"),
+      "twosq: config error: " + config_ +
+          ":33:15: nodes.export.params.frames: frames = 1 violates the constraint 2 <= frames <= 100000");
 }
 
 TEST_F(Cli, UnknownPluginWithSuggestion) {
@@ -160,22 +167,25 @@ TEST_F(Cli, MissingInput) {
 }
 
 TEST_F(Cli, Cycle) {
-  expect_config_error(kLoads + match_node("deform") + kDeform,
-                      "twosq: config error: " + config_ +
-                          ":26:24: nodes.deform.inputs.correspondences: the graph has a cycle: match -> deform -> match");
+  expect_config_error(
+      kLoads + match_node("deform") + kDeform,
+      "twosq: config error: " + config_ +
+          ":26:24: nodes.deform.inputs.correspondences: the graph has a cycle: match -> deform -> match");
 }
 
 TEST_F(Cli, MissingMeshFile) {
-  expect_config_error("nodes:\n" + load_node("load0", "nope.off"),
-                      "twosq: config error: " + config_ + ":6:13: nodes.load0.params.path: mesh file '" +
-                          (dir_ / "nope.off").string() + "' not found");
+  expect_config_error("nodes:\n" + load_node("load0", "nope.off"), "twosq: config error: " + config_ +
+                                                                       ":6:13: nodes.load0.params.path: mesh file '" +
+                                                                       (dir_ / "nope.off").string() + "' not found");
 }
 
 TEST_F(Cli, BadOverride) {
   std::ofstream(config_) << kPipeline;
   const Result r = twosq("validate " + quote(config_) + " --set nodes.export.params.frames");
   EXPECT_EQ(r.code, 2);
-  EXPECT_EQ(r.err, "twosq: config error: <--set nodes.export.params.frames>: expected an override of the form key.path=value\n");
+  EXPECT_EQ(
+      r.err,
+      "twosq: config error: <--set nodes.export.params.frames>: expected an override of the form key.path=value\n");
 }
 
 // ---- input errors found while running -------------------------------------------------------------------
@@ -190,8 +200,9 @@ TEST_F(Cli, TruncatedMeshIsAnInputErrorAndLeavesNoTemporaryFiles) {
   // load1 is declared (and so runs) first: its mesh.ply is written before load0 fails.
   const Result r = run_config("nodes:\n" + load_node("load1", "tet.off") + load_node("load0", "truncated.ply"));
   EXPECT_EQ(r.code, 2);
-  EXPECT_EQ(r.err, "twosq: input error: node 'load0' (generator mesh_file): " + ply.string() +
-                       ": truncated PLY file: the data ends before the 100 vertices and 10 faces its header announces\n");
+  EXPECT_EQ(r.err,
+            "twosq: input error: node 'load0' (generator mesh_file): " + ply.string() +
+                ": truncated PLY file: the data ends before the 100 vertices and 10 faces its header announces\n");
   EXPECT_TRUE(fs::exists(run_dir_ / "load1" / "mesh.ply"));
   for (const auto& entry : fs::recursive_directory_iterator(run_dir_))
     EXPECT_EQ(entry.path().filename().string().find(".tmp-"), std::string::npos) << entry.path();
@@ -236,16 +247,17 @@ TEST_F(Cli, PluginWithTheWrongAbi) {
   EXPECT_EQ(r.code, 2);
   EXPECT_EQ(r.err, "twosq: plugin error: " + std::string(TWOSQ_BAD_ABI_LIB) + ": plugin ABI version " +
                        std::to_string(TWOSQ_ABI_VERSION + 1) + " does not match this twosq (ABI version " +
-                       std::to_string(TWOSQ_ABI_VERSION) + ", SDK " TWOSQ_SDK_VERSION
-                       "); rebuild the plugin against this SDK\n");
+                       std::to_string(TWOSQ_ABI_VERSION) +
+                       ", SDK " TWOSQ_SDK_VERSION "); rebuild the plugin against this SDK\n");
 }
 
 TEST_F(Cli, LibraryWithoutEntryPoint) {
   std::ofstream(config_) << kPipeline;
   const Result r = twosq("validate " + quote(config_), TWOSQ_NO_ENTRY_DIR);
   EXPECT_EQ(r.code, 2);
-  EXPECT_EQ(r.err, "twosq: plugin error: " + std::string(TWOSQ_NO_ENTRY_LIB) +
-                       ": not a twosquared plugin: it exports no entry point 'twosq_plugin' (define one with TWOSQ_PLUGIN)\n");
+  EXPECT_EQ(r.err,
+            "twosq: plugin error: " + std::string(TWOSQ_NO_ENTRY_LIB) +
+                ": not a twosquared plugin: it exports no entry point 'twosq_plugin' (define one with TWOSQ_PLUGIN)\n");
 }
 
 TEST_F(Cli, TwoLibrariesRegisteringTheSameName) {
@@ -285,8 +297,8 @@ TEST_F(Cli, Help) {
 TEST_F(Cli, PluginsListsTheBuiltInTypes) {
   const Result r = twosq("plugins");
   EXPECT_EQ(r.code, 0);
-  for (const char* line : {"generator mesh_file — ", "matcher correspondence_file — ", "deformer linear_interpolation — ",
-                           "exporter obj_sequence — ", "exporter ply_sequence — "})
+  for (const char* line : {"generator mesh_file — ", "matcher correspondence_file — ",
+                           "deformer linear_interpolation — ", "exporter obj_sequence — ", "exporter ply_sequence — "})
     EXPECT_NE(("\n" + r.out).find(std::string("\n") + line), std::string::npos) << line << "\n" << r.out;
   EXPECT_EQ(r.out.rfind("generator mesh_file — ", 0), 0u);  // sorted by kind, then name
 }
@@ -332,9 +344,9 @@ TEST_F(Cli, ValidateAGoodConfig) {
 TEST_F(Cli, FullRunWritesTheRunDirectory) {
   const Result r = run_config(kPipeline);
   ASSERT_EQ(r.code, 0) << r.err;
-  for (const char* f : {"config.yaml", "overrides.yaml", "log.txt", "metrics.json", "load0/mesh.ply", "load1/mesh.ply",
-                        "match/correspondences.csv", "export/frame_0000.ply", "export/frame_0001.ply",
-                        "export/frame_0002.ply"})
+  for (const char* f :
+       {"config.yaml", "overrides.yaml", "log.txt", "metrics.json", "load0/mesh.ply", "load1/mesh.ply",
+        "match/correspondences.csv", "export/frame_0000.ply", "export/frame_0001.ply", "export/frame_0002.ply"})
     EXPECT_TRUE(fs::is_regular_file(run_dir_ / f)) << f;
   EXPECT_FALSE(fs::exists(run_dir_ / "export" / "frame_0003.ply"));
   EXPECT_EQ(read(run_dir_ / "overrides.yaml"), "[]\n");

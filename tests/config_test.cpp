@@ -1,5 +1,7 @@
 // Golden tests of config parsing: parse_yaml / parse_yaml_file / load_config (base: inheritance) /
 // apply_override / to_yaml. Error messages are asserted in full: "<file>:<line>:<col>: <path>: <message>".
+#include "twosq/core/config.hpp"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -7,7 +9,6 @@
 #include <fstream>
 #include <string>
 
-#include "twosq/core/config.hpp"
 #include "twosq/error.hpp"
 
 namespace fs = std::filesystem;
@@ -80,7 +81,8 @@ TEST(ConfigText, MalformedYamlNamesTheGivenFile) {
 
 TEST_F(Config, DuplicateKeyNamesBothLines) {
   const fs::path f = write("dup.yaml", "n:\n  x: 1\n  y: 2\n  x: 3\n");
-  EXPECT_EQ(config_error([&] { parse_yaml_file(f); }), f.string() + ":4:3: n.x: duplicate key 'x' (first given at line 2)");
+  EXPECT_EQ(config_error([&] { parse_yaml_file(f); }),
+            f.string() + ":4:3: n.x: duplicate key 'x' (first given at line 2)");
 }
 
 TEST_F(Config, EmptyFile) {
@@ -100,12 +102,14 @@ TEST_F(Config, DirectoryInsteadOfFile) {
 
 TEST_F(Config, TopLevelListIsRejected) {
   const fs::path f = write("list.yaml", "- 1\n- 2\n");
-  EXPECT_EQ(config_error([&] { parse_yaml_file(f); }), f.string() + ":1:1: expected a map at the top level, got a list");
+  EXPECT_EQ(config_error([&] { parse_yaml_file(f); }),
+            f.string() + ":1:1: expected a map at the top level, got a list");
 }
 
 TEST_F(Config, TopLevelScalarIsRejected) {
   const fs::path f = write("scalar.yaml", "hello\n");
-  EXPECT_EQ(config_error([&] { parse_yaml_file(f); }), f.string() + ":1:1: expected a map at the top level, got 'hello'");
+  EXPECT_EQ(config_error([&] { parse_yaml_file(f); }),
+            f.string() + ":1:1: expected a map at the top level, got 'hello'");
 }
 
 // ---- marks --------------------------------------------------------------------------------------------

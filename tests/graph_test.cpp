@@ -1,5 +1,7 @@
 // Golden tests of twosq::core::build_graph with the real built-in plugins (plus one in-test descriptor,
 // since no built-in plugin is a descriptor). Every failure mode asserts the full message.
+#include "twosq/core/graph.hpp"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -9,7 +11,6 @@
 #include <string>
 
 #include "twosq/core/config.hpp"
-#include "twosq/core/graph.hpp"
 #include "twosq/core/loader.hpp"
 #include "twosq/error.hpp"
 
@@ -36,17 +37,17 @@ const core::Registry& registry() {
     ::unsetenv("TWOSQ_PLUGIN_PATH");
     auto* reg = new core::Registry();
     core::load_plugins(core::plugin_search_path(), *reg);
-    reg->add(core::RegisteredType{
-        StageType{StageKind::descriptor, "coordinates", "vertex positions (graph_test)",
-                  [] { return std::unique_ptr<Stage>(new Coordinates()); }},
-        "graph_test", "graph_test", "0"});
+    reg->add(core::RegisteredType{StageType{StageKind::descriptor, "coordinates", "vertex positions (graph_test)",
+                                            [] { return std::unique_ptr<Stage>(new Coordinates()); }},
+                                  "graph_test", "graph_test", "0"});
     return reg;
   }();
   return *r;
 }
 
 const char* kTetrahedron = "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
-const char* kTetrahedronMoved = "OFF\n4 4 0\n2 0.5 -1\n3 0.5 -1\n2 1.5 -1\n2 0.5 0\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
+const char* kTetrahedronMoved =
+    "OFF\n4 4 0\n2 0.5 -1\n3 0.5 -1\n2 1.5 -1\n2 0.5 0\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
 
 // Lines 1-11.
 const std::string kLoads =
@@ -67,8 +68,12 @@ std::string match_node(const std::string& source = "load0", const std::string& t
          "    stage: matcher\n"
          "    plugin: correspondence_file\n"
          "    inputs:\n"
-         "      source: " + source + "\n"
-         "      target: " + target + "\n"
+         "      source: " +
+         source +
+         "\n"
+         "      target: " +
+         target +
+         "\n"
          "    params:\n"
          "      mode: identity\n";
 }
@@ -80,7 +85,8 @@ std::string deform_node(const std::string& correspondences = "match") {
          "    inputs:\n"
          "      source: load0\n"
          "      target: load1\n"
-         "      correspondences: " + correspondences + "\n";
+         "      correspondences: " +
+         correspondences + "\n";
 }
 // Lines 27-33 after kLoads + match_node() + deform_node().
 std::string export_node(const std::string& frames = "3") {
@@ -90,7 +96,8 @@ std::string export_node(const std::string& frames = "3") {
          "    inputs:\n"
          "      deformation: deform\n"
          "    params:\n"
-         "      frames: " + frames + "\n";
+         "      frames: " +
+         frames + "\n";
 }
 
 class Graph : public ::testing::Test {
@@ -137,7 +144,8 @@ TEST_F(Graph, NodesMissing) {
 }
 
 TEST_F(Graph, NodesEmpty) {
-  EXPECT_EQ(error("nodes: {}\n"), config_ + ":1:8: nodes: expected a non-empty map from node id to node, got an empty map");
+  EXPECT_EQ(error("nodes: {}\n"),
+            config_ + ":1:8: nodes: expected a non-empty map from node id to node, got an empty map");
 }
 
 TEST_F(Graph, RunSettingOutOfRange) {
@@ -146,20 +154,24 @@ TEST_F(Graph, RunSettingOutOfRange) {
 }
 
 TEST_F(Graph, BadNodeId) {
-  EXPECT_EQ(error(kLoads + "  Match:\n    stage: matcher\n"),
-            config_ + ":12:3: nodes.Match: node id 'Match' must start with a lower-case letter and contain only a-z, 0-9 and _");
+  EXPECT_EQ(
+      error(kLoads + "  Match:\n    stage: matcher\n"),
+      config_ +
+          ":12:3: nodes.Match: node id 'Match' must start with a lower-case letter and contain only a-z, 0-9 and _");
 }
 
 TEST_F(Graph, UnknownNodeKey) {
   EXPECT_EQ(error(kLoads + "  match:\n    stage: matcher\n    plugn: correspondence_file\n"),
-            config_ + ":14:5: nodes.match.plugn: unknown key 'plugn' in node 'match' (accepted: stage, plugin, params, "
-                      "inputs); did you mean 'plugin'?");
+            config_ +
+                ":14:5: nodes.match.plugn: unknown key 'plugn' in node 'match' (accepted: stage, plugin, params, "
+                "inputs); did you mean 'plugin'?");
 }
 
 TEST_F(Graph, UnknownStage) {
   EXPECT_EQ(error(kLoads + "  match:\n    stage: matchr\n    plugin: correspondence_file\n"),
-            config_ + ":13:12: nodes.match.stage: unknown stage 'matchr' (accepted: generator, descriptor, matcher, "
-                      "deformer, exporter); did you mean 'matcher'?");
+            config_ +
+                ":13:12: nodes.match.stage: unknown stage 'matchr' (accepted: generator, descriptor, matcher, "
+                "deformer, exporter); did you mean 'matcher'?");
 }
 
 TEST_F(Graph, MissingPluginKey) {
@@ -169,14 +181,16 @@ TEST_F(Graph, MissingPluginKey) {
 
 TEST_F(Graph, UnknownPluginWithSuggestion) {
   EXPECT_EQ(error("nodes:\n  load0:\n    stage: generator\n    plugin: mesh_fil\n"),
-            config_ + ":4:13: nodes.load0.plugin: unknown generator plugin 'mesh_fil' (available: mesh_file); did you "
-                      "mean 'mesh_file'?");
+            config_ +
+                ":4:13: nodes.load0.plugin: unknown generator plugin 'mesh_fil' (available: mesh_file); did you "
+                "mean 'mesh_file'?");
 }
 
 TEST_F(Graph, PluginOfTheWrongStageKind) {
   EXPECT_EQ(error("nodes:\n  load0:\n    stage: generator\n    plugin: ply_sequence\n"),
-            config_ + ":4:13: nodes.load0.plugin: plugin 'ply_sequence' is an exporter, not a generator (generator "
-                      "plugins: mesh_file)");
+            config_ +
+                ":4:13: nodes.load0.plugin: plugin 'ply_sequence' is an exporter, not a generator (generator "
+                "plugins: mesh_file)");
 }
 
 // ---- inputs -------------------------------------------------------------------------------------------
@@ -186,14 +200,16 @@ TEST_F(Graph, MissingInput) {
       "  match:\n    stage: matcher\n    plugin: correspondence_file\n    inputs:\n      source: load0\n"
       "    params:\n      mode: identity\n";
   EXPECT_EQ(error(kLoads + match),
-            config_ + ":15:5: nodes.match.inputs: missing input 'target' (a generator node: target mesh) of "
-                      "correspondence_file");
+            config_ +
+                ":15:5: nodes.match.inputs: missing input 'target' (a generator node: target mesh) of "
+                "correspondence_file");
 }
 
 TEST_F(Graph, DanglingInputWithSuggestion) {
   EXPECT_EQ(error(kLoads + match_node("load0", "laod1")),
-            config_ + ":17:15: nodes.match.inputs.target: input 'target' refers to unknown node 'laod1'; did you mean "
-                      "'load1'?");
+            config_ +
+                ":17:15: nodes.match.inputs.target: input 'target' refers to unknown node 'laod1'; did you mean "
+                "'load1'?");
 }
 
 TEST_F(Graph, UnknownInputPort) {
@@ -201,14 +217,16 @@ TEST_F(Graph, UnknownInputPort) {
       "  match:\n    stage: matcher\n    plugin: correspondence_file\n    inputs:\n      sorce: load0\n"
       "      target: load1\n    params:\n      mode: identity\n";
   EXPECT_EQ(error(kLoads + match),
-            config_ + ":16:7: nodes.match.inputs.sorce: unknown input 'sorce' of a matcher (accepted: source, target, "
-                      "source_features, target_features); did you mean 'source'?");
+            config_ +
+                ":16:7: nodes.match.inputs.sorce: unknown input 'sorce' of a matcher (accepted: source, target, "
+                "source_features, target_features); did you mean 'source'?");
 }
 
 TEST_F(Graph, InputOfTheWrongKind) {
   EXPECT_EQ(error(kLoads + match_node() + deform_node("load1")),
-            config_ + ":26:24: nodes.deform.inputs.correspondences: input 'correspondences' must be a matcher node, but "
-                      "'load1' is a generator");
+            config_ +
+                ":26:24: nodes.deform.inputs.correspondences: input 'correspondences' must be a matcher node, but "
+                "'load1' is a generator");
 }
 
 TEST_F(Graph, Cycle) {
@@ -225,16 +243,18 @@ TEST_F(Graph, FeaturesOfAnotherMeshThanTheMatchersSource) {
       "      target: load1\n      source_features: feat1\n      target_features: feat1\n"
       "    params:\n      mode: identity\n";
   EXPECT_EQ(error(kLoads + features + match),
-            config_ + ":28:24: nodes.match.inputs.source_features: 'feat1' describes mesh 'load1', but the source mesh "
-                      "is 'load0'");
+            config_ +
+                ":28:24: nodes.match.inputs.source_features: 'feat1' describes mesh 'load1', but the source mesh "
+                "is 'load0'");
 }
 
 // ---- params -------------------------------------------------------------------------------------------
 
 TEST_F(Graph, ParamsUnknownKey) {
   EXPECT_EQ(error("nodes:\n  load0:\n    stage: generator\n    plugin: mesh_file\n    params:\n      pth: tet.off\n"),
-            config_ + ":6:7: nodes.load0.params.pth: unknown parameter 'pth' of mesh_file (accepted: path, centre, "
-                      "normalise_scale, normals); did you mean 'path'?");
+            config_ +
+                ":6:7: nodes.load0.params.pth: unknown parameter 'pth' of mesh_file (accepted: path, centre, "
+                "normalise_scale, normals); did you mean 'path'?");
 }
 
 TEST_F(Graph, ParamsWrongType) {

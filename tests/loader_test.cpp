@@ -1,6 +1,8 @@
 // Golden tests of plugin loading with deliberately broken libraries (tests/plugins/*.cpp, each built into
 // its own directory): wrong ABI, no entry point, a missing file, two libraries registering one name;
 // plus TWOSQ_PLUGIN_PATH parsing and the search-path rules.
+#include "twosq/core/loader.hpp"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -9,7 +11,6 @@
 #include <optional>
 #include <string>
 
-#include "twosq/core/loader.hpp"
 #include "twosq/core/registry.hpp"
 #include "twosq/error.hpp"
 #include "twosq/version.hpp"
@@ -35,12 +36,16 @@ class PluginPathEnv {
  public:
   explicit PluginPathEnv(const std::optional<std::string>& value) {
     if (const char* old = std::getenv("TWOSQ_PLUGIN_PATH")) old_ = old;
-    if (value) ::setenv("TWOSQ_PLUGIN_PATH", value->c_str(), 1);
-    else ::unsetenv("TWOSQ_PLUGIN_PATH");
+    if (value)
+      ::setenv("TWOSQ_PLUGIN_PATH", value->c_str(), 1);
+    else
+      ::unsetenv("TWOSQ_PLUGIN_PATH");
   }
   ~PluginPathEnv() {
-    if (old_) ::setenv("TWOSQ_PLUGIN_PATH", old_->c_str(), 1);
-    else ::unsetenv("TWOSQ_PLUGIN_PATH");
+    if (old_)
+      ::setenv("TWOSQ_PLUGIN_PATH", old_->c_str(), 1);
+    else
+      ::unsetenv("TWOSQ_PLUGIN_PATH");
   }
 
  private:
@@ -72,7 +77,9 @@ TEST(Loader, NonexistentFile) {
 
 TEST(Loader, DuplicateRegistrationNamesBothLibraries) {
   core::Registry registry;
-  EXPECT_EQ(plugin_error([&] { core::load_plugins({TWOSQ_DUP_A_DIR, TWOSQ_DUP_B_DIR}, registry); }),
+  EXPECT_EQ(plugin_error([&] {
+              core::load_plugins({TWOSQ_DUP_A_DIR, TWOSQ_DUP_B_DIR}, registry);
+            }),
             "plugin type 'duplicate_type' is registered twice: by " + std::string(TWOSQ_DUP_A_LIB) + " and by " +
                 std::string(TWOSQ_DUP_B_LIB));
 }

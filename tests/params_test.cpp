@@ -1,13 +1,14 @@
 // Golden tests of twosq::Params: conversions, defaults, every rejection message (in full), and the
 // read-side checks (undeclared names, wrong getters). Params come from twosq::testing::make_params,
 // whose params map has the YAML path "params" (so a value's path is "params.<key>").
+#include "twosq/params.hpp"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <string>
 
 #include "twosq/error.hpp"
-#include "twosq/params.hpp"
 #include "twosq/testing/harness.hpp"
 
 using twosq::ConfigError;
@@ -119,7 +120,8 @@ TEST(Params, EmptyPathMeansNoFile) {
 // ---- wrong types --------------------------------------------------------------------------------------
 
 TEST(Params, WrongTypeBoolean) {
-  EXPECT_EQ(config_error([] { demo("flag: yes\n"); }), "<test>:1:7: params.flag: expected a boolean (true or false), got 'yes'");
+  EXPECT_EQ(config_error([] { demo("flag: yes\n"); }),
+            "<test>:1:7: params.flag: expected a boolean (true or false), got 'yes'");
 }
 
 TEST(Params, WrongTypeInteger) {
@@ -139,11 +141,13 @@ TEST(Params, WrongTypeStringGivenAList) {
 }
 
 TEST(Params, WrongTypeListGivenAScalar) {
-  EXPECT_EQ(config_error([] { demo("weights: 3\n"); }), "<test>:1:10: params.weights: expected a list of numbers, got '3'");
+  EXPECT_EQ(config_error([] { demo("weights: 3\n"); }),
+            "<test>:1:10: params.weights: expected a list of numbers, got '3'");
 }
 
 TEST(Params, ListElementNotANumber) {
-  EXPECT_EQ(config_error([] { demo("weights: [1, x]\n"); }), "<test>:1:14: params.weights[1]: expected a number, got 'x'");
+  EXPECT_EQ(config_error([] { demo("weights: [1, x]\n"); }),
+            "<test>:1:14: params.weights[1]: expected a number, got 'x'");
 }
 
 TEST(Params, ParamsThatAreNotAMap) {
@@ -158,7 +162,8 @@ TEST(Params, InclusiveRangeAboveMaximum) {
 }
 
 TEST(Params, InclusiveRangeBelowMinimum) {
-  EXPECT_EQ(config_error([] { demo("count: 0\n"); }), "<test>:1:8: params.count: count = 0 violates the constraint 1 <= count <= 10");
+  EXPECT_EQ(config_error([] { demo("count: 0\n"); }),
+            "<test>:1:8: params.count: count = 0 violates the constraint 1 <= count <= 10");
 }
 
 TEST(Params, InclusiveBoundsThemselvesAreAccepted) {
@@ -167,15 +172,18 @@ TEST(Params, InclusiveBoundsThemselvesAreAccepted) {
 }
 
 TEST(Params, ExclusiveLowerBoundRejectsTheBound) {
-  EXPECT_EQ(config_error([] { demo("ratio: 0\n"); }), "<test>:1:8: params.ratio: ratio = 0 violates the constraint 0 < ratio < 1");
+  EXPECT_EQ(config_error([] { demo("ratio: 0\n"); }),
+            "<test>:1:8: params.ratio: ratio = 0 violates the constraint 0 < ratio < 1");
 }
 
 TEST(Params, ExclusiveUpperBoundRejectsTheBound) {
-  EXPECT_EQ(config_error([] { demo("ratio: 1\n"); }), "<test>:1:8: params.ratio: ratio = 1 violates the constraint 0 < ratio < 1");
+  EXPECT_EQ(config_error([] { demo("ratio: 1\n"); }),
+            "<test>:1:8: params.ratio: ratio = 1 violates the constraint 0 < ratio < 1");
 }
 
 TEST(Params, LowerBoundOnly) {
-  EXPECT_EQ(config_error([] { demo("scale: -0.5\n"); }), "<test>:1:8: params.scale: scale = -0.5 violates the constraint scale >= 0");
+  EXPECT_EQ(config_error([] { demo("scale: -0.5\n"); }),
+            "<test>:1:8: params.scale: scale = -0.5 violates the constraint scale >= 0");
 }
 
 TEST(Params, ListElementOutOfRange) {
@@ -191,13 +199,15 @@ TEST(Params, ChoiceWithSuggestion) {
 }
 
 TEST(Params, ChoiceWithoutSuggestionWhenNothingIsClose) {
-  EXPECT_EQ(config_error([] { demo("mode: quadratic\n"); }), "<test>:1:7: params.mode: 'quadratic' is not one of: fast, slow, exact");
+  EXPECT_EQ(config_error([] { demo("mode: quadratic\n"); }),
+            "<test>:1:7: params.mode: 'quadratic' is not one of: fast, slow, exact");
 }
 
 TEST(Params, UnknownKeyWithSuggestionAndAcceptedList) {
-  EXPECT_EQ(config_error([] { demo("flag: true\ncoutn: 4\n"); }),
-            "<test>:2:1: params.coutn: unknown parameter 'coutn' of demo (accepted: flag, count, ratio, scale, label, mode, "
-            "file, weights); did you mean 'count'?");
+  EXPECT_EQ(
+      config_error([] { demo("flag: true\ncoutn: 4\n"); }),
+      "<test>:2:1: params.coutn: unknown parameter 'coutn' of demo (accepted: flag, count, ratio, scale, label, mode, "
+      "file, weights); did you mean 'count'?");
 }
 
 TEST(Params, UnknownKeyOfATypeWithoutParameters) {

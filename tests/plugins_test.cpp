@@ -56,7 +56,7 @@ TEST(MeshFile, ReadsTheFileUnchangedByDefault) {
   EXPECT_EQ(m.num_vertices(), 8);
   EXPECT_EQ(m.num_triangles(), 12);
   EXPECT_EQ(m.vertices.row(6), Eigen::RowVector3d(5, 5, 6));
-  EXPECT_TRUE(m.has_normals());  // normals: if_missing
+  EXPECT_TRUE(m.has_normals());             // normals: if_missing
   EXPECT_DOUBLE_EQ(surface_area(m), 10.0);  // 2·(2·1) + 2·(2·1) + 2·(1·1)
 }
 
@@ -106,7 +106,8 @@ TEST(PlySequence, WritesFramesOfTheDeformationAtEvenTimes) {
   fs::create_directories(dir);
   BasicContext context(dir);
   const Mesh m = twosq::testing::icosphere(1);
-  const auto files = exporter->write(*twosq::testing::affine_deformation(3 * Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero()), m, context);
+  const auto files = exporter->write(
+      *twosq::testing::affine_deformation(3 * Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero()), m, context);
   ASSERT_EQ(files.size(), 6u);  // 5 frames + sequence.json
   EXPECT_EQ(files[2].filename(), "frame_0002.ply");
   EXPECT_EQ(files[5].filename(), "sequence.json");
@@ -125,8 +126,9 @@ TEST(ObjSequence, WritesObjFrames) {
   const fs::path dir = fixture_dir() / "obj_sequence";
   fs::create_directories(dir);
   BasicContext context(dir);
-  const auto files = exporter->write(*twosq::testing::affine_deformation(Eigen::Matrix3d::Identity(), Eigen::Vector3d(1, 0, 0)),
-                                     twosq::testing::icosphere(0), context);
+  const auto files =
+      exporter->write(*twosq::testing::affine_deformation(Eigen::Matrix3d::Identity(), Eigen::Vector3d(1, 0, 0)),
+                      twosq::testing::icosphere(0), context);
   ASSERT_EQ(files.size(), 3u);
   EXPECT_EQ(files[1].filename(), "frame_0001.obj");
   EXPECT_NEAR(read_mesh(files[1]).vertices.col(0).mean(), 1.0, 1e-8);
@@ -138,10 +140,11 @@ TEST(ObjSequence, HasNoBinaryParameter) {
 }
 
 TWOSQ_CONFORMANCE(Exporters,
-                  twosq::testing::ConformanceCase{.type = "ply_sequence",
-                                           .params = "{frames: 3}",
-                                           .bad_params = {{"{frames: 1}", "frames = 1 violates the constraint 2 <= frames <= 100000"},
-                                                          {"{binary: maybe}", "expected a boolean (true or false), got 'maybe'"}}},
+                  twosq::testing::ConformanceCase{
+                      .type = "ply_sequence",
+                      .params = "{frames: 3}",
+                      .bad_params = {{"{frames: 1}", "frames = 1 violates the constraint 2 <= frames <= 100000"},
+                                     {"{binary: maybe}", "expected a boolean (true or false), got 'maybe'"}}},
                   twosq::testing::ConformanceCase{.type = "obj_sequence", .params = "{frames: 3}"});
 
 // ---- correspondence_file ------------------------------------------------------------------------------
@@ -160,7 +163,9 @@ TEST(CorrespondenceFile, IdentityPairsEveryVertex) {
 TEST(CorrespondenceFile, IdentityNeedsEqualVertexCounts) {
   auto m = create<Matcher>("correspondence_file", "{mode: identity}");
   BasicContext context;
-  EXPECT_EQ(message_of([&] { m->match(twosq::testing::icosphere(1), twosq::testing::icosphere(0), nullptr, nullptr, context); }),
+  EXPECT_EQ(message_of([&] {
+              m->match(twosq::testing::icosphere(1), twosq::testing::icosphere(0), nullptr, nullptr, context);
+            }),
             "identity correspondences need meshes with the same vertex count, got 42 and 12");
 }
 
@@ -169,7 +174,8 @@ TEST(CorrespondenceFile, ReadsCsv) {
   std::ofstream(p) << "source,target,confidence\n0,11,1\n5,3,0.5\n";
   auto m = create<Matcher>("correspondence_file", "{path: " + yaml_path(p) + "}");
   BasicContext context;
-  const Correspondences c = m->match(twosq::testing::icosphere(0), twosq::testing::icosphere(0), nullptr, nullptr, context);
+  const Correspondences c =
+      m->match(twosq::testing::icosphere(0), twosq::testing::icosphere(0), nullptr, nullptr, context);
   ASSERT_EQ(c.size(), 2);
   EXPECT_EQ(c.target[0], 11);
   EXPECT_EQ(c.source[1], 5);
@@ -181,7 +187,9 @@ TEST(CorrespondenceFile, RejectsOutOfRangeIds) {
   std::ofstream(p) << "source,target,confidence\n0,1,1\n3,12,1\n";
   auto m = create<Matcher>("correspondence_file", "{path: " + yaml_path(p) + "}");
   BasicContext context;
-  EXPECT_EQ(message_of([&] { m->match(twosq::testing::icosphere(0), twosq::testing::icosphere(0), nullptr, nullptr, context); }),
+  EXPECT_EQ(message_of([&] {
+              m->match(twosq::testing::icosphere(0), twosq::testing::icosphere(0), nullptr, nullptr, context);
+            }),
             p.string() + ": row 2: target id 12 is out of range (the target mesh has 12 vertices, ids 0..11)");
 }
 
@@ -191,10 +199,11 @@ TEST(CorrespondenceFile, FileModeNeedsAPath) {
 }
 
 TWOSQ_CONFORMANCE(CorrespondenceFile,
-                  twosq::testing::ConformanceCase{.type = "correspondence_file",
-                                           .params = "{mode: identity}",
-                                           .bad_params = {{"{mode: identity, confidence: 2}",
-                                                           "confidence = 2 violates the constraint 0 <= confidence <= 1"}}});
+                  twosq::testing::ConformanceCase{
+                      .type = "correspondence_file",
+                      .params = "{mode: identity}",
+                      .bad_params = {{"{mode: identity, confidence: 2}",
+                                      "confidence = 2 violates the constraint 0 <= confidence <= 1"}}});
 
 // ---- linear_interpolation ---------------------------------------------------------------------------
 
@@ -238,5 +247,7 @@ TEST(LinearInterpolation, MovesOtherPointsWithTheirNearestVertices) {
 }
 
 TWOSQ_CONFORMANCE(LinearInterpolation,
-                  twosq::testing::ConformanceCase{.type = "linear_interpolation",
-                                           .bad_params = {{"{neighbours: 0}", "neighbours = 0 violates the constraint 1 <= neighbours <= 64"}}});
+                  twosq::testing::ConformanceCase{
+                      .type = "linear_interpolation",
+                      .bad_params = {
+                          {"{neighbours: 0}", "neighbours = 0 violates the constraint 1 <= neighbours <= 64"}}});

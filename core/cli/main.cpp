@@ -1,10 +1,9 @@
 // twosq — run, validate and inspect twosquared pipeline graphs.
 // Exit codes: 0 ok, 2 config/usage/input error, 1 run failure.
 #include <boost/program_options.hpp>
-#include <nlohmann/json.hpp>
-
 #include <iomanip>
 #include <iostream>
+#include <nlohmann/json.hpp>
 
 #include "twosq/core/config.hpp"
 #include "twosq/core/graph.hpp"
@@ -76,7 +75,8 @@ int cmd_run(const std::vector<std::string>& args) {
   po::positional_options_description positional;
   positional.add("config", 1);
   auto vm = parse(args, options, positional, "run");
-  if (vm.count("resume") && vm.count("overwrite")) throw UsageError("twosq run: --resume and --overwrite exclude each other");
+  if (vm.count("resume") && vm.count("overwrite"))
+    throw UsageError("twosq run: --resume and --overwrite exclude each other");
   if (vm.count("help")) return std::cout << options, 0;
   const fs::path config = vm["config"].as<std::string>();
   const auto overrides = vm.count("set") ? vm["set"].as<std::vector<std::string>>() : std::vector<std::string>{};
@@ -88,7 +88,8 @@ int cmd_run(const std::vector<std::string>& args) {
                         : vm.count("overwrite") ? core::ExistingRun::overwrite
                                                 : core::ExistingRun::refuse;
   const auto report = core::run_graph(graph, {out, overrides, &std::cout, existing});
-  std::cout << "twosq: done in " << std::fixed << std::setprecision(2) << report.wall_seconds << " s; outputs in " << fs::absolute(out).string() << "/\n";
+  std::cout << "twosq: done in " << std::fixed << std::setprecision(2) << report.wall_seconds << " s; outputs in "
+            << fs::absolute(out).string() << "/\n";
   for (const auto& node : report.nodes)
     for (const auto& f : node.files)
       if (&f == &node.files.front()) {
@@ -121,16 +122,15 @@ nlohmann::json describe(const core::RegisteredType& t) {
   nlohmann::json params = nlohmann::json::array();
   const ParamSpecs specs = t.type.create()->parameters();
   for (const auto& spec : specs.specs()) {
-    nlohmann::json p = {{"name", spec.name}, {"type", to_string(spec.type)}, {"doc", spec.doc},
-                        {"required", spec.required()}};
+    nlohmann::json p = {
+        {"name", spec.name}, {"type", to_string(spec.type)}, {"doc", spec.doc}, {"required", spec.required()}};
     if (spec.default_value) p["default"] = format_value(*spec.default_value);
     if (!spec.constraint().empty()) p["constraint"] = spec.constraint();
     if (!spec.choices.empty()) p["choices"] = spec.choices;
     params.push_back(p);
   }
-  return {{"name", t.type.name},     {"kind", to_string(t.type.kind)}, {"doc", t.type.doc},
-          {"plugin", t.plugin},      {"version", t.plugin_version},   {"library", t.library.string()},
-          {"params", params}};
+  return {{"name", t.type.name},         {"kind", to_string(t.type.kind)}, {"doc", t.type.doc}, {"plugin", t.plugin},
+          {"version", t.plugin_version}, {"library", t.library.string()},  {"params", params}};
 }
 
 int cmd_plugins(const std::vector<std::string>& args) {
@@ -166,8 +166,10 @@ int cmd_plugins(const std::vector<std::string>& args) {
               << "  from " << t->plugin << " " << t->plugin_version << " (" << t->library.string() << ")\n";
     for (const auto& p : d["params"]) {
       std::cout << "  " << p["name"].get<std::string>() << " (" << p["type"].get<std::string>();
-      if (p.contains("default")) std::cout << ", default " << p["default"].get<std::string>();
-      else std::cout << ", required";
+      if (p.contains("default"))
+        std::cout << ", default " << p["default"].get<std::string>();
+      else
+        std::cout << ", required";
       if (p.contains("constraint")) std::cout << ", " << p["constraint"].get<std::string>();
       std::cout << "): " << p["doc"].get<std::string>() << "\n";
     }
@@ -186,7 +188,8 @@ int main(int argc, char** argv) {
     }
     const std::string command = args.front();
     if (command == "-h" || command == "--help" || command == "help") return std::cout << kUsage, 0;
-    if (command == "--version") return std::cout << "twosq " << TWOSQ_SDK_VERSION << " (plugin ABI " << TWOSQ_ABI_VERSION << ")\n", 0;
+    if (command == "--version")
+      return std::cout << "twosq " << TWOSQ_SDK_VERSION << " (plugin ABI " << TWOSQ_ABI_VERSION << ")\n", 0;
     const std::vector<std::string> rest(args.begin() + 1, args.end());
     if (command == "run") return cmd_run(rest);
     if (command == "validate") return cmd_validate(rest);

@@ -27,7 +27,9 @@ ConfigNode convert(const YAML::Node& node, const std::string& file, const std::s
   out.path = path;
   switch (node.Type()) {
     case YAML::NodeType::Undefined:
-    case YAML::NodeType::Null: out.kind = ConfigNode::Kind::null; break;
+    case YAML::NodeType::Null:
+      out.kind = ConfigNode::Kind::null;
+      break;
     case YAML::NodeType::Scalar:
       out.kind = ConfigNode::Kind::scalar;
       out.scalar = node.Scalar();
@@ -46,8 +48,9 @@ ConfigNode convert(const YAML::Node& node, const std::string& file, const std::s
         const std::string key = kv.first.Scalar();
         const std::string child_path = join_path(path, key);
         if (const ConfigNode* first = out.find(key))
-          throw ConfigError(key_mark, child_path,
-                            "duplicate key '" + key + "' (first given at line " + std::to_string(first->key_mark.line) + ")");
+          throw ConfigError(
+              key_mark, child_path,
+              "duplicate key '" + key + "' (first given at line " + std::to_string(first->key_mark.line) + ")");
         ConfigNode child = convert(kv.second, file, child_path);
         // An empty value (`key:`) has no position of its own: yaml-cpp gives it the position of the next
         // token, often lines below. Use the key's (an explicit `~` on the key's line keeps its own).
@@ -71,8 +74,10 @@ void set_paths(ConfigNode& node, const std::string& path) {
 void merge_into(ConfigNode& base, ConfigNode child) {
   if (base.is_map() && child.is_map()) {
     for (auto& [key, value] : child.entries) {
-      if (ConfigNode* existing = base.find(key)) merge_into(*existing, std::move(value));
-      else base.entries.emplace_back(key, std::move(value));
+      if (ConfigNode* existing = base.find(key))
+        merge_into(*existing, std::move(value));
+      else
+        base.entries.emplace_back(key, std::move(value));
     }
     base.mark = child.mark;
     return;
@@ -91,11 +96,13 @@ ConfigNode load_recursive(const fs::path& path, std::vector<fs::path>& stack) {
   fs::path base_path = fs::path(base->scalar);
   if (base_path.is_relative()) base_path = path.parent_path() / base_path;
   base_path = base_path.lexically_normal();
-  if (!fs::exists(base_path)) throw ConfigError(base->mark, "base", "base config '" + base_path.string() + "' not found");
+  if (!fs::exists(base_path))
+    throw ConfigError(base->mark, "base", "base config '" + base_path.string() + "' not found");
   const fs::path canonical = fs::canonical(base_path);
   if (std::find(stack.begin(), stack.end(), canonical) != stack.end()) {
     std::string chain;
-    for (auto it = std::find(stack.begin(), stack.end(), canonical); it != stack.end(); ++it) chain += it->string() + " -> ";
+    for (auto it = std::find(stack.begin(), stack.end(), canonical); it != stack.end(); ++it)
+      chain += it->string() + " -> ";
     throw ConfigError(base->mark, "base", "base config cycle: " + chain + canonical.string());
   }
   stack.push_back(canonical);
@@ -110,8 +117,12 @@ ConfigNode load_recursive(const fs::path& path, std::vector<fs::path>& stack) {
 
 void emit(YAML::Emitter& out, const ConfigNode& node) {
   switch (node.kind) {
-    case ConfigNode::Kind::null: out << YAML::Null; break;
-    case ConfigNode::Kind::scalar: out << node.scalar; break;
+    case ConfigNode::Kind::null:
+      out << YAML::Null;
+      break;
+    case ConfigNode::Kind::scalar:
+      out << node.scalar;
+      break;
     case ConfigNode::Kind::sequence:
       out << YAML::Flow << YAML::BeginSeq;
       for (const auto& item : node.items) emit(out, item);
@@ -201,7 +212,8 @@ void apply_override(ConfigNode& root, const std::string& assignment) {
     } else if (next->is_null()) {
       next->kind = ConfigNode::Kind::map;
     } else if (!next->is_map()) {
-      throw ConfigError(Mark{source}, path, "cannot set '" + key_path + "': '" + path + "' is " + next->describe() + ", not a map");
+      throw ConfigError(Mark{source}, path,
+                        "cannot set '" + key_path + "': '" + path + "' is " + next->describe() + ", not a map");
     }
     node = next;
   }

@@ -76,7 +76,8 @@ const ConfigNode& require_scalar(const ConfigNode& map, const std::string& key, 
 
 bool valid_id(const std::string& id) {
   if (id.empty() || !(id[0] >= 'a' && id[0] <= 'z')) return false;
-  return std::all_of(id.begin(), id.end(), [](char c) { return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_'; });
+  return std::all_of(id.begin(), id.end(),
+                     [](char c) { return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_'; });
 }
 
 ParamSpecs run_specs() {
@@ -125,7 +126,8 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
     Declaration d{id, &node, {}};
     if (const ConfigNode* inputs = node.find("inputs")) {
       if (!inputs->is_null() && !inputs->is_map())
-        throw ConfigError(inputs->mark, inputs->path, "expected a map from input name to node id, got " + inputs->describe());
+        throw ConfigError(inputs->mark, inputs->path,
+                          "expected a map from input name to node id, got " + inputs->describe());
       for (const auto& [port, ref] : inputs->entries) {
         if (!ref.is_scalar() || ref.scalar.empty())
           throw ConfigError(ref.mark, ref.path, "expected a node id, got " + ref.describe());
@@ -133,8 +135,9 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
           std::vector<std::string> others;
           for (const auto& other : ids)
             if (other != id) others.push_back(other);
-          throw ConfigError(ref.mark, ref.path,
-                            "input '" + port + "' refers to unknown node '" + ref.scalar + "'" + suggestion(ref.scalar, others));
+          throw ConfigError(
+              ref.mark, ref.path,
+              "input '" + port + "' refers to unknown node '" + ref.scalar + "'" + suggestion(ref.scalar, others));
         }
         d.inputs[port] = {ref.scalar, &ref};
       }
@@ -213,15 +216,15 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
     node.type = registry.find(plugin.scalar);
     if (!node.type) {
       throw ConfigError(plugin.mark, plugin.path,
-                        "unknown " + kind_text + " plugin '" + plugin.scalar + "' (available: " +
-                            (available.empty() ? std::string("none") : join(available)) + ")" +
+                        "unknown " + kind_text + " plugin '" + plugin.scalar +
+                            "' (available: " + (available.empty() ? std::string("none") : join(available)) + ")" +
                             suggestion(plugin.scalar, available));
     }
     if (node.type->type.kind != node.kind)
       throw ConfigError(plugin.mark, plugin.path,
-                        "plugin '" + plugin.scalar + "' is " + a(to_string(node.type->type.kind)) +
-                            ", not " + a(kind_text) + " (" + kind_text + " plugins: " +
-                            (available.empty() ? std::string("none") : join(available)) + ")");
+                        "plugin '" + plugin.scalar + "' is " + a(to_string(node.type->type.kind)) + ", not " +
+                            a(kind_text) + " (" + kind_text +
+                            " plugins: " + (available.empty() ? std::string("none") : join(available)) + ")");
     node.plugin = plugin.scalar;
 
     const std::vector<Port>& accepted = ports(node.kind);
@@ -230,15 +233,16 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
     for (const auto& [port, ref] : d.inputs) {
       auto p = std::find_if(accepted.begin(), accepted.end(), [&](const Port& x) { return x.name == port; });
       if (p == accepted.end())
-        throw ConfigError(ref.second->key_mark, ref.second->path,
-                          "unknown input '" + port + "' of " + a(kind_text) +
-                              (port_names.empty() ? std::string(" (it takes no inputs)") : " (accepted: " + join(port_names) + ")") +
-                              suggestion(port, port_names));
+        throw ConfigError(
+            ref.second->key_mark, ref.second->path,
+            "unknown input '" + port + "' of " + a(kind_text) +
+                (port_names.empty() ? std::string(" (it takes no inputs)") : " (accepted: " + join(port_names) + ")") +
+                suggestion(port, port_names));
       const StageKind from = kinds[index.at(ref.first)];
       if (from != p->from)
         throw ConfigError(ref.second->mark, ref.second->path,
-                          "input '" + port + "' must be " + a(to_string(p->from)) + " node, but '" +
-                              ref.first + "' is " + a(to_string(from)));
+                          "input '" + port + "' must be " + a(to_string(p->from)) + " node, but '" + ref.first +
+                              "' is " + a(to_string(from)));
       node.inputs[port] = ref.first;
     }
 
@@ -254,9 +258,9 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
     for (const auto& p : accepted)
       if (needs(p) && !node.inputs.count(p.name)) {
         const ConfigNode* inputs = cfg.find("inputs");
-        throw ConfigError(inputs ? missing_key_mark(*inputs) : missing_key_mark(cfg), join_path(cfg.path, "inputs"),
-                          "missing input '" + p.name + "' (" + a(to_string(p.from)) + " node: " + p.doc +
-                              ") of " + node.plugin);
+        throw ConfigError(
+            inputs ? missing_key_mark(*inputs) : missing_key_mark(cfg), join_path(cfg.path, "inputs"),
+            "missing input '" + p.name + "' (" + a(to_string(p.from)) + " node: " + p.doc + ") of " + node.plugin);
       }
     // A matcher's features must describe the meshes it matches.
     for (const char* side : {"source", "target"}) {

@@ -1,8 +1,8 @@
 #include "twosq/core/loader.hpp"
 
+#include <algorithm>
 #include <boost/dll/runtime_symbol_info.hpp>
 #include <boost/dll/shared_library.hpp>
-#include <algorithm>
 #include <cstdlib>
 #include <map>
 
@@ -85,8 +85,9 @@ void load_plugin(const fs::path& library, Registry& registry) {
     throw PluginError(library.string() + ": cannot load plugin: " + e.what());
   }
   if (!lib.has("twosq_plugin"))
-    throw PluginError(library.string() +
-                      ": not a twosquared plugin: it exports no entry point 'twosq_plugin' (define one with TWOSQ_PLUGIN)");
+    throw PluginError(
+        library.string() +
+        ": not a twosquared plugin: it exports no entry point 'twosq_plugin' (define one with TWOSQ_PLUGIN)");
   const PluginInfo& info = lib.get_alias<const PluginInfo>("twosq_plugin");
   // abi_version first: nothing else of a foreign layout may be read.
   if (info.abi_version != TWOSQ_ABI_VERSION)

@@ -1,11 +1,10 @@
 #include "twosq/core/runner.hpp"
 
-#include <nlohmann/json.hpp>
-
 #include <chrono>
 #include <fstream>
 #include <iomanip>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <ostream>
 #include <sstream>
 #include <variant>
@@ -71,8 +70,9 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
   const fs::path previous_config = options.out / "config.yaml";
   const bool exists = fs::exists(previous_config);
   if (exists && options.existing == ExistingRun::refuse)
-    throw ConfigError(Mark{options.out.string()}, "",
-                      "the run directory already holds a run; pass --resume to continue it or --overwrite to replace it");
+    throw ConfigError(
+        Mark{options.out.string()}, "",
+        "the run directory already holds a run; pass --resume to continue it or --overwrite to replace it");
   const bool resume = exists && options.existing == ExistingRun::resume;
   if (resume) {
     std::ifstream in(previous_config);
@@ -104,8 +104,8 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
     if (options.progress) *options.progress << line << '\n' << std::flush;
   };
 
-  say("twosq: " + std::string(resume ? "resuming " : "running ") + std::to_string(graph.nodes.size()) +
-      " nodes in " + options.out.string());
+  say("twosq: " + std::string(resume ? "resuming " : "running ") + std::to_string(graph.nodes.size()) + " nodes in " +
+      options.out.string());
   RunReport report;
   nlohmann::json metrics = {{"nodes", nlohmann::json::object()}};
   nlohmann::json previous_metrics = nlohmann::json::object();
@@ -142,49 +142,50 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
         nr.resumed = true;
       } else if (completed && node.kind == StageKind::exporter) {
         nr.resumed = true;
-      } else switch (node.kind) {
-        case StageKind::generator: {
-          Mesh mesh = static_cast<Generator&>(*node.stage).generate(context);
-          nr.files.push_back(dir / "mesh.ply");
-          write_mesh(nr.files.back(), mesh);
-          outputs[node.id] = std::move(mesh);
-          break;
+      } else
+        switch (node.kind) {
+          case StageKind::generator: {
+            Mesh mesh = static_cast<Generator&>(*node.stage).generate(context);
+            nr.files.push_back(dir / "mesh.ply");
+            write_mesh(nr.files.back(), mesh);
+            outputs[node.id] = std::move(mesh);
+            break;
+          }
+          case StageKind::descriptor: {
+            Features f = static_cast<Descriptor&>(*node.stage).describe(input<Mesh>(outputs, node, "mesh"), context);
+            nr.files.push_back(dir / "features.npy");
+            write_npy(nr.files.back(), f.values);
+            outputs[node.id] = std::move(f);
+            break;
+          }
+          case StageKind::matcher: {
+            auto features = [&](const char* port) -> const Features* {
+              return node.inputs.count(port) ? &input<Features>(outputs, node, port) : nullptr;
+            };
+            Correspondences c = static_cast<Matcher&>(*node.stage)
+                                    .match(input<Mesh>(outputs, node, "source"), input<Mesh>(outputs, node, "target"),
+                                           features("source_features"), features("target_features"), context);
+            nr.files.push_back(dir / "correspondences.csv");
+            write_correspondences_csv(nr.files.back(), c);
+            outputs[node.id] = std::move(c);
+            break;
+          }
+          case StageKind::deformer: {
+            outputs[node.id] = static_cast<Deformer&>(*node.stage)
+                                   .deform(input<Mesh>(outputs, node, "source"), input<Mesh>(outputs, node, "target"),
+                                           input<Correspondences>(outputs, node, "correspondences"), context);
+            break;
+          }
+          case StageKind::exporter: {
+            const std::string& deformer_id = node.inputs.at("deformation");
+            const Node& deformer = graph.node(deformer_id);
+            const Mesh& mesh = node.inputs.count("mesh") ? input<Mesh>(outputs, node, "mesh")
+                                                         : std::get<Mesh>(outputs.at(deformer.inputs.at("source")));
+            const auto& deformation = std::get<std::shared_ptr<const Deformation>>(outputs.at(deformer_id));
+            nr.files = static_cast<Exporter&>(*node.stage).write(*deformation, mesh, context);
+            break;
+          }
         }
-        case StageKind::descriptor: {
-          Features f = static_cast<Descriptor&>(*node.stage).describe(input<Mesh>(outputs, node, "mesh"), context);
-          nr.files.push_back(dir / "features.npy");
-          write_npy(nr.files.back(), f.values);
-          outputs[node.id] = std::move(f);
-          break;
-        }
-        case StageKind::matcher: {
-          auto features = [&](const char* port) -> const Features* {
-            return node.inputs.count(port) ? &input<Features>(outputs, node, port) : nullptr;
-          };
-          Correspondences c = static_cast<Matcher&>(*node.stage)
-                                  .match(input<Mesh>(outputs, node, "source"), input<Mesh>(outputs, node, "target"),
-                                         features("source_features"), features("target_features"), context);
-          nr.files.push_back(dir / "correspondences.csv");
-          write_correspondences_csv(nr.files.back(), c);
-          outputs[node.id] = std::move(c);
-          break;
-        }
-        case StageKind::deformer: {
-          outputs[node.id] = static_cast<Deformer&>(*node.stage)
-                                 .deform(input<Mesh>(outputs, node, "source"), input<Mesh>(outputs, node, "target"),
-                                         input<Correspondences>(outputs, node, "correspondences"), context);
-          break;
-        }
-        case StageKind::exporter: {
-          const std::string& deformer_id = node.inputs.at("deformation");
-          const Node& deformer = graph.node(deformer_id);
-          const Mesh& mesh = node.inputs.count("mesh") ? input<Mesh>(outputs, node, "mesh")
-                                                       : std::get<Mesh>(outputs.at(deformer.inputs.at("source")));
-          const auto& deformation = std::get<std::shared_ptr<const Deformation>>(outputs.at(deformer_id));
-          nr.files = static_cast<Exporter&>(*node.stage).write(*deformation, mesh, context);
-          break;
-        }
-      }
     } catch (const ConfigError& e) {
       throw ConfigError(e.mark(), e.path(), label + ": " + e.message());
     } catch (const InputError& e) {
@@ -198,9 +199,11 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
     std::ostringstream line;
     line << "[" << i + 1 << "/" << total << "] " << node.id << " (" << to_string(node.kind) << " " << node.plugin
          << "): ";
-    if (nr.resumed) line << "resumed (outputs of the previous run kept)";
-    else line << std::fixed << std::setprecision(3) << nr.wall_seconds << " s, peak " << std::setprecision(1)
-              << nr.peak_rss_mb << " MiB";
+    if (nr.resumed)
+      line << "resumed (outputs of the previous run kept)";
+    else
+      line << std::fixed << std::setprecision(3) << nr.wall_seconds << " s, peak " << std::setprecision(1)
+           << nr.peak_rss_mb << " MiB";
     say(line.str());
     if (nr.resumed && previous_metrics.contains(node.id)) {
       metrics["nodes"][node.id] = previous_metrics[node.id];

@@ -1,11 +1,10 @@
 // hello_plugin: what a third-party twosquared plugin looks like. It includes only SDK headers, declares
 // its parameters, and registers two stage types from one library.
-#include <twosq/error.hpp>
-#include <twosq/plugin.hpp>
-
 #include <Eigen/Geometry>
 #include <cmath>
 #include <map>
+#include <twosq/error.hpp>
+#include <twosq/plugin.hpp>
 
 namespace hello {
 
@@ -27,8 +26,8 @@ class Icosphere final : public twosq::Generator {
 
   twosq::Mesh do_generate(twosq::Context& context) override {
     const double g = (1.0 + std::sqrt(5.0)) / 2.0;
-    std::vector<Eigen::Vector3d> v = {{-1, g, 0}, {1, g, 0}, {-1, -g, 0}, {1, -g, 0}, {0, -1, g}, {0, 1, g},
-                                      {0, -1, -g}, {0, 1, -g}, {g, 0, -1}, {g, 0, 1}, {-g, 0, -1}, {-g, 0, 1}};
+    std::vector<Eigen::Vector3d> v = {{-1, g, 0},  {1, g, 0},  {-1, -g, 0}, {1, -g, 0}, {0, -1, g},  {0, 1, g},
+                                      {0, -1, -g}, {0, 1, -g}, {g, 0, -1},  {g, 0, 1},  {-g, 0, -1}, {-g, 0, 1}};
     std::vector<Eigen::Vector3i> f = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
                                       {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
                                       {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},

@@ -22,9 +22,11 @@ TEST(HelloHeight, IsTheCoordinateAlongTheAxis) {
     EXPECT_NEAR(f.values(i, 0), (m.vertices(i, 1) + 1.0) / 2.0, 1e-6);
 }
 
-TWOSQ_CONFORMANCE(Hello, twosq::testing::ConformanceCase{
-                             .type = "hello_icosphere",
-                             .bad_params = {{"{subdivisions: 9}", "subdivisions = 9 violates the constraint 0 <= subdivisions <= 7"},
-                                            {"{radius: 0}", "radius = 0 violates the constraint radius > 0"}}},
+TWOSQ_CONFORMANCE(Hello,
                   twosq::testing::ConformanceCase{
-                      .type = "hello_height", .bad_params = {{"{axis: w}", "'w' is not one of: x, y, z"}}});
+                      .type = "hello_icosphere",
+                      .bad_params = {{"{subdivisions: 9}",
+                                      "subdivisions = 9 violates the constraint 0 <= subdivisions <= 7"},
+                                     {"{radius: 0}", "radius = 0 violates the constraint radius > 0"}}},
+                  twosq::testing::ConformanceCase{.type = "hello_height",
+                                                  .bad_params = {{"{axis: w}", "'w' is not one of: x, y, z"}}});

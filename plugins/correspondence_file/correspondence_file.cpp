@@ -28,7 +28,8 @@ class CorrespondenceFile final : public Matcher {
     confidence_ = float(params.get_real("confidence"));
     if (!identity_) {
       if (path_.empty()) throw params.error("path", "mode 'file' needs a correspondence file in 'path'");
-      if (!fs::is_regular_file(path_)) throw params.error("path", "correspondence file '" + path_.string() + "' not found");
+      if (!fs::is_regular_file(path_))
+        throw params.error("path", "correspondence file '" + path_.string() + "' not found");
     } else if (!path_.empty()) {
       throw params.error("path", "mode 'identity' takes no 'path'");
     }

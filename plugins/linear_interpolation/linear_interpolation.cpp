@@ -2,10 +2,9 @@
 // straight line to (the confidence-weighted mean of) its targets; unmatched vertices get the harmonic
 // extension of the matched displacements over the mesh graph. Other points (e.g. a full-resolution mesh
 // in S0's frame) take the inverse-distance-weighted displacement of their k nearest source vertices.
-#include <flann/flann.hpp>
-
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
+#include <flann/flann.hpp>
 #include <mutex>
 
 #include "twosq/error.hpp"
@@ -21,9 +20,7 @@ class LinearDeformation final : public Deformation {
       : source_(std::move(source)), displacement_(std::move(displacement)), neighbours_(neighbours) {}
 
  private:
-  Points do_positions(const Points& points, double t) const override {
-    return points + t * displacement_for(points);
-  }
+  Points do_positions(const Points& points, double t) const override { return points + t * displacement_for(points); }
 
   Points displacement_for(const Points& points) const {
     if (points.rows() == source_.rows() && points == source_) return displacement_;
@@ -98,8 +95,7 @@ class LinearInterpolation final : public Deformer {
 
   // Minimises the graph Dirichlet energy of the displacement with matched vertices fixed:
   // (L_ff + εI) d_f = −L_fm d_m, uniform edge weights. ε keeps components without a match solvable (d ≈ 0).
-  static void extend_harmonically(const Mesh& mesh, const std::vector<Index>& free,
-                                  Points& displacement) {
+  static void extend_harmonically(const Mesh& mesh, const std::vector<Index>& free, Points& displacement) {
     const Index n = mesh.num_vertices();
     std::vector<Index> slot(std::size_t(n), -1);
     for (std::size_t k = 0; k < free.size(); ++k) slot[std::size_t(free[k])] = Index(k);
@@ -109,8 +105,10 @@ class LinearInterpolation final : public Deformer {
       if (slot[std::size_t(a)] < 0) return;
       const Index r = slot[std::size_t(a)];
       entries.emplace_back(r, r, 1.0);
-      if (slot[std::size_t(b)] >= 0) entries.emplace_back(r, slot[std::size_t(b)], -1.0);
-      else rhs.row(r) += displacement.row(b);
+      if (slot[std::size_t(b)] >= 0)
+        entries.emplace_back(r, slot[std::size_t(b)], -1.0);
+      else
+        rhs.row(r) += displacement.row(b);
     };
     for (Index t = 0; t < mesh.num_triangles(); ++t)
       for (int j = 0; j < 3; ++j) {

@@ -15,8 +15,7 @@ namespace twosq::plugins {
 ParamSpecs MeshFile::parameters() const {
   ParamSpecs s;
   s.path("path", "mesh file (obj, ply, off, stl, gltf, glb); relative to the config file");
-  s.choice("centre", "none", {"none", "bounding_box", "area_centroid"},
-           "translate so this point is at the origin");
+  s.choice("centre", "none", {"none", "bounding_box", "area_centroid"}, "translate so this point is at the origin");
   s.choice("normalise_scale", "none", {"none", "unit_area", "unit_diagonal"},
            "scale to unit surface area or unit bounding-box diagonal (applied after centring). For a pair, "
            "normalising each mesh alone changes their relative scale");
@@ -56,8 +55,8 @@ Mesh MeshFile::do_generate(Context& context) {
     context.metric("centre_x", c.x()), context.metric("centre_y", c.y()), context.metric("centre_z", c.z());
   }
   if (normalise_scale_ != "none") {
-    const double measure = normalise_scale_ == "unit_area" ? std::sqrt(surface_area(mesh))
-                                                           : bounding_box_diagonal(mesh.vertices);
+    const double measure =
+        normalise_scale_ == "unit_area" ? std::sqrt(surface_area(mesh)) : bounding_box_diagonal(mesh.vertices);
     if (!(measure > 0))
       throw InputError(mesh.name + ": cannot normalise the scale of a mesh with zero " +
                        (normalise_scale_ == "unit_area" ? "surface area" : "extent"));

@@ -41,8 +41,9 @@ class SequenceExporter : public Exporter {
       if (options_.normals) frame.normals = vertex_normals(frame);
       files.push_back(context.output_dir() / name);
       write_mesh(files.back(), frame, options_);
-      index += "    {\"file\": \"" + std::string(name) + "\", \"t\": " + std::to_string(sequence.times[std::size_t(k)]) +
-               "}" + (k + 1 < sequence.size() ? ",\n" : "\n");
+      index += "    {\"file\": \"" + std::string(name) +
+               "\", \"t\": " + std::to_string(sequence.times[std::size_t(k)]) + "}" +
+               (k + 1 < sequence.size() ? ",\n" : "\n");
     }
     index += "  ]\n}\n";
     files.push_back(context.output_dir() / "sequence.json");

@@ -11,9 +11,7 @@ const ConfigNode* ConfigNode::find(std::string_view key) const {
   return nullptr;
 }
 
-ConfigNode* ConfigNode::find(std::string_view key) {
-  return const_cast<ConfigNode*>(std::as_const(*this).find(key));
-}
+ConfigNode* ConfigNode::find(std::string_view key) { return const_cast<ConfigNode*>(std::as_const(*this).find(key)); }
 
 ConfigNode& ConfigNode::set(const std::string& key, ConfigNode value) {
   if (kind == Kind::null) kind = Kind::map;
@@ -33,10 +31,14 @@ std::string ConfigNode::describe() const {
 
 std::string_view kind_name(ConfigNode::Kind kind) {
   switch (kind) {
-    case ConfigNode::Kind::null: return "null";
-    case ConfigNode::Kind::scalar: return "a scalar";
-    case ConfigNode::Kind::sequence: return "a list";
-    case ConfigNode::Kind::map: return "a map";
+    case ConfigNode::Kind::null:
+      return "null";
+    case ConfigNode::Kind::scalar:
+      return "a scalar";
+    case ConfigNode::Kind::sequence:
+      return "a list";
+    case ConfigNode::Kind::map:
+      return "a map";
   }
   return "?";
 }

@@ -18,7 +18,8 @@ void for_each_triangle(const Mesh& mesh, F&& f) {
 
 double surface_area(const Mesh& mesh) {
   double area = 0;
-  for_each_triangle(mesh, [&](Index, const auto&, const auto&, const auto&, const Eigen::RowVector3d& n) { area += 0.5 * n.norm(); });
+  for_each_triangle(
+      mesh, [&](Index, const auto&, const auto&, const auto&, const Eigen::RowVector3d& n) { area += 0.5 * n.norm(); });
   return area;
 }
 

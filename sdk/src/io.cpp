@@ -18,8 +18,8 @@ namespace twosq {
 void write_atomically(const fs::path& path, const std::function<void(const fs::path&)>& write) {
   static std::atomic<unsigned> counter{0};
   if (path.has_parent_path()) fs::create_directories(path.parent_path());
-  const fs::path temporary = path.parent_path() / (path.stem().string() + ".tmp-" + std::to_string(::getpid()) +
-                                                   "-" + std::to_string(counter++) + path.extension().string());
+  const fs::path temporary = path.parent_path() / (path.stem().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
+                                                   std::to_string(counter++) + path.extension().string());
   try {
     write(temporary);
     if (!fs::exists(temporary)) throw Error(path.string() + ": writer produced no file");
@@ -43,8 +43,8 @@ void write_file_atomically(const fs::path& path, const std::string& content) {
 // ---- .npy -----------------------------------------------------------------------------------------
 
 void write_npy(const fs::path& path, const FeatureMatrix& values) {
-  std::string header = "{'descr': '<f4', 'fortran_order': False, 'shape': (" + std::to_string(values.rows()) +
-                       ", " + std::to_string(values.cols()) + "), }";
+  std::string header = "{'descr': '<f4', 'fortran_order': False, 'shape': (" + std::to_string(values.rows()) + ", " +
+                       std::to_string(values.cols()) + "), }";
   const std::size_t preamble = 10;  // magic(6) + version(2) + header length(2)
   header.append(64 - (preamble + header.size() + 1) % 64, ' ');
   header += '\n';
@@ -75,8 +75,8 @@ FeatureMatrix read_npy(const fs::path& path) {
   const Index cols = m[2].length() ? std::stol(m[2]) : 1;
   FeatureMatrix values(rows, cols);
   if (!in.read(reinterpret_cast<char*>(values.data()), std::streamsize(values.size() * sizeof(float))))
-    throw InputError(path.string() + ": truncated data (expected " + std::to_string(rows) + "x" +
-                     std::to_string(cols) + " float32)");
+    throw InputError(path.string() + ": truncated data (expected " + std::to_string(rows) + "x" + std::to_string(cols) +
+                     " float32)");
   return values;
 }
 
@@ -99,7 +99,8 @@ Correspondences read_correspondences_csv(const fs::path& path) {
   auto strip = [](std::string& s) {
     while (!s.empty() && (s.back() == '\r' || s.back() == ' ')) s.pop_back();
   };
-  if (!std::getline(in, line)) throw InputError(path.string() + ": empty file, expected header source,target,confidence");
+  if (!std::getline(in, line))
+    throw InputError(path.string() + ": empty file, expected header source,target,confidence");
   ++line_no;
   strip(line);
   if (line != "source,target,confidence")

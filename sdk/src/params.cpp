@@ -10,13 +10,20 @@ namespace twosq {
 
 std::string_view to_string(ParamType type) {
   switch (type) {
-    case ParamType::boolean: return "bool";
-    case ParamType::integer: return "int";
-    case ParamType::real: return "float";
-    case ParamType::string: return "string";
-    case ParamType::path: return "path";
-    case ParamType::choice: return "choice";
-    case ParamType::real_list: return "float list";
+    case ParamType::boolean:
+      return "bool";
+    case ParamType::integer:
+      return "int";
+    case ParamType::real:
+      return "float";
+    case ParamType::string:
+      return "string";
+    case ParamType::path:
+      return "path";
+    case ParamType::choice:
+      return "choice";
+    case ParamType::real_list:
+      return "float list";
   }
   return "?";
 }
@@ -41,13 +48,20 @@ std::string join(const std::vector<std::string>& items, std::string_view sep) {
 
 std::string expected_text(const ParamSpec& spec) {
   switch (spec.type) {
-    case ParamType::boolean: return "a boolean (true or false)";
-    case ParamType::integer: return "an integer";
-    case ParamType::real: return "a number";
-    case ParamType::string: return "a string";
-    case ParamType::path: return "a path";
-    case ParamType::choice: return "one of: " + join(spec.choices, ", ");
-    case ParamType::real_list: return "a list of numbers";
+    case ParamType::boolean:
+      return "a boolean (true or false)";
+    case ParamType::integer:
+      return "an integer";
+    case ParamType::real:
+      return "a number";
+    case ParamType::string:
+      return "a string";
+    case ParamType::path:
+      return "a path";
+    case ParamType::choice:
+      return "one of: " + join(spec.choices, ", ");
+    case ParamType::real_list:
+      return "a list of numbers";
   }
   return "?";
 }
@@ -227,7 +241,8 @@ ParamValue convert(const ParamSpec& spec, const ConfigNode& node, const std::str
       check_range(*v, text);
       return *v;
     }
-    case ParamType::string: return text;
+    case ParamType::string:
+      return text;
     case ParamType::choice: {
       if (std::find(spec.choices.begin(), spec.choices.end(), text) != spec.choices.end()) return text;
       std::string msg = "'" + text + "' is not one of: " + join(spec.choices, ", ");
@@ -244,7 +259,8 @@ ParamValue convert(const ParamSpec& spec, const ConfigNode& node, const std::str
         p = std::filesystem::path(node.mark.file).parent_path() / p;
       return std::filesystem::absolute(p).lexically_normal().string();
     }
-    case ParamType::real_list: break;
+    case ParamType::real_list:
+      break;
   }
   throw bad(node.describe());
 }

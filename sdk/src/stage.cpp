@@ -7,11 +7,16 @@ namespace twosq {
 
 std::string_view to_string(StageKind kind) {
   switch (kind) {
-    case StageKind::generator: return "generator";
-    case StageKind::descriptor: return "descriptor";
-    case StageKind::matcher: return "matcher";
-    case StageKind::deformer: return "deformer";
-    case StageKind::exporter: return "exporter";
+    case StageKind::generator:
+      return "generator";
+    case StageKind::descriptor:
+      return "descriptor";
+    case StageKind::matcher:
+      return "matcher";
+    case StageKind::deformer:
+      return "deformer";
+    case StageKind::exporter:
+      return "exporter";
   }
   return "?";
 }
@@ -78,8 +83,8 @@ Correspondences Matcher::match(const Mesh& source, const Mesh& target, const Fea
                        std::to_string(source_features->dimension()) + " ('" + source_features->descriptor + "') vs " +
                        std::to_string(target_features->dimension()) + " ('" + target_features->descriptor + "')");
     if (source_features->descriptor != target_features->descriptor)
-      throw InputError("source and target features come from different descriptors: '" +
-                       source_features->descriptor + "' vs '" + target_features->descriptor + "'");
+      throw InputError("source and target features come from different descriptors: '" + source_features->descriptor +
+                       "' vs '" + target_features->descriptor + "'");
   }
   Correspondences c = do_match(source, target, source_features, target_features, context);
   validate(c, source.num_vertices(), target.num_vertices(), "matcher output");
@@ -98,8 +103,7 @@ std::shared_ptr<const Deformation> Deformer::deform(const Mesh& source, const Me
   return d;
 }
 
-std::vector<std::filesystem::path> Exporter::write(const Deformation& deformation, const Mesh& mesh,
-                                                   Context& context) {
+std::vector<std::filesystem::path> Exporter::write(const Deformation& deformation, const Mesh& mesh, Context& context) {
   require_configured();
   validate(mesh, mesh.name.empty() ? "exported mesh" : mesh.name);
   return do_write(deformation, mesh, context);

@@ -19,8 +19,8 @@ namespace {
 template <class Matrix>
 void check_rows(std::string_view what, const char* attribute, const Matrix& m, Index n) {
   if (m.rows() != 0 && m.rows() != n)
-    fail(what, std::string(attribute) + " has " + std::to_string(m.rows()) + " rows for " + std::to_string(n) +
-                   " vertices");
+    fail(what,
+         std::string(attribute) + " has " + std::to_string(m.rows()) + " rows for " + std::to_string(n) + " vertices");
   for (Index i = 0; i < m.rows(); ++i)
     for (Index j = 0; j < m.cols(); ++j)
       if (!std::isfinite(m(i, j)))

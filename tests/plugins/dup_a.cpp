@@ -22,4 +22,5 @@ class Triangle final : public twosq::Generator {
 
 }  // namespace
 
-TWOSQ_PLUGIN("dup_a", "0.0.1", [](twosq::Registrar& r) { r.add<Triangle>("duplicate_type", "a triangle (from dup_a)"); })
+TWOSQ_PLUGIN("dup_a", "0.0.1",
+             [](twosq::Registrar& r) { r.add<Triangle>("duplicate_type", "a triangle (from dup_a)"); })

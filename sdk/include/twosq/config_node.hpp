@@ -14,12 +14,12 @@ struct ConfigNode {
   enum class Kind { null, scalar, sequence, map };
 
   Kind kind = Kind::null;
-  std::string scalar;                                    ///< raw text of a scalar
-  std::vector<ConfigNode> items;                         ///< sequence elements
+  std::string scalar;                                       ///< raw text of a scalar
+  std::vector<ConfigNode> items;                            ///< sequence elements
   std::vector<std::pair<std::string, ConfigNode>> entries;  ///< map entries, in file order
-  Mark mark;                                             ///< where the value starts
-  Mark key_mark;                                         ///< for a map entry: where its key starts
-  std::string path;                                      ///< e.g. "nodes.match.params.k"
+  Mark mark;                                                ///< where the value starts
+  Mark key_mark;                                            ///< for a map entry: where its key starts
+  std::string path;                                         ///< e.g. "nodes.match.params.k"
 
   bool is_null() const { return kind == Kind::null; }
   bool is_scalar() const { return kind == Kind::scalar; }

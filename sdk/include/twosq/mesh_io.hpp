@@ -19,11 +19,11 @@ const std::vector<std::string>& readable_mesh_extensions();
 Mesh read_mesh(const std::filesystem::path& path);
 
 struct MeshWriteOptions {
-  bool binary = true;       ///< PLY only: binary little-endian (true) or ascii
-  bool normals = true;      ///< write normals when the mesh has them
-  bool colours = true;      ///< write vertex colours when the mesh has them
-  bool uvs = true;          ///< write texture coordinates when the mesh has them
-  int precision = 9;        ///< significant digits for ascii formats
+  bool binary = true;   ///< PLY only: binary little-endian (true) or ascii
+  bool normals = true;  ///< write normals when the mesh has them
+  bool colours = true;  ///< write vertex colours when the mesh has them
+  bool uvs = true;      ///< write texture coordinates when the mesh has them
+  int precision = 9;    ///< significant digits for ascii formats
 };
 
 /// Writes PLY or OBJ (by extension) atomically (temporary file + rename). For OBJ with UVs and a

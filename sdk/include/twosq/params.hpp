@@ -26,7 +26,7 @@ struct ParamSpec {
   std::optional<ParamValue> default_value;  ///< empty: the parameter is required
   std::optional<double> min, max;           ///< numeric bounds (also for each list element)
   bool min_exclusive = false, max_exclusive = false;
-  std::vector<std::string> choices;         ///< for ParamType::choice
+  std::vector<std::string> choices;  ///< for ParamType::choice
   std::string doc;
 
   bool required() const { return !default_value.has_value(); }

@@ -36,10 +36,14 @@ class Registrar {
  private:
   template <class T>
   static constexpr StageKind kind_of() {
-    if constexpr (std::is_base_of_v<Generator, T>) return StageKind::generator;
-    else if constexpr (std::is_base_of_v<Descriptor, T>) return StageKind::descriptor;
-    else if constexpr (std::is_base_of_v<Matcher, T>) return StageKind::matcher;
-    else if constexpr (std::is_base_of_v<Deformer, T>) return StageKind::deformer;
+    if constexpr (std::is_base_of_v<Generator, T>)
+      return StageKind::generator;
+    else if constexpr (std::is_base_of_v<Descriptor, T>)
+      return StageKind::descriptor;
+    else if constexpr (std::is_base_of_v<Matcher, T>)
+      return StageKind::matcher;
+    else if constexpr (std::is_base_of_v<Deformer, T>)
+      return StageKind::deformer;
     else {
       static_assert(std::is_base_of_v<Exporter, T>, "T must derive from a twosq stage interface");
       return StageKind::exporter;
@@ -60,9 +64,8 @@ struct PluginInfo {
 
 /// Exports the plugin entry point. Use once per library, at namespace scope:
 ///   TWOSQ_PLUGIN("my_plugins", "1.0.0", [](twosq::Registrar& r) { r.add<MyDescriptor>("my_desc", "..."); })
-#define TWOSQ_PLUGIN(NAME, VERSION, REGISTER)                                            \
-  namespace {                                                                            \
-  const ::twosq::PluginInfo twosq_plugin_info_ = {TWOSQ_ABI_VERSION, TWOSQ_SDK_VERSION,  \
-                                                  NAME, VERSION, REGISTER};              \
-  }                                                                                      \
+#define TWOSQ_PLUGIN(NAME, VERSION, REGISTER)                                                                     \
+  namespace {                                                                                                     \
+  const ::twosq::PluginInfo twosq_plugin_info_ = {TWOSQ_ABI_VERSION, TWOSQ_SDK_VERSION, NAME, VERSION, REGISTER}; \
+  }                                                                                                               \
   BOOST_DLL_ALIAS(twosq_plugin_info_, twosq_plugin)

@@ -117,8 +117,7 @@ class Deformer : public Stage {
 
  private:
   virtual std::shared_ptr<const Deformation> do_deform(const Mesh& source, const Mesh& target,
-                                                       const Correspondences& correspondences,
-                                                       Context& context) = 0;
+                                                       const Correspondences& correspondences, Context& context) = 0;
 };
 
 class Exporter : public Stage {

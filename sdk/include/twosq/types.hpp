@@ -10,9 +10,9 @@
 namespace twosq {
 
 using Index = Eigen::Index;
-using Points = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;          ///< N×3 positions
+using Points = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;           ///< N×3 positions
 using Triangles = Eigen::Matrix<std::int32_t, Eigen::Dynamic, 3, Eigen::RowMajor>;  ///< M×3 vertex ids
-using UVs = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;             ///< N×2 texture coords
+using UVs = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;              ///< N×2 texture coords
 using FeatureMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 /// An 8-bit image (row-major, top row first, interleaved channels).
@@ -28,11 +28,11 @@ struct Image {
 struct Mesh {
   Points vertices;
   Triangles triangles;
-  Points normals;   ///< unit vertex normals, or empty
-  UVs uvs;          ///< per-vertex texture coordinates, or empty
-  Points colours;   ///< per-vertex RGB in [0,1], or empty
-  Image texture;    ///< base-colour texture addressed by uvs, or empty
-  std::string name; ///< where it came from (file name, node id), for messages
+  Points normals;    ///< unit vertex normals, or empty
+  UVs uvs;           ///< per-vertex texture coordinates, or empty
+  Points colours;    ///< per-vertex RGB in [0,1], or empty
+  Image texture;     ///< base-colour texture addressed by uvs, or empty
+  std::string name;  ///< where it came from (file name, node id), for messages
 
   Index num_vertices() const { return vertices.rows(); }
   Index num_triangles() const { return triangles.rows(); }

@@ -29,7 +29,7 @@ struct Node {
   StageKind kind;
   std::string plugin;
   const RegisteredType* type = nullptr;
-  std::unique_ptr<Stage> stage;            ///< configured
+  std::unique_ptr<Stage> stage;  ///< configured
   std::optional<Params> params;
   std::map<std::string, std::string> inputs;  ///< port -> node id
   Mark mark;
@@ -43,7 +43,7 @@ struct RunSettings {
 struct Graph {
   std::vector<Node> nodes;  ///< in execution (topological) order
   RunSettings settings;
-  ConfigNode config;        ///< the merged config the graph was built from
+  ConfigNode config;  ///< the merged config the graph was built from
   const Node& node(std::string_view id) const;
 };
 

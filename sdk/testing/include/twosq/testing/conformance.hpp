@@ -32,17 +32,21 @@ struct BadParams {
 };
 
 struct ConformanceCase {
-  std::string type;                       ///< registered plugin type name
-  std::string params = "{}";              ///< YAML params under which the stage runs on the fixtures
+  std::string type;           ///< registered plugin type name
+  std::string params = "{}";  ///< YAML params under which the stage runs on the fixtures
   std::vector<BadParams> bad_params = {};
   /// Fixtures (defaults: a 162-vertex icosphere and a stretched, rotated, shifted copy of it).
   std::function<Mesh()> source = [] { return icosphere(2); };
   std::function<Mesh()> target = [] {
-    return transformed(icosphere(2), Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
-                                         Eigen::Vector3d(1.2, 1.0, 0.9).asDiagonal(),
+    return transformed(icosphere(2),
+                       Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+                           Eigen::Vector3d(1.2, 1.0, 0.9).asDiagonal(),
                        Eigen::Vector3d(0.1, 0.0, -0.05));
   };
 };
+
+/// gtest prints a case by its type name (instead of its bytes).
+inline void PrintTo(const ConformanceCase& c, std::ostream* os) { *os << c.type; }
 
 inline std::string conformance_name(const ::testing::TestParamInfo<ConformanceCase>& info) { return info.param.type; }
 
@@ -83,7 +87,9 @@ class StageConformance : public ::testing::TestWithParam<ConformanceCase> {
         append(m.vertices), append(m.triangles), append(m.normals), append(m.uvs), append(m.colours);
         break;
       }
-      case StageKind::descriptor: append(static_cast<Descriptor&>(*stage).describe(source, context).values); break;
+      case StageKind::descriptor:
+        append(static_cast<Descriptor&>(*stage).describe(source, context).values);
+        break;
       case StageKind::matcher: {
         auto& matcher = static_cast<Matcher&>(*stage);
         const Features fs = coordinate_features(source), ft = coordinate_features(target);
@@ -156,11 +162,10 @@ TEST_P(StageConformance, RejectsDegenerateInput) {
   Mesh faceless = good;
   faceless.triangles.resize(0, 3);
   const Features fs = coordinate_features(good);
-  auto rejects = [&](const char* what, auto&& call) {
-    EXPECT_THROW(call(), InputError) << what;
-  };
+  auto rejects = [&](const char* what, auto&& call) { EXPECT_THROW(call(), InputError) << what; };
   switch (stage->kind()) {
-    case StageKind::generator: GTEST_SKIP() << "generators take no input";
+    case StageKind::generator:
+      GTEST_SKIP() << "generators take no input";
     case StageKind::descriptor: {
       auto& d = static_cast<Descriptor&>(*stage);
       rejects("empty mesh", [&] { d.describe(Mesh{}, context); });
@@ -206,7 +211,7 @@ TEST_P(StageConformance, OutputIsFinite) {
 }  // namespace twosq::testing
 
 // (gtest wants an unqualified fixture name, hence the namespace around the instantiation.)
-#define TWOSQ_CONFORMANCE(NAME, ...)                                                          \
-  namespace twosq::testing {                                                                  \
+#define TWOSQ_CONFORMANCE(NAME, ...)                                                                  \
+  namespace twosq::testing {                                                                          \
   INSTANTIATE_TEST_SUITE_P(NAME, StageConformance, ::testing::Values(__VA_ARGS__), conformance_name); \
   }

@@ -26,7 +26,8 @@ std::unique_ptr<Stage> create_stage(const std::string& name, const std::string& 
 template <class S>
 std::unique_ptr<S> create(const std::string& name, const std::string& params_yaml = "{}") {
   std::unique_ptr<Stage> stage = create_stage(name, params_yaml);
-  if (!dynamic_cast<S*>(stage.get())) throw Error("plugin type '" + name + "' is a " + std::string(to_string(stage->kind())));
+  if (!dynamic_cast<S*>(stage.get()))
+    throw Error("plugin type '" + name + "' is a " + std::string(to_string(stage->kind())));
   return std::unique_ptr<S>(static_cast<S*>(stage.release()));
 }
 
