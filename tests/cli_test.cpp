@@ -214,7 +214,7 @@ TEST_F(Cli, OffMeshWithNanCoordinate) {
   const Result r = run_config("nodes:\n" + load_node("load0", "nan.off"));
   EXPECT_EQ(r.code, 2);
   EXPECT_EQ(r.err, "twosq: input error: node 'load0' (generator mesh_file): " + off.string() +
-                       ": malformed OFF file: a value in the data cannot be parsed\n");
+                       ": malformed OFF file: a value cannot be parsed\n");
 }
 
 TEST_F(Cli, PlyMeshWithNanVertex) {

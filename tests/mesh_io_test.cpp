@@ -1,24 +1,24 @@
 // Mesh files: round trips through PLY (binary, ascii) and OBJ, hand-written OBJ/OFF/STL/PLY, generated
 // glTF and GLB files, non-manifold input, and the exact message of every failure read_mesh and
 // write_mesh report.
+#include "twosq/mesh_io.hpp"
+
 #include <gtest/gtest.h>
 #include <stb/stb_image.h>
 #include <stb/stb_image_write.h>
 #include <unistd.h>
 
 #include <array>
-#include <cmath>
 #include <cstdint>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iterator>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "twosq/error.hpp"
-#include "twosq/mesh_io.hpp"
 
 namespace {
 
@@ -74,7 +74,9 @@ std::string base64(const std::string& bytes) {
 std::string png(int width, int height, int channels, const std::vector<std::uint8_t>& pixels) {
   std::string bytes;
   stbi_write_png_to_func(
-      [](void* context, void* data, int size) { static_cast<std::string*>(context)->append(static_cast<const char*>(data), size); },
+      [](void* context, void* data, int size) {
+        static_cast<std::string*>(context)->append(static_cast<const char*>(data), size);
+      },
       &bytes, width, height, channels, pixels.data(), width * channels);
   return bytes;
 }
@@ -83,7 +85,8 @@ std::string png(int width, int height, int channels, const std::vector<std::uint
 /// normals, colours and UVs.
 Mesh octahedron() {
   Mesh mesh;
-  const std::array<std::array<double, 3>, 6> directions = {{{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}}};
+  const std::array<std::array<double, 3>, 6> directions = {
+      {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}}};
   mesh.vertices.resize(6, 3);
   mesh.normals.resize(6, 3);
   mesh.colours.resize(6, 3);
@@ -188,7 +191,9 @@ TEST_F(MeshIoTest, ObjWithTextureWritesMaterialAndPng) {
   unsigned char* pixels = stbi_load((dir_ / "textured_texture.png").c_str(), &width, &height, &channels, 0);
   ASSERT_NE(pixels, nullptr);
   EXPECT_EQ(std::vector<std::uint8_t>(pixels, pixels + 12), mesh.texture.pixels);
-  EXPECT_EQ(width * 100 + height * 10 + channels, 223);
+  EXPECT_EQ(width, 2);
+  EXPECT_EQ(height, 2);
+  EXPECT_EQ(channels, 3);
   stbi_image_free(pixels);
   EXPECT_EQ(twosq::read_mesh(dir_ / "textured.obj").num_triangles(), 8);
   EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 3);  // no temporary files left
@@ -218,9 +223,9 @@ TEST_F(MeshIoTest, ExtensionsAreCaseInsensitive) {
 TEST_F(MeshIoTest, ObjPolygonsAreFanTriangulated) {
   const Mesh mesh = twosq::read_mesh(file("polygons.obj",
                                           "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 1.5 0\nv 0 0 1\n"
-                                          "f 1 2 3 4\n"       // quad: 2 triangles
-                                          "f 1 2 3 5 4\n"     // pentagon: 3
-                                          "f 1 2 6 4\n"));    // quad: 2
+                                          "f 1 2 3 4\n"     // quad: 2 triangles
+                                          "f 1 2 3 5 4\n"   // pentagon: 3
+                                          "f 1 2 6 4\n"));  // quad: 2
   EXPECT_EQ(mesh.num_vertices(), 6);
   ASSERT_EQ(mesh.num_triangles(), 7);
   EXPECT_EQ(mesh.triangles.row(0), (Eigen::RowVector3i(0, 1, 2)));
@@ -230,7 +235,8 @@ TEST_F(MeshIoTest, ObjPolygonsAreFanTriangulated) {
 }
 
 TEST_F(MeshIoTest, ReadsOff) {
-  const Mesh mesh = twosq::read_mesh(file("shape.off", "OFF\n5 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n0 0 1\n4 0 1 2 3\n3 0 1 4\n"));
+  const Mesh mesh =
+      twosq::read_mesh(file("shape.off", "OFF\n5 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n0 0 1\n4 0 1 2 3\n3 0 1 4\n"));
   EXPECT_EQ(mesh.num_vertices(), 5);
   ASSERT_EQ(mesh.num_triangles(), 3);
   EXPECT_EQ(mesh.triangles.row(2), (Eigen::RowVector3i(0, 1, 4)));
@@ -238,11 +244,12 @@ TEST_F(MeshIoTest, ReadsOff) {
 }
 
 TEST_F(MeshIoTest, ReadsAsciiStl) {
-  const Mesh mesh = twosq::read_mesh(file("shape.stl",
-                                          "solid shape\n"
-                                          "facet normal 0 0 1\n outer loop\n  vertex 0 0 0\n  vertex 1 0 0\n  vertex 0 1 0\n endloop\nendfacet\n"
-                                          "facet normal 0 -1 0\n outer loop\n  vertex 0 0 0\n  vertex 1 0 0\n  vertex 0 0 1\n endloop\nendfacet\n"
-                                          "endsolid shape\n"));
+  const Mesh mesh = twosq::read_mesh(
+      file("shape.stl",
+           "solid shape\n"
+           "facet normal 0 0 1\n outer loop\n  vertex 0 0 0\n  vertex 1 0 0\n  vertex 0 1 0\n endloop\nendfacet\n"
+           "facet normal 0 -1 0\n outer loop\n  vertex 0 0 0\n  vertex 1 0 0\n  vertex 0 0 1\n endloop\nendfacet\n"
+           "endsolid shape\n"));
   EXPECT_EQ(mesh.num_vertices(), 4);  // OpenMesh merges corners at the same position
   EXPECT_EQ(mesh.num_triangles(), 2);
 }
@@ -260,7 +267,8 @@ std::string binary_stl(const std::vector<std::array<float, 9>>& triangles) {
 }
 
 TEST_F(MeshIoTest, ReadsBinaryStl) {
-  const Mesh mesh = twosq::read_mesh(file("shape.stl", binary_stl({{0, 0, 0, 1, 0, 0, 0, 1, 0}, {0, 0, 0, 1, 0, 0, 0, 0, 2.5f}})));
+  const Mesh mesh =
+      twosq::read_mesh(file("shape.stl", binary_stl({{0, 0, 0, 1, 0, 0, 0, 1, 0}, {0, 0, 0, 1, 0, 0, 0, 0, 2.5f}})));
   EXPECT_EQ(mesh.num_vertices(), 4);
   EXPECT_EQ(mesh.num_triangles(), 2);
   EXPECT_EQ(mesh.vertices.colwise().maxCoeff(), (Eigen::RowVector3d(1, 1, 2.5)));
@@ -282,15 +290,15 @@ TEST_F(MeshIoTest, ReadsPlyWithUcharColours) {
 }
 
 TEST_F(MeshIoTest, NonManifoldFacesAreKept) {
-  const Mesh expected_faces = twosq::read_mesh(file("fin.obj", non_manifold_obj));
-  ASSERT_EQ(expected_faces.num_triangles(), 3);
-  EXPECT_EQ(expected_faces.num_vertices(), 5);
-  EXPECT_EQ(expected_faces.triangles.row(2), (Eigen::RowVector3i(0, 1, 4)));
+  const Mesh fin = twosq::read_mesh(file("fin.obj", non_manifold_obj));
+  ASSERT_EQ(fin.num_triangles(), 3);
+  EXPECT_EQ(fin.num_vertices(), 5);
+  EXPECT_EQ(fin.triangles.row(2), (Eigen::RowVector3i(0, 1, 4)));
   for (const bool binary : {true, false}) {
-    twosq::write_mesh(dir_ / "fin.ply", expected_faces, {.binary = binary});
+    twosq::write_mesh(dir_ / "fin.ply", fin, {.binary = binary});
     const Mesh read = twosq::read_mesh(dir_ / "fin.ply");
-    EXPECT_EQ(read.triangles, expected_faces.triangles);
-    EXPECT_EQ(read.vertices, expected_faces.vertices);
+    EXPECT_EQ(read.triangles, fin.triangles);
+    EXPECT_EQ(read.vertices, fin.vertices);
   }
 }
 
@@ -318,7 +326,8 @@ const std::string triangle_views =
 
 /// The triangle under a node translated by (10, 0, 0) whose child rotates it by 90° about z; `material`
 /// goes into the primitive, `extra` (ending with a comma) into the top level.
-std::string transformed_triangle(const std::string& buffers, const std::string& material = "", const std::string& extra = "") {
+std::string transformed_triangle(const std::string& buffers, const std::string& material = "",
+                                 const std::string& extra = "") {
   return R"({"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
              "nodes": [{"translation": [10, 0, 0], "children": [1]},
                        {"mesh": 0, "rotation": [0, 0, 0.7071067811865476, 0.7071067811865476]}],
@@ -360,7 +369,8 @@ void expect_transformed_triangle(const Mesh& mesh) {
 TEST_F(MeshIoTest, GltfAppliesNodeTransformsAndReadsTheBaseColourTexture) {
   const std::vector<std::uint8_t> pixels = {255, 0, 0, 0, 0, 255};
   const std::string texture = R"("materials": [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}],
-      "textures": [{"source": 0}], "images": [{"uri": "data:image/png;base64,)" + base64(png(2, 1, 3, pixels)) + R"("}],)";
+      "textures": [{"source": 0}], "images": [{"uri": "data:image/png;base64,)" +
+                              base64(png(2, 1, 3, pixels)) + R"("}],)";
   const Mesh mesh = twosq::read_mesh(
       file("triangle.gltf", transformed_triangle(embedded_buffer(triangle_buffer()), R"(, "material": 0)", texture)));
   expect_transformed_triangle(mesh);
@@ -425,7 +435,8 @@ TEST_F(MeshIoTest, UnknownExtension) {
 
 TEST_F(MeshIoTest, NoExtension) {
   const fs::path path = file("mesh", "v 0 0 0\n");
-  EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }), path.string() + ": no mesh extension (accepted: obj, ply, off, stl, gltf, glb)");
+  EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }),
+            path.string() + ": no mesh extension (accepted: obj, ply, off, stl, gltf, glb)");
 }
 
 TEST_F(MeshIoTest, UnparsablePly) {
@@ -442,8 +453,9 @@ TEST_F(MeshIoTest, UnparsableOff) {
 TEST_F(MeshIoTest, UnparsableGltf) {
   const fs::path path = file("garbage.gltf", "this is not a mesh\n");
   EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }),
-            path.string() + ": not a valid glTF file (tinygltf: [json.exception.parse_error.101] parse error at line 1, "
-                            "column 2: syntax error while parsing value - invalid literal; last read: 'th')");
+            path.string() +
+                ": not a valid glTF file (tinygltf: [json.exception.parse_error.101] parse error at line 1, "
+                "column 2: syntax error while parsing value - invalid literal; last read: 'th')");
 }
 
 TEST_F(MeshIoTest, TruncatedGlb) {
@@ -453,42 +465,64 @@ TEST_F(MeshIoTest, TruncatedGlb) {
             path.string() + ": not a valid GLB file (tinygltf: Invalid glTF binary.)");
 }
 
-TEST_F(MeshIoTest, BinaryPlyCutInHalf) {
+TEST_F(MeshIoTest, BinaryPlyDataCutInHalf) {
   twosq::write_mesh(dir_ / "whole.ply", octahedron());
   const std::string bytes = read_file(dir_ / "whole.ply");
-  const fs::path path = file("half.ply", bytes.substr(0, bytes.size() / 2));
+  const std::size_t data = bytes.find("end_header\n") + 11;
+  const fs::path path = file("half.ply", bytes.substr(0, data + (bytes.size() - data) / 2));
+  EXPECT_EQ(
+      input_error([&] { twosq::read_mesh(path); }),
+      path.string() + ": truncated PLY file: the data ends before the 6 vertices and 8 faces its header announces");
+}
+
+TEST_F(MeshIoTest, PlyCutInItsHeader) {
+  // OpenMesh's header parser alone would loop forever here.
+  twosq::write_mesh(dir_ / "whole.ply", octahedron());
+  const std::string bytes = read_file(dir_ / "whole.ply");
+  const fs::path path = file("cut.ply", bytes.substr(0, bytes.find("end_header") - 20));
   EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }),
-            path.string() + ": truncated PLY file: the data ends before the 6 vertices and 8 faces its header announces");
+            path.string() + ": truncated PLY file: it ends inside its header");
+}
+
+TEST_F(MeshIoTest, PlyPropertyBeforeAnyElement) {
+  const fs::path path = file("bad.ply", "ply\nformat ascii 1.0\nproperty float x\nelement vertex 1\nend_header\n0\n");
+  EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }),
+            path.string() + ": malformed PLY file: a property comes before any element");
 }
 
 TEST_F(MeshIoTest, AsciiPlyCutInTheLastFace) {
   twosq::write_mesh(dir_ / "whole.ply", octahedron(), {.binary = false});
   const std::string text = read_file(dir_ / "whole.ply");
   const fs::path path = file("cut.ply", text.substr(0, text.size() - 3));  // "3 0 3 5\n" → "3 0 3"
-  EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }),
-            path.string() + ": truncated PLY file: the data ends before the 6 vertices and 8 faces its header announces");
+  EXPECT_EQ(
+      input_error([&] { twosq::read_mesh(path); }),
+      path.string() + ": truncated PLY file: the data ends before the 6 vertices and 8 faces its header announces");
 }
 
 TEST_F(MeshIoTest, MalformedPlyValue) {
-  const fs::path path = file("bad.ply",
-                             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-                             "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
-                             "0 0 0\n1 zero 0\n0 1 0\n3 0 1 2\n");
-  EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }), path.string() + ": malformed PLY file: a value in the data cannot be parsed");
+  const fs::path path =
+      file("bad.ply",
+           "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+           "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+           "0 0 0\n1 zero 0\n0 1 0\n3 0 1 2\n");
+  EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }),
+            path.string() + ": malformed PLY file: a value cannot be parsed");
 }
 
 TEST_F(MeshIoTest, TruncatedOff) {
   // OpenMesh's OFF reader would go on past the end for as many faces as the header announces.
   const fs::path path = file("cut.off", "OFF\n4 4000000000 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n");
   EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }),
-            path.string() + ": truncated OFF file: the data ends before the 4 vertices and 4000000000 faces its header announces");
+            path.string() +
+                ": truncated OFF file: the data ends before the 4 vertices and 4000000000 faces its header announces");
 }
 
 TEST_F(MeshIoTest, TruncatedBinaryStl) {
   const std::string bytes = binary_stl({{0, 0, 0, 1, 0, 0, 0, 1, 0}, {0, 0, 0, 1, 0, 0, 0, 0, 1}});
   const fs::path path = file("cut.stl", bytes.substr(0, 150));
-  EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }),
-            path.string() + ": truncated STL file: its header announces 2 triangles (184 bytes), but the file has 150 bytes");
+  EXPECT_EQ(
+      input_error([&] { twosq::read_mesh(path); }),
+      path.string() + ": truncated STL file: its header announces 2 triangles (184 bytes), but the file has 150 bytes");
 }
 
 TEST_F(MeshIoTest, NoVertices) {
@@ -502,18 +536,20 @@ TEST_F(MeshIoTest, NoFaces) {
 }
 
 TEST_F(MeshIoTest, GltfWithOnlyPointPrimitivesHasNoVertices) {
-  const std::string json = R"({"asset": {"version": "2.0"}, "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "mode": 0}]}],
+  const std::string json =
+      R"({"asset": {"version": "2.0"}, "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "mode": 0}]}],
       "bufferViews": [{"buffer": 0, "byteLength": 36}], "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"}],)" +
-                           embedded_buffer(std::string(36, '\0')) + "}";
+      embedded_buffer(std::string(36, '\0')) + "}";
   const fs::path path = file("points.gltf", json);
   EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }), path.string() + ": contains no vertices");
 }
 
 TEST_F(MeshIoTest, PlyFaceIndexOutOfRange) {
-  const fs::path path = file("bad.ply",
-                             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-                             "element face 2\nproperty list uchar int vertex_indices\nend_header\n"
-                             "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 3\n");
+  const fs::path path =
+      file("bad.ply",
+           "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+           "element face 2\nproperty list uchar int vertex_indices\nend_header\n"
+           "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 3\n");
   EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }),
             path.string() + ": face 1 refers to vertex 3 (counting from 0), but the file has 3 vertices");
 }
@@ -527,15 +563,17 @@ TEST_F(MeshIoTest, ObjFaceIndexOutOfRange) {
 TEST_F(MeshIoTest, GltfFaceIndexOutOfRange) {
   const fs::path path = file("bad.gltf", transformed_triangle(embedded_buffer(triangle_buffer({0, 1, 7}))));
   EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }),
-            path.string() + ": mesh 0 primitive 0: face 0 refers to vertex 7 (counting from 0), but the primitive has 3 vertices");
+            path.string() +
+                ": mesh 0 primitive 0: face 0 refers to vertex 7 (counting from 0), but the primitive has 3 vertices");
 }
 
 TEST_F(MeshIoTest, GltfAccessorPastTheEndOfItsBuffer) {
   std::string json = transformed_triangle(embedded_buffer(triangle_buffer()));
   json.replace(json.find(R"("count": 3, "type": "VEC3")"), 9, R"("count": 4)");
   const fs::path path = file("bad.gltf", json);
-  EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }),
-            path.string() + ": invalid glTF: mesh 0 primitive 0 POSITION (accessor 0) reads past the end of its buffer");
+  EXPECT_EQ(
+      input_error([&] { twosq::read_mesh(path); }),
+      path.string() + ": invalid glTF: mesh 0 primitive 0 POSITION (accessor 0) reads past the end of its buffer");
 }
 
 // ---- write errors ------------------------------------------------------------------------------------
@@ -559,14 +597,16 @@ TEST_F(MeshIoTest, WriteAttributeOfTheWrongSize) {
   Mesh mesh = octahedron();
   mesh.normals.conservativeResize(2, 3);
   const fs::path path = dir_ / "mesh.obj";
-  EXPECT_EQ(input_error([&] { twosq::write_mesh(path, mesh); }), path.string() + ": cannot write: 2 normals for 6 vertices");
+  EXPECT_EQ(input_error([&] { twosq::write_mesh(path, mesh); }),
+            path.string() + ": cannot write: 2 normals for 6 vertices");
 }
 
 TEST_F(MeshIoTest, WriteInconsistentTexture) {
   Mesh mesh = octahedron();
   mesh.texture = {2, 2, 3, {1, 2, 3, 4, 5}};
   const fs::path path = dir_ / "mesh.obj";
-  EXPECT_EQ(input_error([&] { twosq::write_mesh(path, mesh); }), path.string() + ": cannot write: the texture is 2x2x3 but holds 5 bytes");
+  EXPECT_EQ(input_error([&] { twosq::write_mesh(path, mesh); }),
+            path.string() + ": cannot write: the texture is 2x2x3 but holds 5 bytes");
   EXPECT_TRUE(fs::is_empty(dir_));
 }
 

@@ -251,3 +251,20 @@ TWOSQ_CONFORMANCE(LinearInterpolation,
                       .type = "linear_interpolation",
                       .bad_params = {
                           {"{neighbours: 0}", "neighbours = 0 violates the constraint 1 <= neighbours <= 64"}}});
+
+TEST(ObjSequence, CarriesUVsAndTextureThrough) {
+  auto exporter = create<Exporter>("obj_sequence", "{frames: 2, normals: false}");
+  const fs::path dir = fixture_dir() / "obj_textured";
+  fs::create_directories(dir);
+  BasicContext context(dir);
+  Mesh m = twosq::testing::icosphere(0);
+  m.uvs = UVs::Random(m.num_vertices(), 2).cwiseAbs();
+  m.texture = Image{2, 2, 3, {255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 255, 255}};
+  exporter->write(*twosq::testing::affine_deformation(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 1, 0)), m,
+                  context);
+  const Mesh back = read_mesh(dir / "frame_0001.obj");
+  ASSERT_TRUE(back.has_uvs());
+  EXPECT_TRUE(back.uvs.isApprox(m.uvs, 1e-6));  // the texture coordinates move with the surface unchanged
+  EXPECT_TRUE(fs::exists(dir / "frame_0001.mtl"));
+  EXPECT_TRUE(fs::exists(dir / "frame_0001_texture.png"));
+}

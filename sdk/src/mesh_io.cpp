@@ -6,17 +6,18 @@
 // Precision: OpenMesh's readers parse every coordinate into a float (Vec3f), whatever the file holds, so
 // meshes read from OBJ/PLY/OFF/STL carry float32 positions, normals and UVs. PLY is accordingly written
 // with float32 properties (binary) or `precision` significant digits of those floats (ascii); colours go
-// through PLY as uchar, i.e. they round-trip to the nearest 1/255.
+// through PLY as uchar, i.e. they round-trip to the nearest 1/255. MeshWriteOptions::precision is clamped
+// to 1…17 significant digits.
 #include "twosq/mesh_io.hpp"
 
-#include <OpenMesh/Core/IO/IOManager.hh>
-#include <OpenMesh/Core/IO/reader/OFFReader.hh>
-#include <OpenMesh/Core/IO/reader/PLYReader.hh>
-#include <OpenMesh/Core/System/omstream.hh>
 #include <stb/stb_image_write.h>
 #include <tiny_gltf.h>
 
 #include <Eigen/Geometry>
+#include <OpenMesh/Core/IO/IOManager.hh>
+#include <OpenMesh/Core/IO/reader/OFFReader.hh>
+#include <OpenMesh/Core/IO/reader/PLYReader.hh>
+#include <OpenMesh/Core/System/omstream.hh>
 #include <algorithm>
 #include <array>
 #include <cctype>
@@ -26,7 +27,6 @@
 #include <cstring>
 #include <fstream>
 #include <iomanip>
-#include <iostream>
 #include <limits>
 #include <mutex>
 #include <optional>
@@ -85,15 +85,17 @@ std::string one_line(const std::string& text) {
 [[noreturn]] void fail_extension(const fs::path& path, const std::string& purpose,
                                  const std::vector<std::string>& accepted) {
   const std::string extension = path.extension().string();
-  fail(path, (extension.empty() ? std::string("no mesh extension") : "unsupported mesh extension \"" + extension + "\"") +
-                 purpose + " (accepted: " + join(accepted, ", ") + ")");
+  fail(path,
+       (extension.empty() ? std::string("no mesh extension") : "unsupported mesh extension \"" + extension + "\"") +
+           purpose + " (accepted: " + join(accepted, ", ") + ")");
 }
 
 /// The format's usual spelling for messages: "PLY", "glTF", ...
 std::string format_name(const std::string& extension) {
   if (extension == "gltf") return "glTF";
   std::string name = extension;
-  std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return static_cast<char>(std::toupper(c)); });
+  std::transform(name.begin(), name.end(), name.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::toupper(c)); });
   return name;
 }
 
@@ -113,41 +115,39 @@ Mesh finish(const fs::path& path, Mesh mesh) {
 // ---- OpenMesh: reading --------------------------------------------------------------------------------
 
 /// Serialises OpenMesh I/O (IOManager's reader and writer singletons keep per-call state) and, while it
-/// lives, takes OpenMesh's log streams off the console: omerr() goes into a buffer that error messages
-/// quote, omlog() and omout() go nowhere. The console connections are restored on destruction.
+/// lives, takes OpenMesh's log streams off the console: omerr() writes into a buffer that error messages
+/// quote (its stream buffer is swapped; connecting and disconnecting targets instead would leak, as
+/// OpenMesh's multiplexer never deletes a disconnected target), omlog() and omout() are disabled.
 class OpenMeshSession {
  public:
-  OpenMeshSession() : lock_(mutex()) {
-    for (std::size_t s = 0; s < streams_.size(); ++s)
-      for (std::size_t c = 0; c < consoles_.size(); ++c) connected_[s][c] = streams_[s]->disconnect(*consoles_[c]);
-    omerr().connect(messages_);
+  OpenMeshSession() : lock_(mutex()), console_(omerr().rdbuf(messages_.rdbuf())) {
+    for (std::size_t s = 0; s < quiet_.size(); ++s) {
+      enabled_[s] = quiet_[s]->is_enabled();
+      quiet_[s]->disable();
+    }
   }
   ~OpenMeshSession() {
-    omerr().flush();
-    omerr().disconnect(messages_);
-    for (std::size_t s = 0; s < streams_.size(); ++s)
-      for (std::size_t c = 0; c < consoles_.size(); ++c)
-        if (connected_[s][c]) streams_[s]->connect(*consoles_[c]);
+    omerr().rdbuf(console_);
+    for (std::size_t s = 0; s < quiet_.size(); ++s)
+      if (enabled_[s]) quiet_[s]->enable();
   }
   OpenMeshSession(const OpenMeshSession&) = delete;
   OpenMeshSession& operator=(const OpenMeshSession&) = delete;
 
   /// What OpenMesh reported on omerr() so far, as one line.
-  std::string messages() {
-    omerr().flush();
-    return one_line(messages_.str());
-  }
+  std::string messages() const { return one_line(messages_.str()); }
 
  private:
   static std::mutex& mutex() {
     static std::mutex instance;
     return instance;
   }
+
   std::lock_guard<std::mutex> lock_;
-  const std::array<OpenMesh::mostream*, 3> streams_{&omerr(), &omlog(), &omout()};
-  const std::array<std::ostream*, 3> consoles_{&std::cerr, &std::clog, &std::cout};
-  std::array<std::array<bool, 3>, 3> connected_{};
-  std::ostringstream messages_;
+  std::ostringstream messages_;  // before console_: the constructor hands its buffer to omerr()
+  std::streambuf* const console_;
+  const std::array<OpenMesh::mostream*, 2> quiet_{&omlog(), &omout()};
+  std::array<bool, 2> enabled_{};
 };
 
 /// A per-vertex attribute as a reader fills it: values plus which vertices received one.
@@ -169,20 +169,11 @@ struct VertexAttribute {
   bool complete() const { return given_count == values.size(); }
 };
 
-/// Thrown by SoupImporter to stop a reader that goes on delivering values it could not read.
-struct StreamFailed {};
-
 /// Collects what an OpenMesh reader delivers as a raw soup: vertices with their normals, UVs and colours,
 /// and polygons fan-triangulated into triangles, each kept as given (duplicates and non-manifold
 /// configurations included). Face, edge, halfedge and status data have no place in a Mesh and are ignored.
-///
-/// Given the stream the reader parses, it throws StreamFailed as soon as a vertex or face arrives after a
-/// read failed: the PLY and OFF readers do not check their reads, they go on with default values up to
-/// the counts their header announced (the OFF reader even past the end of the file, for any count).
 class SoupImporter final : public omio::BaseImporter {
  public:
-  explicit SoupImporter(const std::istream* stream) : stream_(stream) {}
-
   std::vector<std::array<double, 3>> points;
   VertexAttribute<3> normals, colours;
   VertexAttribute<2> uvs;
@@ -199,7 +190,6 @@ class SoupImporter final : public omio::BaseImporter {
 
   VertexHandle add_vertex(const OpenMesh::Vec3f& point) override { return add_vertex(OpenMesh::Vec3d(point)); }
   VertexHandle add_vertex(const OpenMesh::Vec3d& point) override {
-    check_stream();
     points.push_back({point[0], point[1], point[2]});
     normals.add_vertex();
     colours.add_vertex();
@@ -208,12 +198,10 @@ class SoupImporter final : public omio::BaseImporter {
   }
   VertexHandle add_vertex() override { return add_vertex(OpenMesh::Vec3d(0, 0, 0)); }
   void set_point(VertexHandle vertex, const OpenMesh::Vec3f& point) override {
-    check_stream();
     if (valid(vertex)) points[vertex.idx()] = {point[0], point[1], point[2]};
   }
 
   FaceHandle add_face(const VHandles& vertices) override {
-    check_stream();
     const std::size_t face = polygons++;
     for (const auto vertex : vertices)
       if (!valid(vertex)) {
@@ -226,7 +214,9 @@ class SoupImporter final : public omio::BaseImporter {
     return FaceHandle(static_cast<int>(face));
   }
 
-  void set_normal(VertexHandle vertex, const OpenMesh::Vec3f& normal) override { set_normal(vertex, OpenMesh::Vec3d(normal)); }
+  void set_normal(VertexHandle vertex, const OpenMesh::Vec3f& normal) override {
+    set_normal(vertex, OpenMesh::Vec3d(normal));
+  }
   void set_normal(VertexHandle vertex, const OpenMesh::Vec3d& normal) override {
     if (valid(vertex)) normals.set(vertex.idx(), {normal[0], normal[1], normal[2]});
   }
@@ -285,13 +275,9 @@ class SoupImporter final : public omio::BaseImporter {
   void add_texture_information(int, std::string) override {}
 
  private:
-  void check_stream() const {
-    if (stream_ && stream_->fail()) throw StreamFailed{};
-  }
   bool valid(VertexHandle vertex) const {
     return vertex.idx() >= 0 && static_cast<std::size_t>(vertex.idx()) < points.size();
   }
-  const std::istream* stream_;
 };
 
 template <int D, typename Matrix>
@@ -321,43 +307,69 @@ void check_binary_stl_size(const fs::path& path, std::istream& in) {
                    std::to_string(expected) + " bytes), but the file has " + std::to_string(size) + " bytes");
 }
 
-/// Reads OBJ, PLY, OFF or STL. PLY and OFF are parsed from a stream we own, which SoupImporter watches: a
-/// short or malformed file is recognised from the stream's state and from the element counts the header
-/// announced. (OFF's stream reader relies on a header check by file name first.) OBJ and STL are read by
-/// file name through IOManager: the OBJ reader looks for material files next to the file, and the STL
-/// reader tells binary from ascii by the file's size.
+/// OpenMesh's PLY header parser indexes the last element for each property line: one before any element
+/// line would make it write out of bounds.
+void check_ply_properties_follow_an_element(const fs::path& path, std::istream& in) {
+  bool element_seen = false;
+  for (std::string line, keyword; std::getline(in, line);) {
+    std::istringstream words(line);
+    if (!(words >> keyword)) continue;
+    if (keyword == "end_header") break;
+    if (keyword == "element") element_seen = true;
+    if (keyword == "property" && !element_seen) fail(path, "malformed PLY file: a property comes before any element");
+  }
+  in.clear();
+  in.seekg(0);
+}
+
+/// Reads OBJ, PLY, OFF or STL. PLY and OFF are parsed from a stream we own that throws on a failed read:
+/// their readers do not check their reads and would go on with default values, for as many elements as
+/// the header announces (the OFF reader even past the end of the file, the PLY header parser forever
+/// when its end is missing). So a short or malformed file stops at the first value that cannot be read,
+/// and is also recognised from the element counts the header announced. OFF's stream reader relies on a
+/// header check by file name first. OBJ and STL are read by file name through IOManager: the OBJ reader
+/// looks for material files next to the file, and the STL reader tells binary from ascii by file size.
 Mesh read_openmesh(const fs::path& path, const std::string& extension) {
   std::ifstream in(path, std::ios::binary);
   if (!in) fail(path, "cannot open the file (" + std::string(std::strerror(errno)) + ")");
   const std::string format = format_name(extension);
   if (extension == "stl") check_binary_stl_size(path, in);
+  if (extension == "ply") check_ply_properties_follow_an_element(path, in);
 
   const bool from_stream = extension == "ply" || extension == "off";
-  SoupImporter soup(from_stream ? &in : nullptr);
+  SoupImporter soup;
   omio::Options options = omio::Options::VertexNormal | omio::Options::VertexColor | omio::Options::VertexTexCoord;
-  bool ok = false, stream_failed = false;
+  bool ok = false, read_failed = false;
   std::string messages;
   {
     OpenMeshSession session;
     try {
+      if (from_stream) in.exceptions(std::ios::failbit | std::ios::badbit);
       if (extension == "ply")
         ok = omio::PLYReader().read(in, soup, options);
       else if (extension == "off")
         ok = omio::OFFReader().can_u_read(path.string()) && omio::OFFReader().read(in, soup, options);
       else
         ok = omio::IOManager().read(path.string(), soup, options);
-    } catch (const StreamFailed&) {
-      stream_failed = true;
+    } catch (const std::ios_base::failure&) {
+      read_failed = true;
     }
     messages = session.messages();
   }
 
-  const bool short_counts = (soup.announced_vertices && soup.points.size() < *soup.announced_vertices) ||
-                            (soup.announced_faces && soup.polygons < *soup.announced_faces);
-  if (stream_failed ? in.eof() : short_counts)
-    fail(path, "truncated " + format + " file: the data ends before the " + std::to_string(soup.announced_vertices.value_or(0)) +
-                   " vertices and " + std::to_string(soup.announced_faces.value_or(0)) + " faces its header announces");
-  if (stream_failed) fail(path, "malformed " + format + " file: a value in the data cannot be parsed");
+  // Only the PLY and OFF readers announce (through reserve()) what their header promises.
+  const bool announced = from_stream && soup.announced_vertices && soup.announced_faces;
+  const bool complete =
+      announced && soup.points.size() >= *soup.announced_vertices && soup.polygons >= *soup.announced_faces;
+  if (read_failed && complete) {
+    ok = true;  // only optional data after the last face was missing (e.g. a colour-less last line)
+  } else if (read_failed && !in.eof()) {
+    fail(path, "malformed " + format + " file: a value cannot be parsed");
+  } else if (read_failed || (announced && !complete)) {
+    if (!announced) fail(path, "truncated " + format + " file: it ends inside its header");
+    fail(path, "truncated " + format + " file: the data ends before the " + std::to_string(*soup.announced_vertices) +
+                   " vertices and " + std::to_string(*soup.announced_faces) + " faces its header announces");
+  }
   if (!ok) fail(path, "not a valid " + format + " file" + (messages.empty() ? "" : " (OpenMesh: " + messages + ")"));
   if (soup.bad_face)
     fail(path, face_error(static_cast<Index>(soup.bad_face->face), soup.bad_face->vertex,
@@ -400,10 +412,14 @@ double component_value(const unsigned char* data, int component_type, bool norma
       const double v = load(std::uint16_t{});
       return normalized ? v / 65535.0 : v;
     }
-    case TINYGLTF_COMPONENT_TYPE_INT: return load(std::int32_t{});
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: return load(std::uint32_t{});
-    case TINYGLTF_COMPONENT_TYPE_FLOAT: return load(float{});
-    default: return load(double{});  // TINYGLTF_COMPONENT_TYPE_DOUBLE; others are rejected before
+    case TINYGLTF_COMPONENT_TYPE_INT:
+      return load(std::int32_t{});
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
+      return load(std::uint32_t{});
+    case TINYGLTF_COMPONENT_TYPE_FLOAT:
+      return load(float{});
+    default:
+      return load(double{});  // TINYGLTF_COMPONENT_TYPE_DOUBLE; others are rejected before
   }
 }
 
@@ -414,7 +430,8 @@ Eigen::Matrix4d local_transform(const tinygltf::Node& node) {
   if (node.translation.size() == 3)
     transform.translate(Eigen::Vector3d(node.translation[0], node.translation[1], node.translation[2]));
   if (node.rotation.size() == 4)  // glTF stores x, y, z, w
-    transform.rotate(Eigen::Quaterniond(node.rotation[3], node.rotation[0], node.rotation[1], node.rotation[2]).normalized());
+    transform.rotate(
+        Eigen::Quaterniond(node.rotation[3], node.rotation[0], node.rotation[1], node.rotation[2]).normalized());
   if (node.scale.size() == 3) transform.scale(Eigen::Vector3d(node.scale[0], node.scale[1], node.scale[2]));
   return transform.matrix();
 }
@@ -430,7 +447,8 @@ class GltfReader {
       for (std::size_t m = 0; m < model_.meshes.size(); ++m) add_mesh(static_cast<int>(m), Eigen::Matrix4d::Identity());
     } else {
       const int scene = model_.defaultScene >= 0 ? model_.defaultScene : 0;
-      if (static_cast<std::size_t>(scene) >= model_.scenes.size()) invalid("scene " + std::to_string(scene) + " does not exist");
+      if (static_cast<std::size_t>(scene) >= model_.scenes.size())
+        invalid("scene " + std::to_string(scene) + " does not exist");
       for (const int node : model_.scenes[scene].nodes) visit(node, Eigen::Matrix4d::Identity(), 0);
     }
     Mesh mesh;
@@ -449,7 +467,8 @@ class GltfReader {
 
   template <typename T>
   const T& element(const std::vector<T>& items, int index, const std::string& kind) const {
-    if (index < 0 || static_cast<std::size_t>(index) >= items.size()) invalid(kind + " " + std::to_string(index) + " does not exist");
+    if (index < 0 || static_cast<std::size_t>(index) >= items.size())
+      invalid(kind + " " + std::to_string(index) + " does not exist");
     return items[static_cast<std::size_t>(index)];
   }
 
@@ -467,35 +486,42 @@ class GltfReader {
       add_primitive("mesh " + std::to_string(index) + " primitive " + std::to_string(p), mesh.primitives[p], world);
   }
 
-  /// The accessor's elements as count × components doubles, checked against its buffer's bounds.
-  std::vector<double> read_accessor(int index, int type, const std::string& what) const {
+  /// The accessor's elements as count × components doubles, checked against its buffer view's bounds.
+  std::vector<double> read_accessor(int index, int type, const std::string& what, bool integers = false) const {
     const auto& accessor = element(model_.accessors, index, "accessor");
     const std::string name = what + " (accessor " + std::to_string(index) + ")";
     if (accessor.type != type) invalid(name + " has the wrong element type");
     if (accessor.sparse.isSparse) invalid(name + " is sparse, which is not supported");
     const int component_size = tinygltf::GetComponentSizeInBytes(static_cast<std::uint32_t>(accessor.componentType));
     if (component_size <= 0) invalid(name + " has an unknown component type");
-    const auto components = static_cast<std::size_t>(tinygltf::GetNumComponentsInType(static_cast<std::uint32_t>(type)));
-    std::vector<double> values(accessor.count * components, 0.0);
-    if (accessor.bufferView < 0 || accessor.count == 0) return values;  // no buffer view: all zeros (spec)
+    if (integers && (accessor.componentType == TINYGLTF_COMPONENT_TYPE_FLOAT ||
+                     accessor.componentType == TINYGLTF_COMPONENT_TYPE_DOUBLE))
+      invalid(name + " does not hold integers");
+    if (accessor.count > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
+      invalid(name + " has too many elements");
+    const auto components =
+        static_cast<std::size_t>(tinygltf::GetNumComponentsInType(static_cast<std::uint32_t>(type)));
+    if (accessor.bufferView < 0 || accessor.count == 0)
+      return std::vector<double>(accessor.count * components, 0.0);  // no buffer view: all zeros (spec)
 
     const auto& view = element(model_.bufferViews, accessor.bufferView, "buffer view");
     const auto& buffer = element(model_.buffers, view.buffer, "buffer");
     const int stride = accessor.ByteStride(view);
     if (stride <= 0) invalid(name + " has an invalid byte stride");
     const std::size_t element_size = components * static_cast<std::size_t>(component_size);
-    const std::size_t begin = view.byteOffset + accessor.byteOffset;
-    const std::size_t view_end = view.byteOffset + view.byteLength;
-    // Last element's end, computed so that a huge count cannot overflow.
-    if (view_end > buffer.data.size() || view_end < begin + element_size ||
-        accessor.count - 1 > (view_end - begin - element_size) / static_cast<std::size_t>(stride))
+    // The view within the buffer, then the first and the last element within the view (no overflow).
+    if (view.byteOffset > buffer.data.size() || view.byteLength > buffer.data.size() - view.byteOffset ||
+        accessor.byteOffset > view.byteLength || element_size > view.byteLength - accessor.byteOffset ||
+        accessor.count - 1 > (view.byteLength - accessor.byteOffset - element_size) / static_cast<std::size_t>(stride))
       invalid(name + " reads past the end of its buffer");
 
+    std::vector<double> values(accessor.count * components);
+    const unsigned char* first = buffer.data.data() + view.byteOffset + accessor.byteOffset;
     for (std::size_t i = 0; i < accessor.count; ++i)
       for (std::size_t c = 0; c < components; ++c)
-        values[i * components + c] = component_value(
-            buffer.data.data() + begin + i * static_cast<std::size_t>(stride) + c * static_cast<std::size_t>(component_size),
-            accessor.componentType, accessor.normalized);
+        values[i * components + c] =
+            component_value(first + i * static_cast<std::size_t>(stride) + c * static_cast<std::size_t>(component_size),
+                            accessor.componentType, accessor.normalized);
     return values;
   }
 
@@ -511,31 +537,38 @@ class GltfReader {
     const std::size_t count = positions->size() / 3;
     const auto normals = attribute("NORMAL", TINYGLTF_TYPE_VEC3);
     const auto uvs = attribute("TEXCOORD_0", TINYGLTF_TYPE_VEC2);
-    if (normals && normals->size() != 3 * count) invalid(name + " has a NORMAL count different from its POSITION count");
+    if (normals && normals->size() != 3 * count)
+      invalid(name + " has a NORMAL count different from its POSITION count");
     if (uvs && uvs->size() != 2 * count) invalid(name + " has a TEXCOORD_0 count different from its POSITION count");
 
     std::vector<double> indices;
     if (primitive.indices >= 0) {
-      indices = read_accessor(primitive.indices, TINYGLTF_TYPE_SCALAR, name + " indices");
+      indices = read_accessor(primitive.indices, TINYGLTF_TYPE_SCALAR, name + " indices", true);
     } else {
       indices.resize(count);
       for (std::size_t i = 0; i < count; ++i) indices[i] = static_cast<double>(i);
     }
-    if (indices.size() % 3 != 0) invalid(name + " has " + std::to_string(indices.size()) + " indices, not a multiple of 3");
+    if (indices.size() % 3 != 0)
+      invalid(name + " has " + std::to_string(indices.size()) + " indices, not a multiple of 3");
     for (std::size_t i = 0; i < indices.size(); ++i)
       if (indices[i] < 0 || indices[i] >= static_cast<double>(count))
-        fail(path_, name + ": " + face_error(static_cast<Index>(i / 3), static_cast<long long>(indices[i]),
-                                             static_cast<Index>(count), "the primitive"));
+        fail(path_, name + ": " +
+                        face_error(static_cast<Index>(i / 3), static_cast<long long>(indices[i]),
+                                   static_cast<Index>(count), "the primitive"));
 
     const std::size_t offset = positions_.size();
     if (offset + count > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
       invalid("more vertices than a Mesh can index");
     const Eigen::Matrix3d normal_matrix = world.topLeftCorner<3, 3>().inverse().transpose();
     for (std::size_t i = 0; i < count; ++i) {
-      const Eigen::Vector3d p = (world * Eigen::Vector4d((*positions)[3 * i], (*positions)[3 * i + 1], (*positions)[3 * i + 2], 1.0)).head<3>();
+      const Eigen::Vector3d p =
+          (world * Eigen::Vector4d((*positions)[3 * i], (*positions)[3 * i + 1], (*positions)[3 * i + 2], 1.0))
+              .head<3>();
       positions_.push_back({p.x(), p.y(), p.z()});
       Eigen::Vector3d n = Eigen::Vector3d::Zero();
-      if (normals) n = (normal_matrix * Eigen::Vector3d((*normals)[3 * i], (*normals)[3 * i + 1], (*normals)[3 * i + 2])).normalized();
+      if (normals)
+        n = (normal_matrix * Eigen::Vector3d((*normals)[3 * i], (*normals)[3 * i + 1], (*normals)[3 * i + 2]))
+                .normalized();
       normals_.push_back({n.x(), n.y(), n.z()});
       // glTF puts the UV origin at the image's top-left corner; Mesh UVs use OBJ's bottom-left origin.
       uvs_.push_back(uvs ? std::array<double, 2>{(*uvs)[2 * i], 1.0 - (*uvs)[2 * i + 1]} : std::array<double, 2>{});
@@ -559,9 +592,11 @@ class GltfReader {
     if (source < 0) return {};
     const auto& image = element(model_.images, source, "image");
     const std::size_t bytes = image.bits == 16 ? 2 : 1;
-    const std::size_t samples = static_cast<std::size_t>(std::max(image.width, 0)) * static_cast<std::size_t>(std::max(image.height, 0)) *
+    const std::size_t samples = static_cast<std::size_t>(std::max(image.width, 0)) *
+                                static_cast<std::size_t>(std::max(image.height, 0)) *
                                 static_cast<std::size_t>(std::max(image.component, 0));
-    if (samples == 0 || image.component > 4 || (image.bits != 8 && image.bits != 16) || image.image.size() != samples * bytes)
+    if (samples == 0 || image.component > 4 || (image.bits != 8 && image.bits != 16) ||
+        image.image.size() != samples * bytes)
       return {};  // not decoded (e.g. an unsupported format): no texture
     Image result;
     result.width = image.width;
@@ -597,14 +632,17 @@ Mesh read_gltf(const fs::path& path, const std::string& extension) {
                                      : loader.LoadASCIIFromFile(&model, &error, &warning, path.string());
   if (!ok) {
     const std::string reason = one_line(error);
-    fail(path, "not a valid " + format_name(extension) + " file" + (reason.empty() ? "" : " (tinygltf: " + reason + ")"));
+    fail(path,
+         "not a valid " + format_name(extension) + " file" + (reason.empty() ? "" : " (tinygltf: " + reason + ")"));
   }
   return finish(path, GltfReader(path, model).read());
 }
 
 // ---- writing ------------------------------------------------------------------------------------------
 
-std::uint8_t to_byte(double value) { return static_cast<std::uint8_t>(std::lround(std::clamp(value, 0.0, 1.0) * 255.0)); }
+std::uint8_t to_byte(double value) {
+  return static_cast<std::uint8_t>(std::lround(std::clamp(value, 0.0, 1.0) * 255.0));
+}
 
 /// Presents a Mesh to OpenMesh's writers: vertices with the requested attributes, and its triangles.
 class MeshExporter final : public omio::BaseExporter {
@@ -691,7 +729,7 @@ class MeshExporter final : public omio::BaseExporter {
   OpenMesh::BaseKernel kernel_;
 };
 
-/// Rejects what would make the writers read out of bounds: attribute sizes, face ids, texture size.
+/// Rejects what would make the writers read out of bounds: attribute sizes and face ids.
 void check_writable(const fs::path& path, const Mesh& mesh) {
   const Index n = mesh.num_vertices();
   const auto rows = [&](Index count, const std::string& what) {
@@ -755,8 +793,9 @@ void write_obj(const fs::path& path, const Mesh& mesh, const MeshWriteOptions& o
     if (texture.width <= 0 || texture.height <= 0 || texture.channels < 1 || texture.channels > 4 ||
         texture.pixels.size() != static_cast<std::size_t>(texture.width) * static_cast<std::size_t>(texture.height) *
                                      static_cast<std::size_t>(texture.channels))
-      fail(path, "cannot write: the texture is " + std::to_string(texture.width) + "x" + std::to_string(texture.height) + "x" +
-                     std::to_string(texture.channels) + " but holds " + std::to_string(texture.pixels.size()) + " bytes");
+      fail(path, "cannot write: the texture is " + std::to_string(texture.width) + "x" +
+                     std::to_string(texture.height) + "x" + std::to_string(texture.channels) + " but holds " +
+                     std::to_string(texture.pixels.size()) + " bytes");
     // The texture and the material first, so that the OBJ never refers to missing files.
     write_png(path.parent_path() / (stem + "_texture.png"), texture);
     write_file_atomically(path.parent_path() / (stem + ".mtl"),
@@ -816,7 +855,8 @@ Mesh read_mesh(const fs::path& path) {
 
 void write_mesh(const fs::path& path, const Mesh& mesh, const MeshWriteOptions& options) {
   const std::string extension = lowercase_extension(path);
-  if (extension != "ply" && extension != "obj") fail_extension(path, " for writing", writable_extensions);
+  if (std::find(writable_extensions.begin(), writable_extensions.end(), extension) == writable_extensions.end())
+    fail_extension(path, " for writing", writable_extensions);
   check_writable(path, mesh);
   if (extension == "ply")
     write_ply(path, mesh, options);

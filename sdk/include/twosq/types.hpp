@@ -29,7 +29,7 @@ struct Mesh {
   Points vertices;
   Triangles triangles;
   Points normals;    ///< unit vertex normals, or empty
-  UVs uvs;           ///< per-vertex texture coordinates, or empty
+  UVs uvs;           ///< per-vertex texture coordinates (OBJ/PLY convention: v = 0 is the bottom row), or empty
   Points colours;    ///< per-vertex RGB in [0,1], or empty
   Image texture;     ///< base-colour texture addressed by uvs, or empty
   std::string name;  ///< where it came from (file name, node id), for messages
