@@ -13,6 +13,7 @@
 #include <sstream>
 #include <string>
 
+#include "test_support.hpp"
 #include "twosq/core/config.hpp"
 #include "twosq/mesh_io.hpp"
 #include "twosq/version.hpp"
@@ -66,10 +67,7 @@ struct Result {
 class Cli : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("twosq_cli_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    dir_ = twosq::test::scratch_dir("cli");
     write("tet.off", kTetrahedron);
     write("tet_moved.off", kTetrahedronMoved);
     config_ = (dir_ / "graph.yaml").string();

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <string>
 
+#include "test_support.hpp"
 #include "twosq/error.hpp"
 
 namespace fs = std::filesystem;
@@ -35,26 +36,14 @@ const ConfigNode* at(const ConfigNode& root, const std::string& dotted) {
   return node;
 }
 
-/// The what() of the ConfigError `f` throws ("" and a test failure if it throws nothing).
 template <class F>
 std::string config_error(F&& f) {
-  try {
-    f();
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no ConfigError thrown";
-  return "";
+  return twosq::test::error_text<ConfigError>(f);
 }
 
 class Config : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("twosq_config_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
+  void SetUp() override { dir_ = twosq::test::scratch_dir("config"); }
   void TearDown() override { fs::remove_all(dir_); }
 
   /// Writes `text` to dir/name (creating folders) and returns the path.

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <string>
 
+#include "test_support.hpp"
 #include "twosq/core/config.hpp"
 #include "twosq/core/loader.hpp"
 #include "twosq/error.hpp"
@@ -103,10 +104,7 @@ std::string export_node(const std::string& frames = "3") {
 class Graph : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("twosq_graph_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    dir_ = twosq::test::scratch_dir("graph");
     std::ofstream(dir_ / "tet.off") << kTetrahedron;
     std::ofstream(dir_ / "tet_moved.off") << kTetrahedronMoved;
     config_ = (dir_ / "graph.yaml").string();

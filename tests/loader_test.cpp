@@ -11,6 +11,7 @@
 #include <optional>
 #include <string>
 
+#include "test_support.hpp"
 #include "twosq/core/registry.hpp"
 #include "twosq/error.hpp"
 #include "twosq/version.hpp"
@@ -22,13 +23,7 @@ namespace {
 
 template <class F>
 std::string plugin_error(F&& f) {
-  try {
-    f();
-  } catch (const PluginError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no PluginError thrown";
-  return "";
+  return twosq::test::error_text<PluginError>(f);
 }
 
 /// Sets (or, with nullopt, unsets) TWOSQ_PLUGIN_PATH for the lifetime of the object.

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <string>
 
+#include "test_support.hpp"
 #include "twosq/error.hpp"
 #include "twosq/testing/harness.hpp"
 
@@ -38,13 +39,7 @@ Params demo(const std::string& yaml, const std::string& file = "<test>") {
 
 template <class F>
 std::string config_error(F&& f) {
-  try {
-    f();
-  } catch (const ConfigError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no ConfigError thrown";
-  return "";
+  return twosq::test::error_text<ConfigError>(f);
 }
 
 // ---- conversions and defaults -------------------------------------------------------------------------

@@ -4,6 +4,7 @@
 
 #include <fstream>
 
+#include "test_support.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
 #include "twosq/mesh_io.hpp"
@@ -36,14 +37,7 @@ fs::path box_off() {
 
 std::string yaml_path(const fs::path& p) { return "'" + p.string() + "'"; }
 
-std::string message_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "<no error>";
-}
+std::string message_of(const std::function<void()>& f) { return twosq::test::error_text(f); }
 
 }  // namespace
 

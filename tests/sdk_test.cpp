@@ -6,6 +6,7 @@
 #include <fstream>
 #include <numbers>
 
+#include "test_support.hpp"
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
@@ -16,21 +17,7 @@ using namespace twosq;
 
 namespace {
 
-fs::path temp_dir(const std::string& tag) {
-  const fs::path dir = fs::temp_directory_path() / ("twosq_sdk_test_" + tag + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
-
-std::string message_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "<no error>";
-}
+std::string message_of(const std::function<void()>& f) { return twosq::test::error_text(f); }
 
 Mesh triangle() {
   Mesh m;
@@ -86,7 +73,7 @@ TEST(Validate, RejectsFeaturesOfWrongSize) {
 }
 
 TEST(Npy, RoundTripsAndHasNumpyHeader) {
-  const fs::path dir = temp_dir("npy");
+  const fs::path dir = twosq::test::scratch_dir("sdk");
   FeatureMatrix values(4, 3);
   values << 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12.5f;
   write_npy(dir / "f.npy", values);
@@ -101,7 +88,7 @@ TEST(Npy, RoundTripsAndHasNumpyHeader) {
 }
 
 TEST(CorrespondencesCsv, RoundTrips) {
-  const fs::path dir = temp_dir("csv");
+  const fs::path dir = twosq::test::scratch_dir("sdk");
   Correspondences c = twosq::testing::identity_correspondences(3);
   c.target << 2, 0, 1;
   c.confidence << 1.0f, 0.25f, 0.123456789f;
@@ -118,7 +105,7 @@ TEST(CorrespondencesCsv, RoundTrips) {
 }
 
 TEST(CorrespondencesCsv, ReportsFileAndLine) {
-  const fs::path dir = temp_dir("csvbad");
+  const fs::path dir = twosq::test::scratch_dir("sdk");
   std::ofstream(dir / "c.csv") << "source,target,confidence\n0,1,1\n2,x,0.5\n";
   EXPECT_EQ(message_of([&] { read_correspondences_csv(dir / "c.csv"); }),
             (dir / "c.csv").string() + ":3: target id 'x' is not an integer");
@@ -129,7 +116,7 @@ TEST(CorrespondencesCsv, ReportsFileAndLine) {
 }
 
 TEST(WriteAtomically, LeavesTheOldFileAndNoTemporaryWhenTheWriterFails) {
-  const fs::path dir = temp_dir("atomic");
+  const fs::path dir = twosq::test::scratch_dir("sdk");
   write_file_atomically(dir / "out.txt", "old");
   EXPECT_THROW(write_atomically(dir / "out.txt",
                                 [](const fs::path& tmp) {
@@ -148,7 +135,7 @@ TEST(WriteAtomically, LeavesTheOldFileAndNoTemporaryWhenTheWriterFails) {
 }
 
 TEST(WriteAtomically, TemporaryKeepsTheExtension) {
-  const fs::path dir = temp_dir("ext");
+  const fs::path dir = twosq::test::scratch_dir("sdk");
   fs::path seen;
   write_atomically(dir / "mesh.ply", [&](const fs::path& tmp) {
     seen = tmp;
