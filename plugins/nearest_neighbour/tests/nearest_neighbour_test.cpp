@@ -137,3 +137,16 @@ TWOSQ_CONFORMANCE(NearestNeighbour,
                       .bad_params = {{"{closed_loop_threshold: -1}",
                                       "closed_loop_threshold = -1 violates the constraint closed_loop_threshold >= 0"},
                                      {"{index: kd}", "'kd' is not one of: linear, kdtree, hierarchical"}}});
+
+TEST(NearestNeighbour, RejectsFeaturesOfDifferentDimensionOrDescriptor) {
+  const Mesh mesh = icosphere(1);
+  auto m = create<Matcher>("nearest_neighbour");
+  BasicContext context;
+  Features fs = coordinates(mesh), wide{"coordinates", FeatureMatrix::Ones(mesh.num_vertices(), 5)};
+  EXPECT_EQ(error_text([&] { m->match(mesh, mesh, &fs, &wide, context); }),
+            "source and target features differ in dimension: 3 ('coordinates') vs 5 ('coordinates')");
+  Features other = coordinates(mesh);
+  other.descriptor = "fpfh";
+  EXPECT_EQ(error_text([&] { m->match(mesh, mesh, &fs, &other, context); }),
+            "source and target features come from different descriptors: 'coordinates' vs 'fpfh'");
+}
