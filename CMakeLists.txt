@@ -41,10 +41,12 @@ include(TwosqPlugin)   # twosq_add_plugin(), the same helper third parties get f
 
 add_subdirectory(sdk)
 add_subdirectory(core)
+if(TWOSQ_BUILD_TESTS)
+  enable_testing()  # before plugins/: each plugin folder registers its own tests
+  add_subdirectory(sdk/testing)
+endif()
 add_subdirectory(plugins)
 if(TWOSQ_BUILD_TESTS)
-  add_subdirectory(sdk/testing)
-  enable_testing()
   add_subdirectory(tests)
 endif()
 
