@@ -86,9 +86,10 @@ class NearestNeighbour final : public Matcher {
   ParamSpecs parameters() const override {
     ParamSpecs s;
     s.choice("metric", "cosine", {"cosine", "l2"}, "feature distance; cosine = L2 on L2-normalised rows");
-    s.choice("index", "linear", {"linear", "kdtree", "hierarchical"},
+    s.choice("index", "auto", {"auto", "linear", "kdtree", "hierarchical"},
              "FLANN index: linear (exact), kdtree (approximate, for low dimensions), hierarchical (approximate, for "
-             "high dimensions)");
+             "high dimensions); auto: kdtree up to 64 dimensions, hierarchical above (on the bull's 33-D FPFH "
+             "kdtree finds the same matches as linear, 12x faster)");
     s.integer("trees", 4, "randomised k-d trees (index: kdtree)").at_least(1).at_most(64);
     s.integer("branching", 32, "branching factor (index: hierarchical)").at_least(2).at_most(1024);
     s.integer("checks", 256, "leaves checked per query by approximate indices").at_least(1);
@@ -149,9 +150,10 @@ class NearestNeighbour final : public Matcher {
     const int threads = threads_ > 0 ? threads_ : std::max(1, context.threads());
     const FeatureMatrix a = prepared(*fs, context), b = prepared(*ft, context);
     std::unique_ptr<flann::IndexParams> params;
-    if (index_ == "linear")
+    const std::string index = index_ != "auto" ? index_ : a.cols() <= 64 ? "kdtree" : "hierarchical";
+    if (index == "linear")
       params = std::make_unique<flann::LinearIndexParams>();
-    else if (index_ == "kdtree")
+    else if (index == "kdtree")
       params = std::make_unique<flann::KDTreeIndexParams>(trees_);
     else
       params =
@@ -223,7 +225,7 @@ class NearestNeighbour final : public Matcher {
   }
 
   bool cosine_ = true, mutual_ = false, edges_ = false;
-  std::string index_ = "linear", unit_ = "bbox_diagonal";
+  std::string index_ = "auto", unit_ = "bbox_diagonal";
   int trees_ = 4, branching_ = 32, checks_ = 256, threads_ = 0;
   double threshold_ = 0.05, max_scale_ratio_ = 2.0;
 };

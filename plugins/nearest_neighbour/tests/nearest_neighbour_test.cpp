@@ -136,7 +136,7 @@ TWOSQ_CONFORMANCE(NearestNeighbour,
                       .params = "{closed_loop_threshold: 0.5}",
                       .bad_params = {{"{closed_loop_threshold: -1}",
                                       "closed_loop_threshold = -1 violates the constraint closed_loop_threshold >= 0"},
-                                     {"{index: kd}", "'kd' is not one of: linear, kdtree, hierarchical"}}});
+                                     {"{index: kd}", "'kd' is not one of: auto, linear, kdtree, hierarchical"}}});
 
 TEST(NearestNeighbour, RejectsFeaturesOfDifferentDimensionOrDescriptor) {
   const Mesh mesh = icosphere(1);
