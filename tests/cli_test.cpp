@@ -382,4 +382,46 @@ TEST_F(Cli, SetOverrideChangesTheRunAndIsRecorded) {
   EXPECT_EQ(resolved.find("nodes")->find("export")->find("params")->find("frames")->scalar, "4");
 }
 
+// ---- an existing run directory ------------------------------------------------------------------------
+
+TEST_F(Cli, ARunDirectoryIsNotOverwrittenByAccident) {
+  ASSERT_EQ(run_config(kPipeline).code, 0);
+  const std::string before = read(run_dir_ / "export" / "frame_0001.ply");
+  const Result r = run_config(kPipeline);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.err, "twosq: config error: " + run_dir_.string() +
+                       ": the run directory already holds a run; pass --resume to continue it or --overwrite to "
+                       "replace it\n");
+  EXPECT_EQ(read(run_dir_ / "export" / "frame_0001.ply"), before);
+}
+
+TEST_F(Cli, ResumeKeepsCompletedNodes) {
+  ASSERT_EQ(run_config(kPipeline).code, 0);
+  fs::remove(run_dir_ / "export" / ".complete");  // as if the run had stopped inside the exporter
+  fs::remove(run_dir_ / "export" / "frame_0002.ply");
+  const Result r = run_config(kPipeline, " --resume");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("[3/5] match (matcher correspondence_file): resumed"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("[5/5] export (exporter ply_sequence): 0."), std::string::npos) << "the exporter reran";
+  EXPECT_TRUE(fs::is_regular_file(run_dir_ / "export" / "frame_0002.ply"));
+  EXPECT_NE(read(run_dir_ / "log.txt").find("twosq: resuming 5 nodes"), std::string::npos);
+}
+
+TEST_F(Cli, ResumeRefusesAChangedConfig) {
+  ASSERT_EQ(run_config(kPipeline).code, 0);
+  const Result r = run_config(kPipeline, " --resume --set nodes.export.params.frames=4");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.err, "twosq: config error: " + (run_dir_ / "config.yaml").string() +
+                       ": cannot resume: the resolved config differs from the one this run was started with (run "
+                       "into a new directory, or pass --overwrite)\n");
+}
+
+TEST_F(Cli, OverwriteLeavesNoStaleFrames) {
+  ASSERT_EQ(run_config(kPipeline, " --set nodes.export.params.frames=5").code, 0);
+  ASSERT_TRUE(fs::exists(run_dir_ / "export" / "frame_0004.ply"));
+  ASSERT_EQ(run_config(kPipeline, " --overwrite").code, 0);
+  EXPECT_TRUE(fs::exists(run_dir_ / "export" / "frame_0002.ply"));
+  EXPECT_FALSE(fs::exists(run_dir_ / "export" / "frame_0003.ply"));
+}
+
 }  // namespace

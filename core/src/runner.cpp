@@ -133,7 +133,7 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
     try {
       if (completed && node.kind == StageKind::descriptor) {
         Features f;
-        f.descriptor = node.plugin;
+        std::getline(std::ifstream(dir / kCompleteMarker), f.descriptor);  // the marker keeps the descriptor name
         f.values = read_npy(dir / "features.npy");
         outputs[node.id] = std::move(f);
         nr.resumed = true;
@@ -193,7 +193,10 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
     } catch (const std::exception& e) {
       throw RunError(label + " failed: " + e.what());
     }
-    if (!nr.resumed) write_file_atomically(dir / kCompleteMarker, "");
+    if (!nr.resumed) {
+      const auto* features = std::get_if<Features>(&outputs[node.id]);
+      write_file_atomically(dir / kCompleteMarker, features ? features->descriptor + "\n" : "");
+    }
     nr.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     nr.peak_rss_mb = peak_rss_mb();
     std::ostringstream line;
