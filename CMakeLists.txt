@@ -49,6 +49,7 @@ add_subdirectory(plugins)
 if(TWOSQ_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
+add_subdirectory(bench)  # benchmarks build with the tree (they need twosq_testing: skipped without tests)
 
 include(CMakePackageConfigHelpers)
 configure_package_config_file(cmake/twosquaredConfig.cmake.in

@@ -1,0 +1,25 @@
+# Benchmarks: not tests. Each prints figures and ratios; they build with the tree.
+# They construct plugins through twosq_testing, which exists when TWOSQ_BUILD_TESTS is ON.
+if(NOT TWOSQ_BUILD_TESTS)
+  message(STATUS "bench: skipped (needs twosq_testing, i.e. TWOSQ_BUILD_TESTS=ON)")
+  return()
+endif()
+
+# twosq_bench_arap: ceres_arap against CGAL's Surface_mesh_deformation on Sumner's cat.
+find_package(CGAL 5.5 REQUIRED)  # header-only in Debian 12 (libcgal-dev); CGAL::CGAL, CGAL::Eigen3_support
+include(CGAL_Eigen3_support)     # CGAL_EIGEN3_ENABLED: Eigen's SparseLU and polar rotations inside CGAL
+# The CGAL translation unit on its own (it is slow to compile); the rest never sees a CGAL header.
+add_library(twosq_bench_arap_cgal OBJECT arap_bench_cgal.cpp)
+target_link_libraries(twosq_bench_arap_cgal PRIVATE twosq_sdk CGAL::CGAL CGAL::Eigen3_support)
+add_executable(twosq_bench_arap arap_bench.cpp $<TARGET_OBJECTS:twosq_bench_arap_cgal>)
+target_link_libraries(twosq_bench_arap PRIVATE twosq_testing twosq_meshio)
+target_compile_definitions(twosq_bench_arap PRIVATE TWOSQ_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
+add_dependencies(twosq_bench_arap ceres_arap)
+
+# twosq_bench_classical: fpfh/shot + nearest_neighbour accuracy, ceres_arap/linear_interpolation quality,
+# stage timings (Sumner's cat poses and the shipped example pair).
+add_executable(twosq_bench_classical classical_bench.cpp)
+target_link_libraries(twosq_bench_classical PRIVATE twosq_testing twosq_meshio)
+target_compile_definitions(twosq_bench_classical PRIVATE TWOSQ_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data"
+                                                         TWOSQ_EXAMPLE_DATA="${CMAKE_SOURCE_DIR}/examples/data")
+add_dependencies(twosq_bench_classical pcl_descriptors nearest_neighbour ceres_arap linear_interpolation)

@@ -1,0 +1,332 @@
+// `ceres_arap` deformer: as-rigid-as-possible deformation of S0 driven by the correspondences as soft,
+// confidence-weighted targets that move in time: on straight lines, y_k(t) = (1 − t) p_{s_k} + t q_{t_k}, or
+// (target_path: rigid) along the targets' best common rigid motion, interpolated rigidly (arap_system.hpp).
+//
+// Each frame minimises the ARAP energy plus the target energy (arap_system.hpp) by local/global iterations
+// with a matrix factorised once per deformation (Anderson-accelerated by default), optionally refined by Ceres
+// with a robust loss on the targets (ceres_refinement.hpp). Frames are solved in increasing t, each warm-started
+// from the previous one; frame 0 is S0 itself (x = p, R = I is the exact minimiser at t = 0: every target then
+// sits on its own vertex).
+//
+// Sequences are cached per frame count. positions(t) interpolates linearly in time between the frames of the
+// `frames` count (the one deform() solves and reports metrics for): exact at t = 0, 1 and every k/(frames − 1).
+// Points that are not S0's vertices move by the inverse-distance-weighted displacement of their `neighbours`
+// nearest source vertices (FLANN kd-tree, exact search).
+#include <chrono>
+#include <cmath>
+#include <flann/flann.hpp>
+#include <map>
+#include <mutex>
+#include <sstream>
+
+#include "arap_system.hpp"
+#include "ceres_refinement.hpp"
+#include "twosq/error.hpp"
+#include "twosq/geometry.hpp"
+#include "twosq/plugin.hpp"
+
+namespace twosq::plugins {
+
+namespace {
+
+using arap::ArapSystem;
+using arap::FrameResult;
+using arap::Rotations;
+
+struct Settings {
+  arap::SolveOptions solve;
+  bool refine = false;
+  arap::RefineOptions refinement;
+  int neighbours = 4;
+  int frames = 10;
+};
+
+/// One solved sequence: frames at t_k = k / (count − 1) and what each frame's solve reported.
+struct Trajectory {
+  std::vector<Points> frames;
+  std::vector<FrameResult> results;  // results[k] for frame k (frame 0: all zero)
+  std::vector<arap::RefineResult> refinements;
+  int iterations = 0;  // local/global iterations over all frames
+  double seconds = 0;
+};
+
+constexpr int anderson_depth = 5;  // history of Anderson acceleration (Peng et al. use 5 for ARAP)
+
+std::string number(double v) {
+  std::ostringstream os;
+  os.precision(4);
+  os << v;
+  return os.str();
+}
+
+class ArapDeformation final : public Deformation {
+ public:
+  ArapDeformation(std::shared_ptr<const ArapSystem> system, Settings settings)
+      : system_(std::move(system)), settings_(settings) {}
+
+  /// The sequence of `count` frames (solved on first use, then cached; thread-safe).
+  std::shared_ptr<const Trajectory> solved(int count) const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto& slot = cache_[count];
+    if (!slot) slot = solve(count);
+    return slot;
+  }
+
+ private:
+  std::shared_ptr<const Trajectory> solve(int count) const {
+    const auto start = std::chrono::steady_clock::now();
+    auto out = std::make_shared<Trajectory>();
+    const Index n = system_->num_vertices();
+    Points x = system_->rest();
+    Rotations R(std::size_t(n), Eigen::Matrix3d::Identity());
+    out->frames.push_back(x);
+    out->results.emplace_back();
+    out->refinements.emplace_back();
+    std::unique_ptr<arap::CeresRefinement> refinement;
+    if (settings_.refine) refinement = std::make_unique<arap::CeresRefinement>(*system_, settings_.refinement);
+    const std::vector<double> times = frame_times(count);
+    for (std::size_t k = 1; k < times.size(); ++k) {
+      FrameResult r = system_->solve_frame(times[k], x, R, settings_.solve);
+      out->iterations += r.iterations;
+      arap::RefineResult refined;
+      if (refinement) {
+        refined = refinement->refine(times[k], x, R);
+        // Keep (x, R) consistent for the next frame's warm start: R = the local step of x.
+        system_->fit_rotations(x, R, settings_.solve.threads);
+        const int iterations = r.iterations;
+        r = system_->energy(x, R, times[k]);
+        r.iterations = iterations;
+      }
+      out->frames.push_back(x);
+      out->results.push_back(r);
+      out->refinements.push_back(refined);
+    }
+    out->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return out;
+  }
+
+  Points do_positions(const Points& points, double t) const override {
+    const auto trajectory = solved(settings_.frames);
+    const auto& f = trajectory->frames;
+    double u = t * double(f.size() - 1);
+    if (std::abs(u - std::round(u)) < 1e-9) u = std::round(u);  // t = k/(count−1) up to rounding: frame k exactly
+    const std::size_t k = std::min(std::size_t(u), f.size() - 2);
+    const double a = u - double(k);
+    Points frame = a == 0 ? f[k] : (a == 1 ? f[k + 1] : Points((1 - a) * f[k] + a * f[k + 1]));
+    if (is_rest(points)) return frame;
+    const Blend blend = blend_for(points);
+    return points + displaced(blend, frame - system_->rest());
+  }
+
+  std::vector<Points> do_trajectory(const Points& points, int frame_count) const override {
+    const auto trajectory = solved(frame_count);
+    if (is_rest(points)) return trajectory->frames;
+    const Blend blend = blend_for(points);
+    std::vector<Points> out;
+    out.reserve(trajectory->frames.size());
+    for (const Points& f : trajectory->frames) out.push_back(points + displaced(blend, f - system_->rest()));
+    return out;
+  }
+
+  bool is_rest(const Points& points) const {
+    return points.rows() == system_->num_vertices() && points == system_->rest();
+  }
+
+  // Inverse-distance weights of each point's k nearest source vertices (computed once per call, applied to
+  // every frame's displacement).
+  struct Blend {
+    int k = 0;
+    std::vector<Index> ids;
+    std::vector<double> weights;
+  };
+
+  Blend blend_for(const Points& points) const {
+    const Points& rest = system_->rest();
+    std::call_once(index_built_, [&] {
+      dataset_ = flann::Matrix<double>(const_cast<double*>(rest.data()), std::size_t(rest.rows()), 3);
+      index_ = std::make_unique<flann::Index<flann::L2_Simple<double>>>(dataset_, flann::KDTreeSingleIndexParams(10));
+      index_->buildIndex();
+    });
+    Blend b;
+    b.k = int(std::min<Index>(settings_.neighbours, rest.rows()));
+    Points query = points;  // FLANN wants non-const storage
+    flann::Matrix<double> q(query.data(), std::size_t(query.rows()), 3);
+    std::vector<std::vector<std::size_t>> ids;
+    std::vector<std::vector<double>> d2;  // squared distances
+    flann::SearchParams search(flann::FLANN_CHECKS_UNLIMITED);
+    search.cores = std::max(1, settings_.solve.threads);  // 0 would be omp num_threads(0), not "all"
+    index_->knnSearch(q, ids, d2, std::size_t(b.k), search);
+    // A point this close to a vertex takes that vertex's motion (regulariser at the scale of the coordinates).
+    const double eps = 1e-12 * (1.0 + rest.squaredNorm() / double(std::max<Index>(1, rest.rows())));
+    b.ids.resize(std::size_t(points.rows()) * std::size_t(b.k));
+    b.weights.resize(b.ids.size());
+    for (std::size_t i = 0; i < std::size_t(points.rows()); ++i) {
+      double sum = 0;
+      for (std::size_t j = 0; j < std::size_t(b.k); ++j) {
+        const double w = 1.0 / (d2[i][j] + eps);
+        b.ids[i * std::size_t(b.k) + j] = Index(ids[i][j]);
+        b.weights[i * std::size_t(b.k) + j] = w;
+        sum += w;
+      }
+      for (std::size_t j = 0; j < std::size_t(b.k); ++j) b.weights[i * std::size_t(b.k) + j] /= sum;
+    }
+    return b;
+  }
+
+  static Points displaced(const Blend& b, const Points& displacement) {
+    const Index m = Index(b.ids.size() / std::size_t(std::max(1, b.k)));
+    Points out = Points::Zero(m, 3);
+    for (Index i = 0; i < m; ++i)
+      for (int j = 0; j < b.k; ++j) {
+        const std::size_t slot = std::size_t(i) * std::size_t(b.k) + std::size_t(j);
+        out.row(i) += b.weights[slot] * displacement.row(b.ids[slot]);
+      }
+    return out;
+  }
+
+  std::shared_ptr<const ArapSystem> system_;
+  Settings settings_;
+  mutable std::mutex mutex_;
+  mutable std::map<int, std::shared_ptr<const Trajectory>> cache_;
+  mutable std::once_flag index_built_;
+  mutable flann::Matrix<double> dataset_;
+  mutable std::unique_ptr<flann::Index<flann::L2_Simple<double>>> index_;
+};
+
+}  // namespace
+
+class CeresArap final : public Deformer {
+ public:
+  ParamSpecs parameters() const override {
+    ParamSpecs s;
+    s.integer("iterations", 10, "local/global iterations per frame (at most: see tolerance)")
+        .at_least(1)
+        .at_most(10000);
+    s.real("constraint_weight", 1,
+           "λ relative to the Laplacian scale: λ = constraint_weight · mean(2 L_ii), so 1 makes a confidence-1 "
+           "target as stiff as all ARAP springs of an average vertex together (>= 100: nearly hard handles; "
+           "<= 1 for refine: ceres to reject outliers)")
+        .greater_than(0)
+        .at_most(1e9);
+    s.choice("weights", "cotangent", {"cotangent", "uniform"},
+             "ARAP edge weights: ½(cot α + cot β) with each cot clamped to [0, cot 1°] and the edge to >= 1e-3, or 1");
+    s.choice("target_path", "linear", {"linear", "rigid"},
+             "how a target moves in time: straight line (1-t) p + t q, or the best rigid motion of all targets "
+             "interpolated rigidly (slerp) plus a straight line of the rest (a turned target stays unshrunk)");
+    s.choice("refine", "none", {"none", "ceres"},
+             "after each frame's local/global solve: nothing, or a Ceres (Levenberg-Marquardt) refinement with "
+             "robust_loss on the targets (for correspondences with gross outliers)");
+    s.choice("robust_loss", "cauchy", {"none", "huber", "cauchy"},
+             "loss on the target residuals in the Ceres refinement (refine: ceres)");
+    s.real("robust_scale", 1.0, "threshold of robust_loss on a target's distance, in mean edge lengths of S0")
+        .greater_than(0)
+        .at_most(1e6);
+    s.integer("ceres_iterations", 50, "Levenberg-Marquardt iterations per frame of the Ceres refinement (at most)")
+        .at_least(1)
+        .at_most(10000);
+    s.choice("ceres_linear_solver", "iterative_schur", {"sparse_normal_cholesky", "sparse_schur", "iterative_schur"},
+             "Ceres linear solver (Schur variants eliminate the rotations first; iterative_schur was 10-15x faster "
+             "than the direct ones at the same result)");
+    s.choice("acceleration", "anderson", {"anderson", "none"},
+             "Anderson acceleration of the local/global iterations (depth 5, kept only when it lowers the energy; "
+             "Peng et al. 2018), or none (plain Sorkine & Alexa)");
+    s.real("tolerance", 1e-6,
+           "stop a frame early when the energy decreases by less than this fraction in one iteration (0: never)")
+        .at_least(0)
+        .less_than(1);
+    s.integer("neighbours", 4, "source vertices whose displacements move a point that is not a source vertex")
+        .at_least(1)
+        .at_most(64);
+    s.integer("frames", 10,
+              "frames solved by deform() (metrics) and interpolated in time by positions(t); trajectory() solves "
+              "and caches any other count on demand")
+        .at_least(2)
+        .at_most(100000);
+    return s;
+  }
+
+ private:
+  void do_configure(const Params& params) override {
+    settings_.solve.iterations = int(params.get_int("iterations"));
+    settings_.solve.tolerance = params.get_real("tolerance");
+    settings_.solve.anderson_depth = params.get_string("acceleration") == "anderson" ? anderson_depth : 0;
+    constraint_weight_ = params.get_real("constraint_weight");
+    weighting_ = params.get_string("weights") == "uniform" ? arap::Weighting::uniform : arap::Weighting::cotangent;
+    path_ = params.get_string("target_path") == "rigid" ? arap::TargetPath::rigid : arap::TargetPath::linear;
+    settings_.refine = params.get_string("refine") == "ceres";
+    for (const char* name : {"robust_loss", "robust_scale", "ceres_iterations", "ceres_linear_solver"})
+      if (!settings_.refine && params.is_set(name))
+        throw params.error(name, std::string(name) + " has no effect unless refine: ceres");
+    const std::string& loss = params.get_string("robust_loss");
+    settings_.refinement.loss = loss == "huber"    ? arap::RobustLoss::huber
+                                : loss == "cauchy" ? arap::RobustLoss::cauchy
+                                                   : arap::RobustLoss::none;
+    robust_scale_ = params.get_real("robust_scale");
+    settings_.refinement.max_iterations = int(params.get_int("ceres_iterations"));
+    settings_.refinement.function_tolerance = std::max(settings_.solve.tolerance, 1e-12);
+    const std::string& solver = params.get_string("ceres_linear_solver");
+    settings_.refinement.linear_solver = solver == "sparse_normal_cholesky"
+                                             ? arap::CeresLinearSolver::sparse_normal_cholesky
+                                         : solver == "sparse_schur" ? arap::CeresLinearSolver::sparse_schur
+                                                                    : arap::CeresLinearSolver::iterative_schur;
+    settings_.neighbours = int(params.get_int("neighbours"));
+    settings_.frames = int(params.get_int("frames"));
+  }
+
+  std::shared_ptr<const Deformation> do_deform(const Mesh& source, const Mesh& target, const Correspondences& c,
+                                               Context& context) override {
+    auto system = std::make_shared<const ArapSystem>(source, target.vertices, c, weighting_, constraint_weight_, path_);
+    Settings settings = settings_;
+    settings.solve.threads = std::max(1, context.threads());
+    settings.refinement.threads = settings.solve.threads;
+    settings.refinement.scale = robust_scale_ * mean_edge_length(source);
+    auto deformation = std::make_shared<ArapDeformation>(system, settings);
+
+    // Solve the `frames` sequence now: positions(t) interpolates it, and it gives the metrics.
+    const auto trajectory = deformation->solved(settings.frames);
+    const FrameResult& last = trajectory->results.back();
+    context.metric("factorisation_seconds", system->factorisation_seconds());
+    context.metric("factor_nonzeros", double(system->factor_nonzeros()));
+    context.metric("lambda", system->lambda());
+    context.metric("matched_vertices", double(system->matched_vertices()));
+    context.metric("unpinned_vertices", double(system->unpinned_vertices()));
+    context.metric("solve_seconds", trajectory->seconds);
+    context.metric("iterations", double(trajectory->iterations));
+    context.metric("mean_iterations_per_frame", double(trajectory->iterations) / double(settings.frames - 1));
+    context.metric("final_energy", last.energy);
+    context.metric("final_arap_energy", last.arap_energy);
+    context.metric("final_constraint_energy", last.constraint_energy);
+    context.metric("final_relative_arap_energy", last.arap_energy / std::max(system->energy_scale(), 1e-300));
+    if (settings.refine) {
+      double seconds = 0, iterations = 0;
+      for (const auto& r : trajectory->refinements) seconds += r.seconds, iterations += r.iterations;
+      context.metric("ceres_seconds", seconds);
+      context.metric("ceres_iterations", iterations);
+      context.metric("ceres_final_cost", trajectory->refinements.back().final_cost);
+    }
+    if (system->unpinned_vertices() > 0)
+      context.log("ceres_arap: " + std::to_string(system->unpinned_components()) + " connected component(s) (" +
+                  std::to_string(system->unpinned_vertices()) +
+                  " vertices) have no correspondence with positive confidence and stay at their rest position");
+    context.log("ceres_arap: " + std::to_string(settings.frames) + " frames in " + number(trajectory->seconds) +
+                " s (factorisation " + number(system->factorisation_seconds()) + " s, " +
+                std::to_string(trajectory->iterations) + " local/global iterations), final energy " +
+                number(last.energy));
+    return deformation;
+  }
+
+  arap::Weighting weighting_ = arap::Weighting::cotangent;
+  arap::TargetPath path_ = arap::TargetPath::linear;
+  double constraint_weight_ = 1;
+  double robust_scale_ = 1;
+  Settings settings_;
+};
+
+}  // namespace twosq::plugins
+
+TWOSQ_PLUGIN("ceres_arap", "0.1.0", [](twosq::Registrar& r) {
+  r.add<twosq::plugins::CeresArap>(
+      "ceres_arap",
+      "as-rigid-as-possible deformation towards soft, confidence-weighted targets (local/global, prefactored; "
+      "optional robust Ceres refinement)");
+})
