@@ -63,7 +63,8 @@ void deformation_row(const Pair& p, const std::string& deformer, const std::stri
   const double seconds = bench::seconds_since(t0);
   const double diag = bounding_box_diagonal(p.target.vertices);
   const auto sd = bench::surface_distance(frames.back(), p.target.vertices);
-  std::printf("  %-22s %-14s CD %.5f  HD %.5f  area std %.5f  (%.2f s)\n", deformer.c_str(), label.c_str(),
+  std::printf("  %-22s %-26s %-14s CD %.5f  HD %.5f  area std %.5f  (%.2f s)\n", deformer.c_str(), params.c_str(),
+              label.c_str(),
               sd.chamfer / diag, sd.hausdorff / diag, bench::relative_area_std(p.source, frames), seconds);
 }
 
@@ -101,9 +102,13 @@ int main(int argc, char** argv) {
     if (p.name != "cat-01" && p.name != "cat-05" && p.name != "bull example") continue;
     std::printf(" %s\n", p.name.c_str());
     const Correspondences gt = twosq::testing::identity_correspondences(p.source.num_vertices());
-    for (const std::string deformer : {"ceres_arap", "linear_interpolation"}) {
-      deformation_row(p, deformer, "{}", "ground truth", gt);
-      deformation_row(p, deformer, "{}", "fpfh+nn", estimated[p.name]["fpfh"]);
+    // ceres_arap with its defaults, with rigidly interpolated targets, and with softer targets.
+    const std::vector<std::pair<std::string, std::string>> variants = {
+        {"ceres_arap", "{}"}, {"ceres_arap", "{target_path: rigid}"}, {"ceres_arap", "{constraint_weight: 0.1}"},
+        {"linear_interpolation", "{}"}};
+    for (const auto& [deformer, params] : variants) {
+      deformation_row(p, deformer, params, "ground truth", gt);
+      deformation_row(p, deformer, params, "fpfh+nn", estimated[p.name]["fpfh"]);
     }
   }
 

@@ -25,3 +25,10 @@ endif()
 add_test(NAME example_pair_is_reproducible
   COMMAND bash -c "out=$(mktemp -d) && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/make-example $out >/dev/null && for f in bull_s0 bull_s1 bull_mid; do cmp $out/$f.off ${CMAKE_SOURCE_DIR}/examples/data/$f.off || exit 1; done; rm -rf $out")
 include(${CMAKE_CURRENT_SOURCE_DIR}/core_tests.cmake)
+
+# Whole graphs on the shipped example, through the twosq executable.
+add_executable(integration_test integration_test.cpp)
+target_link_libraries(integration_test PRIVATE twosq_meshio GTest::gtest_main)
+target_compile_definitions(integration_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>" TWOSQ_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+add_dependencies(integration_test twosq ${TWOSQ_BUILTIN_PLUGINS} pcl_descriptors nearest_neighbour ceres_arap)
+gtest_discover_tests(integration_test)

@@ -1,0 +1,60 @@
+// Whole graphs through the `twosq` executable on the shipped example pair (bull, front leg bent at the
+// knee; identical connectivity, so vertex i of S0 corresponds to vertex i of S1).
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <filesystem>
+
+#include "test_support.hpp"
+#include "twosq/geometry.hpp"
+#include "twosq/io.hpp"
+#include "twosq/mesh_io.hpp"
+
+namespace fs = std::filesystem;
+using namespace twosq;
+
+namespace {
+
+int run(const std::string& args) {
+  const int status = std::system((std::string("'") + TWOSQ_EXE + "' " + args + " > /dev/null").c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+double mean_error(const Points& a, const Points& b) { return (a - b).rowwise().norm().mean(); }
+
+const fs::path kExample = fs::path(TWOSQ_SOURCE_DIR) / "examples" / "data";
+
+}  // namespace
+
+TEST(Integration, ClassicalGraphTakesTheExampleOntoItsTarget) {
+  const fs::path out = twosq::test::scratch_dir("integration") / "run";
+  ASSERT_EQ(
+      run("run '" + std::string(TWOSQ_SOURCE_DIR) + "/configs/graphs/classical.yaml' --out '" + out.string() + "'"), 0);
+  const Mesh s0 = read_mesh(kExample / "bull_s0.off"), s1 = read_mesh(kExample / "bull_s1.off");
+  const double diagonal = bounding_box_diagonal(s1.vertices);
+  const Mesh first = read_mesh(out / "export" / "frame_0000.ply"), last = read_mesh(out / "export" / "frame_0009.ply");
+  EXPECT_FALSE(fs::exists(out / "export" / "frame_0010.ply"));
+  // PLY keeps float32: 1e-6 of the diagonal is rounding. The last frame lands on S1 up to the ARAP
+  // compromise with soft targets and the few wrong fpfh matches.
+  const double pair_difference = mean_error(s0.vertices, s1.vertices);  // 2.7e-3 of the diagonal
+  ASSERT_GT(pair_difference / diagonal, 1e-3) << "the pair must actually differ";
+  EXPECT_LT(mean_error(first.vertices, s0.vertices) / diagonal, 1e-6);
+  EXPECT_LT(mean_error(last.vertices, s1.vertices), 0.1 * pair_difference);  // measured: 2.8% of it
+  fs::remove_all(out.parent_path());
+}
+
+TEST(Integration, SwappingTheDescriptorIsAConfigEdit) {
+  const fs::path out = twosq::test::scratch_dir("integration") / "run";
+  ASSERT_EQ(run("run '" + std::string(TWOSQ_SOURCE_DIR) + "/configs/graphs/classical.yaml' --out '" + out.string() +
+                "' --set nodes.features0.plugin=shot --set nodes.features1.plugin=shot"
+                " --set nodes.deform.plugin=linear_interpolation --set nodes.export.params.frames=3"),
+            0);
+  const Mesh s1 = read_mesh(kExample / "bull_s1.off");
+  const Mesh last = read_mesh(out / "export" / "frame_0002.ply");
+  // shot + nearest_neighbour on this pair: ~99% of vertices survive with near-exact matches, so the
+  // straight-line end point is S1 up to the few unmatched (harmonically filled) vertices.
+  EXPECT_LT(mean_error(last.vertices, s1.vertices) / bounding_box_diagonal(s1.vertices), 1e-3);
+  EXPECT_EQ(read_npy(out / "features0" / "features.npy").cols(), 352);
+  fs::remove_all(out.parent_path());
+}
