@@ -6,21 +6,11 @@
 #include <filesystem>
 #include <string>
 
-#include "twosq/error.hpp"
+#include "twosq/testing/errors.hpp"
 
 namespace twosq::test {
 
-/// The what() of the E that `f` throws ("" and a test failure if it throws none).
-template <class E = Error, class F>
-std::string error_text(F&& f) {
-  try {
-    f();
-  } catch (const E& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected an exception, none was thrown";
-  return "";
-}
+using ::twosq::testing::error_text;  // what() of the exception a call throws
 
 /// A fresh, empty folder <tmp>/twosq_<suite>_<pid>_<current test name>.
 inline std::filesystem::path scratch_dir(const std::string& suite) {

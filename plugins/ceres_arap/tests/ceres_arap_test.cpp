@@ -10,26 +10,17 @@
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/testing/conformance.hpp"
+#include "twosq/testing/errors.hpp"
 #include "twosq/testing/harness.hpp"
 
 using namespace twosq;
 using twosq::testing::create;
+using twosq::testing::error_text;
 using twosq::testing::icosphere;
 using twosq::testing::identity_correspondences;
 using twosq::testing::transformed;
 
 namespace {
-
-template <class F>
-std::string error_text(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected an exception, none was thrown";
-  return "";
-}
 
 // An ellipsoid (no rotational symmetry, so a wrong rotation shows), 642 vertices.
 Mesh ellipsoid() {

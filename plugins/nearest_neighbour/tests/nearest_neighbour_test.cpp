@@ -3,9 +3,11 @@
 
 #include "twosq/geometry.hpp"
 #include "twosq/testing/conformance.hpp"
+#include "twosq/testing/errors.hpp"
 
 using namespace twosq;
 using twosq::testing::create;
+using twosq::testing::error_text;
 using twosq::testing::icosphere;
 
 namespace {
@@ -19,15 +21,6 @@ Features coordinates(const Mesh& m) {
 
 // Element-wise (an Eigen 3-float row expression trips gcc 12's -Warray-bounds false positive).
 void set_row(FeatureMatrix& m, Index row, float x, float y, float z) { m(row, 0) = x, m(row, 1) = y, m(row, 2) = z; }
-
-std::string error_text(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "<no error>";
-}
 
 }  // namespace
 

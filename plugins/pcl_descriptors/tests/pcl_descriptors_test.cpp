@@ -7,22 +7,13 @@
 #include "twosq/geometry.hpp"
 #include "twosq/mesh_io.hpp"
 #include "twosq/testing/conformance.hpp"
+#include "twosq/testing/errors.hpp"
 
 using namespace twosq;
 using twosq::testing::create;
+using twosq::testing::error_text;
 
 namespace {
-
-template <class E, class F>
-std::string error_text(F&& f) {
-  try {
-    f();
-  } catch (const E& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected an exception, none was thrown";
-  return "";
-}
 
 struct Described {
   Features features;
