@@ -22,7 +22,16 @@ target_link_libraries(twosq_meshio PUBLIC twosq_sdk PRIVATE OpenMeshCore TinyGLT
 set_target_properties(twosq_meshio PROPERTIES OUTPUT_NAME twosq_meshio EXPORT_NAME meshio
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 
-install(TARGETS twosq_sdk twosq_meshio EXPORT twosquaredTargets
+# twosquared::spatial — nearest-vertex queries (FLANN) shared by plugins: VertexBlend.
+find_package(flann REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)  # every flann::Index use needs it
+add_library(twosq_spatial SHARED src/vertex_blend.cpp)
+target_link_libraries(twosq_spatial PUBLIC twosq_sdk PRIVATE flann::flann_cpp PkgConfig::LZ4)
+set_target_properties(twosq_spatial PROPERTIES OUTPUT_NAME twosq_spatial EXPORT_NAME spatial
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+
+install(TARGETS twosq_sdk twosq_meshio twosq_spatial EXPORT twosquaredTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(DIRECTORY include/twosq DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp")
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/include/twosq/version.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/twosq)

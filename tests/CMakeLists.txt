@@ -6,7 +6,7 @@ endif()
 set(TWOSQ_BUILTIN_PLUGINS mesh_file sequence_exporters correspondence_file linear_interpolation)
 
 add_executable(sdk_test sdk_test.cpp)
-target_link_libraries(sdk_test PRIVATE twosq_testing GTest::gtest_main)
+target_link_libraries(sdk_test PRIVATE twosq_testing twosq_spatial GTest::gtest_main)
 gtest_discover_tests(sdk_test)
 
 add_executable(plugins_test plugins_test.cpp)

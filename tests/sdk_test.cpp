@@ -11,6 +11,7 @@
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
 #include "twosq/testing/harness.hpp"
+#include "twosq/vertex_blend.hpp"
 
 namespace fs = std::filesystem;
 using namespace twosq;
@@ -174,4 +175,18 @@ TEST(Deformation, ValidatesTimeAndFrameCount) {
   const auto frames = d->trajectory(p, 3);
   ASSERT_EQ(frames.size(), 3u);
   EXPECT_TRUE(frames[1].isApprox(1.5 * p));  // x + t (2x − x) at t = 1/2
+}
+
+TEST(VertexBlend, SitesKeepTheirDisplacementAndMidpointsAverage) {
+  Points sites(3, 3);
+  sites << 0, 0, 0, 1, 0, 0, 10, 0, 0;
+  Points displacement(3, 3);
+  displacement << 1, 0, 0, 0, 1, 0, 0, 0, 1;
+  const VertexBlend on_sites(sites, sites, 2);
+  EXPECT_TRUE(on_sites.apply(displacement).isApprox(displacement, 1e-9));  // a point on a site moves with it
+  Points mid(1, 3);
+  mid << 0.5, 0, 0;  // equidistant from the two nearest sites: their mean
+  EXPECT_TRUE(VertexBlend(sites, mid, 2).apply(displacement).isApprox(Eigen::RowVector3d(0.5, 0.5, 0)));
+  EXPECT_EQ(twosq::test::error_text([&] { on_sites.apply(Points::Zero(2, 3)); }),
+            "vertex blend: 2 displacements for 3 sites");
 }

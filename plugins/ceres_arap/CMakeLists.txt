@@ -2,12 +2,9 @@
 find_package(Ceres 2.1 REQUIRED)  # Ceres::ceres
 find_library(CHOLMOD_LIB cholmod REQUIRED)  # Eigen::CholmodSimplicialLDLT (SuiteSparse, also behind Ceres)
 find_path(CHOLMOD_INC cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
-find_package(flann REQUIRED)
-find_package(OpenMP REQUIRED)     # the local step and FLANN's multi-core search
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)  # every flann::Index use needs it
+find_package(OpenMP REQUIRED)     # the local step
 twosq_add_plugin(ceres_arap SOURCES ceres_arap.cpp arap_system.cpp ceres_refinement.cpp
-                 LINK Ceres::ceres ${CHOLMOD_LIB} flann::flann_cpp PkgConfig::LZ4 OpenMP::OpenMP_CXX)
+                 LINK Ceres::ceres ${CHOLMOD_LIB} twosq_spatial OpenMP::OpenMP_CXX)
 target_include_directories(ceres_arap PRIVATE ${CHOLMOD_INC})
 
 if(TWOSQ_BUILD_TESTS)

@@ -11,10 +11,9 @@
 // Sequences are cached per frame count. positions(t) interpolates linearly in time between the frames of the
 // `frames` count (the one deform() solves and reports metrics for): exact at t = 0, 1 and every k/(frames − 1).
 // Points that are not S0's vertices move by the inverse-distance-weighted displacement of their `neighbours`
-// nearest source vertices (FLANN kd-tree, exact search).
+// nearest source vertices (twosq::VertexBlend: FLANN kd-tree, exact search).
 #include <chrono>
 #include <cmath>
-#include <flann/flann.hpp>
 #include <map>
 #include <mutex>
 #include <sstream>
@@ -24,6 +23,7 @@
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/plugin.hpp"
+#include "twosq/vertex_blend.hpp"
 
 namespace twosq::plugins {
 
@@ -114,17 +114,16 @@ class ArapDeformation final : public Deformation {
     const double a = u - double(k);
     Points frame = a == 0 ? f[k] : (a == 1 ? f[k + 1] : Points((1 - a) * f[k] + a * f[k + 1]));
     if (is_rest(points)) return frame;
-    const Blend blend = blend_for(points);
-    return points + displaced(blend, frame - system_->rest());
+    return points + blend_for(points).apply(frame - system_->rest());
   }
 
   std::vector<Points> do_trajectory(const Points& points, int frame_count) const override {
     const auto trajectory = solved(frame_count);
     if (is_rest(points)) return trajectory->frames;
-    const Blend blend = blend_for(points);
+    const VertexBlend blend = blend_for(points);  // weights once, applied to every frame
     std::vector<Points> out;
     out.reserve(trajectory->frames.size());
-    for (const Points& f : trajectory->frames) out.push_back(points + displaced(blend, f - system_->rest()));
+    for (const Points& f : trajectory->frames) out.push_back(points + blend.apply(f - system_->rest()));
     return out;
   }
 
@@ -132,65 +131,14 @@ class ArapDeformation final : public Deformation {
     return points.rows() == system_->num_vertices() && points == system_->rest();
   }
 
-  // Inverse-distance weights of each point's k nearest source vertices (computed once per call, applied to
-  // every frame's displacement).
-  struct Blend {
-    int k = 0;
-    std::vector<Index> ids;
-    std::vector<double> weights;
-  };
-
-  Blend blend_for(const Points& points) const {
-    const Points& rest = system_->rest();
-    std::call_once(index_built_, [&] {
-      dataset_ = flann::Matrix<double>(const_cast<double*>(rest.data()), std::size_t(rest.rows()), 3);
-      index_ = std::make_unique<flann::Index<flann::L2_Simple<double>>>(dataset_, flann::KDTreeSingleIndexParams(10));
-      index_->buildIndex();
-    });
-    Blend b;
-    b.k = int(std::min<Index>(settings_.neighbours, rest.rows()));
-    Points query = points;  // FLANN wants non-const storage
-    flann::Matrix<double> q(query.data(), std::size_t(query.rows()), 3);
-    std::vector<std::vector<std::size_t>> ids;
-    std::vector<std::vector<double>> d2;  // squared distances
-    flann::SearchParams search(flann::FLANN_CHECKS_UNLIMITED);
-    search.cores = std::max(1, settings_.solve.threads);  // 0 would be omp num_threads(0), not "all"
-    index_->knnSearch(q, ids, d2, std::size_t(b.k), search);
-    // A point this close to a vertex takes that vertex's motion (regulariser at the scale of the coordinates).
-    const double eps = 1e-12 * (1.0 + rest.squaredNorm() / double(std::max<Index>(1, rest.rows())));
-    b.ids.resize(std::size_t(points.rows()) * std::size_t(b.k));
-    b.weights.resize(b.ids.size());
-    for (std::size_t i = 0; i < std::size_t(points.rows()); ++i) {
-      double sum = 0;
-      for (std::size_t j = 0; j < std::size_t(b.k); ++j) {
-        const double w = 1.0 / (d2[i][j] + eps);
-        b.ids[i * std::size_t(b.k) + j] = Index(ids[i][j]);
-        b.weights[i * std::size_t(b.k) + j] = w;
-        sum += w;
-      }
-      for (std::size_t j = 0; j < std::size_t(b.k); ++j) b.weights[i * std::size_t(b.k) + j] /= sum;
-    }
-    return b;
-  }
-
-  static Points displaced(const Blend& b, const Points& displacement) {
-    const Index m = Index(b.ids.size() / std::size_t(std::max(1, b.k)));
-    Points out = Points::Zero(m, 3);
-    for (Index i = 0; i < m; ++i)
-      for (int j = 0; j < b.k; ++j) {
-        const std::size_t slot = std::size_t(i) * std::size_t(b.k) + std::size_t(j);
-        out.row(i) += b.weights[slot] * displacement.row(b.ids[slot]);
-      }
-    return out;
+  VertexBlend blend_for(const Points& points) const {
+    return VertexBlend(system_->rest(), points, settings_.neighbours, settings_.solve.threads);
   }
 
   std::shared_ptr<const ArapSystem> system_;
   Settings settings_;
   mutable std::mutex mutex_;
   mutable std::map<int, std::shared_ptr<const Trajectory>> cache_;
-  mutable std::once_flag index_built_;
-  mutable flann::Matrix<double> dataset_;
-  mutable std::unique_ptr<flann::Index<flann::L2_Simple<double>>> index_;
 };
 
 }  // namespace

@@ -5,10 +5,10 @@
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
 #include <flann/flann.hpp>
-#include <mutex>
 
 #include "twosq/error.hpp"
 #include "twosq/plugin.hpp"
+#include "twosq/vertex_blend.hpp"
 
 namespace twosq::plugins {
 
@@ -20,42 +20,13 @@ class LinearDeformation final : public Deformation {
       : source_(std::move(source)), displacement_(std::move(displacement)), neighbours_(neighbours) {}
 
  private:
-  Points do_positions(const Points& points, double t) const override { return points + t * displacement_for(points); }
-
-  Points displacement_for(const Points& points) const {
-    if (points.rows() == source_.rows() && points == source_) return displacement_;
-    std::call_once(index_built_, [&] {
-      dataset_ = flann::Matrix<double>(const_cast<double*>(source_.data()), std::size_t(source_.rows()), 3);
-      index_ = std::make_unique<flann::Index<flann::L2_Simple<double>>>(dataset_, flann::KDTreeSingleIndexParams(10));
-      index_->buildIndex();
-    });
-    const int k = int(std::min<Index>(neighbours_, source_.rows()));
-    Points query = points;  // flann wants non-const storage
-    flann::Matrix<double> q(query.data(), std::size_t(query.rows()), 3);
-    std::vector<std::vector<std::size_t>> ids;
-    std::vector<std::vector<double>> d2;
-    flann::SearchParams search(flann::FLANN_CHECKS_UNLIMITED);
-    index_->knnSearch(q, ids, d2, std::size_t(k), search);
-    Points out = Points::Zero(points.rows(), 3);
-    // Scale for the weights' regulariser: a point this close to a vertex takes that vertex's motion.
-    const double eps = 1e-12 * (1.0 + source_.squaredNorm() / double(source_.rows()));
-    for (Index i = 0; i < points.rows(); ++i) {
-      double wsum = 0;
-      for (int j = 0; j < k; ++j) {
-        const double w = 1.0 / (d2[std::size_t(i)][std::size_t(j)] + eps);
-        out.row(i) += w * displacement_.row(Index(ids[std::size_t(i)][std::size_t(j)]));
-        wsum += w;
-      }
-      out.row(i) /= wsum;
-    }
-    return out;
+  Points do_positions(const Points& points, double t) const override {
+    if (points.rows() == source_.rows() && points == source_) return points + t * displacement_;
+    return points + t * VertexBlend(source_, points, neighbours_).apply(displacement_);
   }
 
   Points source_, displacement_;
   int neighbours_;
-  mutable std::once_flag index_built_;
-  mutable flann::Matrix<double> dataset_;
-  mutable std::unique_ptr<flann::Index<flann::L2_Simple<double>>> index_;
 };
 
 }  // namespace
