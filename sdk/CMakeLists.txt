@@ -22,16 +22,27 @@ target_link_libraries(twosq_meshio PUBLIC twosq_sdk PRIVATE OpenMeshCore TinyGLT
 set_target_properties(twosq_meshio PROPERTIES OUTPUT_NAME twosq_meshio EXPORT_NAME meshio
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 
-# twosquared::spatial — nearest-vertex queries (FLANN) shared by plugins: VertexBlend.
+# twosquared::spatial — nearest-vertex queries (FLANN) and the closed-loop check, shared by plugins.
 find_package(flann REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)  # every flann::Index use needs it
-add_library(twosq_spatial SHARED src/vertex_blend.cpp)
+add_library(twosq_spatial SHARED src/vertex_blend.cpp src/closed_loop.cpp)
 target_link_libraries(twosq_spatial PUBLIC twosq_sdk PRIVATE flann::flann_cpp PkgConfig::LZ4)
 set_target_properties(twosq_spatial PROPERTIES OUTPUT_NAME twosq_spatial EXPORT_NAME spatial
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 
-install(TARGETS twosq_sdk twosq_meshio twosq_spatial EXPORT twosquaredTargets
+# twosquared::spectral — cotangent Laplacian and its eigenbasis (Spectra shift-invert Lanczos on a CHOLMOD
+# LDLᵀ), cached per mesh: shared by the spectral descriptors and the functional-map matcher.
+find_package(Spectra 1.0 REQUIRED)          # header-only, private
+find_library(CHOLMOD_LIB cholmod REQUIRED)  # Eigen::CholmodSimplicialLDLT (SuiteSparse)
+find_path(CHOLMOD_INC cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
+add_library(twosq_spectral SHARED src/spectral.cpp)
+target_link_libraries(twosq_spectral PUBLIC twosq_sdk PRIVATE Spectra::Spectra ${CHOLMOD_LIB})
+target_include_directories(twosq_spectral PRIVATE ${CHOLMOD_INC})
+set_target_properties(twosq_spectral PROPERTIES OUTPUT_NAME twosq_spectral EXPORT_NAME spectral
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+
+install(TARGETS twosq_sdk twosq_meshio twosq_spatial twosq_spectral EXPORT twosquaredTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(DIRECTORY include/twosq DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp")
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/include/twosq/version.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/twosq)

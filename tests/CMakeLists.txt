@@ -9,6 +9,11 @@ add_executable(sdk_test sdk_test.cpp)
 target_link_libraries(sdk_test PRIVATE twosq_testing twosq_spatial GTest::gtest_main)
 gtest_discover_tests(sdk_test)
 
+# twosquared::spectral: cotangent Laplacian, eigenbasis, cache (known answers on icospheres).
+add_executable(spectral_test spectral_test.cpp)
+target_link_libraries(spectral_test PRIVATE twosq_spectral twosq_testing GTest::gtest_main)
+gtest_discover_tests(spectral_test TEST_PREFIX "spectral." DISCOVERY_TIMEOUT 60)
+
 add_executable(plugins_test plugins_test.cpp)
 target_link_libraries(plugins_test PRIVATE twosq_testing twosq_meshio GTest::gtest_main)
 add_dependencies(plugins_test ${TWOSQ_BUILTIN_PLUGINS})

@@ -7,6 +7,7 @@
 #include <numbers>
 
 #include "test_support.hpp"
+#include "twosq/closed_loop.hpp"
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
@@ -189,4 +190,48 @@ TEST(VertexBlend, SitesKeepTheirDisplacementAndMidpointsAverage) {
   EXPECT_TRUE(VertexBlend(sites, mid, 2).apply(displacement).isApprox(Eigen::RowVector3d(0.5, 0.5, 0)));
   EXPECT_EQ(twosq::test::error_text([&] { on_sites.apply(Points::Zero(2, 3)); }),
             "vertex blend: 2 displacements for 3 sites");
+}
+
+// A strip of two triangles: 0-1-2 and 1-3-2, unit edges along x.
+Mesh strip() {
+  Mesh m;
+  m.vertices.resize(4, 3);
+  m.vertices << 0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0;
+  m.triangles.resize(2, 3);
+  m.triangles << 0, 1, 2, 1, 3, 2;
+  return m;
+}
+
+TEST(ClosedLoop, LoopDistancesSurvivorsAndThePapersConfidence) {
+  const Mesh m = strip();
+  // forward: 0→0, 1→1, 2→2, 3→3; backward sends 1 back to 0 (loop 1) and 3 back to 0 (loop √2).
+  const std::vector<int> forward{0, 1, 2, 3}, backward{0, 0, 2, 0};
+  const ClosedLoopResult r = closed_loop_check(m, m, forward, backward, {.threshold = 1.2});
+  EXPECT_DOUBLE_EQ(r.loop_distance[1], 1.0);
+  EXPECT_DOUBLE_EQ(r.loop_distance[3], std::sqrt(2.0));
+  EXPECT_DOUBLE_EQ(r.max_loop_distance, std::sqrt(2.0));
+  ASSERT_EQ(r.correspondences.size(), 3);  // 0, 1, 2 survive (D < 1.2); 3 does not
+  EXPECT_EQ(r.correspondences.source, Eigen::Vector3i(0, 1, 2));
+  // C = (δ − D) / max D, clamped to [0, 1]: (1.2 − 0)/√2 → 0.849, (1.2 − 1)/√2 → 0.141.
+  EXPECT_NEAR(r.correspondences.confidence[0], 1.2 / std::sqrt(2.0), 1e-6);
+  EXPECT_NEAR(r.correspondences.confidence[1], 0.2 / std::sqrt(2.0), 1e-6);
+  // Along edges, 3 → 0 is 2 (3-1-0), so with δ = 2.5 it survives and the maximum is 2.
+  const ClosedLoopResult g =
+      closed_loop_check(m, m, forward, backward, {.threshold = 2.5, .distance = LoopDistance::geodesic});
+  EXPECT_DOUBLE_EQ(g.loop_distance[3], 2.0);
+  EXPECT_EQ(g.correspondences.size(), 4);
+  // Mutual keeps only exact loops.
+  EXPECT_EQ(closed_loop_check(m, m, forward, backward, {.threshold = 9, .mutual = true}).correspondences.size(), 2);
+}
+
+TEST(ClosedLoop, MapsOfTheWrongSizeOrOutOfRangeAreInputErrors) {
+  const Mesh m = strip();
+  EXPECT_EQ(twosq::test::error_text<InputError>([&] {
+              closed_loop_check(m, m, {0, 1}, {0, 1, 2, 3}, {.threshold = 1});
+            }),
+            "closed-loop check: the forward map has 2 entries, expected 4");
+  EXPECT_EQ(twosq::test::error_text<InputError>([&] {
+              closed_loop_check(m, m, {0, 1, 2, 7}, {0, 1, 2, 3}, {.threshold = 1});
+            }),
+            "closed-loop check: the forward map sends vertex 3 to 7, outside [0, 4)");
 }

@@ -1,15 +1,13 @@
 // `nearest_neighbour` matcher: nearest neighbours in feature space (FLANN), in both directions, filtered
-// by the paper's closed-loop check. A source vertex x is matched to t = M_st(x); mapping t back gives
-// x' = M_ts(t), and the loop distance D(x) = d(x, x') is measured on the source mesh (Euclidean, or along
-// mesh edges). Matches with D < δ survive with confidence C = (δ − D) / max D, clamped to [0,1]
-// (TwoSquared eq. for C_ij; max over all source vertices). Survivors: D < δ (and D = 0 with `mutual`).
+// by the paper's closed-loop check (twosq/closed_loop.hpp: D(x) = d(x, M_ts(M_st(x))) on the source mesh,
+// survivors D < δ, and D = 0 with `mutual`, confidence C = (δ − D) / max D clamped to [0,1]).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <flann/flann.hpp>
-#include <queue>
 #include <sstream>
 
+#include "twosq/closed_loop.hpp"
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/plugin.hpp"
@@ -45,40 +43,6 @@ std::vector<int> nearest(const FeatureMatrix& database, const FeatureMatrix& que
   return ids;
 }
 
-// Graph distance along mesh edges from `from` to `to`, searched no further than `limit` (returns +inf
-// beyond it). An upper bound of the geodesic distance that converges to it as the mesh is refined.
-double edge_distance(const std::vector<std::vector<std::pair<int, double>>>& graph, int from, int to, double limit) {
-  if (from == to) return 0;
-  std::vector<std::pair<int, double>> touched;  // (vertex, distance) visited, for a sparse reset
-  static thread_local std::vector<double> dist;
-  if (dist.size() != graph.size()) dist.assign(graph.size(), INFINITY);
-  using Item = std::pair<double, int>;
-  std::priority_queue<Item, std::vector<Item>, std::greater<>> heap;
-  dist[std::size_t(from)] = 0;
-  touched.emplace_back(from, 0);
-  heap.emplace(0.0, from);
-  double result = INFINITY;
-  while (!heap.empty()) {
-    const auto [d, v] = heap.top();
-    heap.pop();
-    if (d > dist[std::size_t(v)]) continue;
-    if (v == to) {
-      result = d;
-      break;
-    }
-    for (const auto& [w, len] : graph[std::size_t(v)]) {
-      const double nd = d + len;
-      if (nd <= limit && nd < dist[std::size_t(w)]) {
-        dist[std::size_t(w)] = nd;
-        touched.emplace_back(w, nd);
-        heap.emplace(nd, w);
-      }
-    }
-  }
-  for (const auto& [v, unused] : touched) dist[std::size_t(v)] = INFINITY;
-  return result;
-}
-
 }  // namespace
 
 class NearestNeighbour final : public Matcher {
@@ -99,7 +63,7 @@ class NearestNeighbour final : public Matcher {
         .at_least(0);
     s.choice("closed_loop_unit", "bbox_diagonal", {"bbox_diagonal", "sqrt_area", "mean_edge_length"},
              "unit of closed_loop_threshold, measured on the source mesh");
-    s.choice("closed_loop_distance", "euclidean", {"euclidean", "edges"},
+    s.choice("closed_loop_distance", "euclidean", {"euclidean", "geodesic"},
              "loop distance: straight line, or shortest path along mesh edges (≈ geodesic; ∞ across components)");
     s.real("max_scale_ratio", 2.0, "reject a pair whose bounding-box diagonals differ by more than this factor")
         .at_least(1);
@@ -117,7 +81,7 @@ class NearestNeighbour final : public Matcher {
     mutual_ = p.get_bool("mutual");
     threshold_ = p.get_real("closed_loop_threshold");
     unit_ = p.get_string("closed_loop_unit");
-    edges_ = p.get_string("closed_loop_distance") == "edges";
+    edges_ = p.get_string("closed_loop_distance") == "geodesic";
     max_scale_ratio_ = p.get_real("max_scale_ratio");
     threads_ = int(p.get_int("threads"));
   }
@@ -169,59 +133,27 @@ class NearestNeighbour final : public Matcher {
                         : unit_ == "sqrt_area"   ? std::sqrt(surface_area(source))
                                                  : mean_edge_length(source);
     const double delta = threshold_ * unit;
+    const ClosedLoopResult loop = closed_loop_check(
+        source, target, forward, backward,
+        {.threshold = delta, .distance = edges_ ? LoopDistance::geodesic : LoopDistance::euclidean, .mutual = mutual_});
     const Index n = source.num_vertices();
-    std::vector<std::vector<std::pair<int, double>>> graph;
-    if (edges_) {
-      graph.resize(std::size_t(n));
-      for (Index f = 0; f < source.num_triangles(); ++f)
-        for (int j = 0; j < 3; ++j) {
-          const int u = source.triangles(f, j), v = source.triangles(f, (j + 1) % 3);
-          const double len = (source.vertices.row(u) - source.vertices.row(v)).norm();
-          graph[std::size_t(u)].emplace_back(v, len);
-          graph[std::size_t(v)].emplace_back(u, len);
-        }
-    }
-    Eigen::VectorXd loop(n);
-    for (Index x = 0; x < n; ++x) {
-      const int back = backward[std::size_t(forward[std::size_t(x)])];
-      loop[x] = edges_ ? edge_distance(graph, int(x), back, delta)
-                       : (source.vertices.row(x) - source.vertices.row(back)).norm();
-    }
-    // max D over the vertices whose loop distance is known (the edge search stops at δ, so there it is the
-    // worst loop within δ).
-    double max_loop = 0;
-    for (Index x = 0; x < n; ++x)
-      if (std::isfinite(loop[x])) max_loop = std::max(max_loop, loop[x]);
-
-    std::vector<int> src, dst;
-    std::vector<float> conf;
-    for (Index x = 0; x < n; ++x) {
-      const bool survives = loop[x] < delta && (!mutual_ || loop[x] == 0);
-      if (!survives) continue;
-      const double c = max_loop > 0 ? (delta - loop[x]) / max_loop : 1.0;
-      src.push_back(int(x));
-      dst.push_back(forward[std::size_t(x)]);
-      conf.push_back(float(std::clamp(c, 0.0, 1.0)));
-    }
-    context.metric("survivors", double(src.size()));
-    context.metric("survivor_fraction", double(src.size()) / double(n));
+    const Index survivors = loop.correspondences.size();
+    const double max_loop = loop.max_loop_distance;
+    context.metric("survivors", double(survivors));
+    context.metric("survivor_fraction", double(survivors) / double(n));
     context.metric("max_loop_distance", max_loop);
     context.metric("closed_loop_delta", delta);
-    if (src.empty()) {
-      const double closest = loop.minCoeff();
+    if (survivors == 0) {
+      const double closest = loop.min_loop_distance;
       throw InputError("nearest_neighbour: no correspondence survived the closed-loop check (δ = " + fixed(threshold_) +
                        " × " + unit_ + " = " + fixed(delta) + "; the smallest loop distance is " +
                        (std::isfinite(closest) ? fixed(closest) : std::string("beyond δ")) +
                        (mutual_ ? ", mutual: true" : "") + "); loosen 'closed_loop_threshold'" +
                        (mutual_ ? " or set mutual: false" : ""));
     }
-    context.log("nearest_neighbour: " + std::to_string(src.size()) + " of " + std::to_string(n) +
+    context.log("nearest_neighbour: " + std::to_string(survivors) + " of " + std::to_string(n) +
                 " source vertices survive the closed-loop check (δ = " + fixed(delta) + ")");
-    Correspondences c;
-    c.source = Eigen::Map<Eigen::VectorXi>(src.data(), Index(src.size()));
-    c.target = Eigen::Map<Eigen::VectorXi>(dst.data(), Index(dst.size()));
-    c.confidence = Eigen::Map<Eigen::VectorXf>(conf.data(), Index(conf.size()));
-    return c;
+    return loop.correspondences;
   }
 
   bool cosine_ = true, mutual_ = false, edges_ = false;

@@ -104,7 +104,7 @@ TEST(NearestNeighbour, EdgeLoopDistanceIsAtLeastTheEuclidean) {
   set_row(fs.values, 7, 5.001f, 5, 5);
   auto euclid = create<Matcher>("nearest_neighbour", "{metric: l2, closed_loop_threshold: 1}");
   auto edges =
-      create<Matcher>("nearest_neighbour", "{metric: l2, closed_loop_threshold: 1, closed_loop_distance: edges}");
+      create<Matcher>("nearest_neighbour", "{metric: l2, closed_loop_threshold: 1, closed_loop_distance: geodesic}");
   BasicContext c1, c2;
   euclid->match(mesh, mesh, &fs, &ft, c1);
   edges->match(mesh, mesh, &fs, &ft, c2);
