@@ -1,0 +1,262 @@
+// `wks` and `hks` descriptors: the wave kernel signature (Aubry et al. 2011) and the heat kernel signature
+// (Sun et al. 2009) from the first num_eigenvectors Laplace–Beltrami eigenpairs of the mesh scaled to unit
+// area (twosquared::spectral, cached per mesh), with pyFM's formulas (pyFM/signatures/{WKS,HKS}_functions.py):
+//
+//   WKS(x, e) = Σ_j φ_j(x)² exp(−(e − log λ_j)² / 2σ²)      over the non-zero eigenvalues λ_1 … λ_K
+//     energies e: linspace(log λ_1 + 2σ, log λ_K − 2σ, num_energies), σ = variance·(log λ_K − log λ_1)/num_energies
+//   HKS(x, t) = Σ_j φ_j(x)² exp(−t λ_j)                      over all eigenpairs (the constant ones too)
+//     times t: geomspace(4 ln 10 / λ_K, 4 ln 10 / λ_1, num_times)
+//
+// scaled: each column is divided by Σ_j of its weights (so it is a weighted mean of φ_j², and on a unit-area
+// mesh its mass-weighted mean over the vertices is 1). Unit area makes both invariant to uniform scaling;
+// the Laplacian makes them invariant to rigid motion and (for WKS, HKS up to the times' range) to isometry.
+// Isolated vertices (in no non-degenerate triangle) have zero eigenvector rows, hence zero rows here.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "twosq/error.hpp"
+#include "twosq/plugin.hpp"
+#include "twosq/spectral.hpp"
+
+namespace twosq::plugins::spectral_descriptors {
+
+namespace {
+
+std::string format_number(double value, int significant_digits = 3) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%.*g", significant_digits, value);
+  return text;
+}
+
+std::string plural(Index count, const char* noun) {
+  return std::to_string(count) + " " + noun + (count == 1 ? "" : "s");
+}
+
+/// Eigenvalues at or below this, relative to the largest requested one (and at least this absolute value on
+/// the unit-area mesh), are the zero eigenvalues of the locally constant functions, one per connected
+/// component. Solved to ~1e-12; the first non-zero one of a unit-area surface is far larger (8π on a sphere,
+/// 6.4 on TOSCA's cat): only an aspect ratio of ~10⁶ would bring it near 1e-6.
+constexpr double kZeroEigenvalue = 1e-6;
+
+/// n points from a to b, evenly spaced (numpy.linspace; n = 1 gives a).
+Eigen::VectorXd linspace(double a, double b, Index n) {
+  if (n == 1) return Eigen::VectorXd::Constant(1, a);
+  return Eigen::VectorXd::LinSpaced(n, a, b);
+}
+
+/// What both descriptors share: the basis, its zero eigenvalues, logging, errors.
+class SpectralDescriptor : public Descriptor {
+ protected:
+  /// minimum_nonzero: non-zero eigenvalues the signature needs (WKS: 2, for an energy range; HKS: 1).
+  SpectralDescriptor(std::string type, Index minimum_nonzero)
+      : type_(std::move(type)), minimum_nonzero_(minimum_nonzero) {}
+
+  void declare_common(ParamSpecs& s) const {
+    s.integer("num_eigenvectors", 100,
+              "Laplace-Beltrami eigenpairs used, the smallest first (the zero eigenvalue of each connected "
+              "component included; at most the number of non-isolated vertices)")
+        .at_least(1);
+    s.choice("mass", "lumped", {"lumped", "consistent"},
+             "mass matrix of the Laplacian: lumped (a third of the incident areas per vertex, the usual choice) or "
+             "consistent (linear FEM)");
+    s.integer("max_iterations", 1000,
+              "bound on the eigensolver's Lanczos restarts (not converging within it is an error saying how many "
+              "eigenpairs did)")
+        .at_least(1);
+    s.boolean("scaled", true,
+              "divide each column by the sum of its weights over the eigenpairs (pyFM's scaled=True): a weighted "
+              "mean of the squared eigenvectors");
+  }
+
+  void configure_common(const Params& p) {
+    options_.num_eigenpairs = int(p.get_int("num_eigenvectors"));
+    options_.unit_area = true;
+    options_.laplacian.mass = spectral::mass_type_from_string(p.get_string("mass"));
+    options_.max_iterations = int(p.get_int("max_iterations"));
+    scaled_ = p.get_bool("scaled");
+  }
+
+  const std::string type_;
+  bool scaled_ = true;
+
+ private:
+  /// The n×d signature from the eigenvalues (ascending; the first `zeros` are zero) and the squared eigenvectors
+  /// (n×k), plus a log fragment describing its sampling ("100 energies, log λ 2.1 to 7.0, sigma 0.3").
+  virtual Eigen::MatrixXd signature(const Eigen::VectorXd& eigenvalues, const Eigen::MatrixXd& squared, Index zeros,
+                                    std::string& summary) const = 0;
+
+  std::shared_ptr<const spectral::Basis> solve(const Mesh& mesh) const {
+    try {
+      return spectral::laplace_beltrami_basis(mesh.vertices, mesh.triangles, options_);
+    } catch (const InputError& e) {
+      // Name the parameter when the mesh is too small for it (the count of non-isolated vertices is only
+      // known after assembly, so it is recounted here, on the error path only).
+      Index usable = -1;
+      try {
+        const spectral::Laplacian l = spectral::cotangent_laplacian(mesh.vertices, mesh.triangles, options_.laplacian);
+        usable = Index((l.mass.diagonal().array() > 0).count());
+      } catch (const InputError&) {
+      }
+      if (usable >= 0 && options_.num_eigenpairs > usable)
+        throw InputError(type_ + ": num_eigenvectors = " + std::to_string(options_.num_eigenpairs) + " exceeds the " +
+                         std::to_string(usable) + " non-isolated vertices of the mesh; lower num_eigenvectors");
+      throw InputError(type_ + ": " + e.what());
+    } catch (const RunError& e) {
+      throw RunError(type_ + ": " + e.what());
+    }
+  }
+
+  Features do_describe(const Mesh& mesh, Context& context) final {
+    const std::shared_ptr<const spectral::Basis> basis = solve(mesh);
+    const Eigen::VectorXd& eigenvalues = basis->eigenvalues;
+    const Index k = eigenvalues.size();
+    const double zero = kZeroEigenvalue * std::max(1.0, eigenvalues[k - 1]);
+    Index zeros = 0;
+    while (zeros < k && eigenvalues[zeros] <= zero) ++zeros;
+    if (k - zeros < minimum_nonzero_)
+      throw InputError(type_ + ": num_eigenvectors = " + std::to_string(k) + " leaves " +
+                       plural(k - zeros, "non-zero eigenvalue") + " after the " + plural(zeros, "zero eigenvalue") +
+                       " of the mesh's " + plural(basis->report.components, "connected component") + "; " + type_ +
+                       " needs at least " + std::to_string(minimum_nonzero_) + ": raise num_eigenvectors");
+
+    std::string summary;
+    const Eigen::MatrixXd squared = basis->eigenvectors.array().square().matrix();
+    FeatureMatrix values = signature(eigenvalues, squared, zeros, summary).cast<float>();
+
+    const spectral::LaplacianReport& report = basis->report;
+    context.metric("basis_seconds", basis->seconds);
+    context.metric("basis_from_cache", basis->from_cache ? 1.0 : 0.0);
+    context.metric("zero_eigenvalues", double(zeros));
+    context.metric("largest_eigenvalue", eigenvalues[k - 1]);
+    context.metric("isolated_vertices", double(report.isolated_vertices));
+    context.metric("degenerate_triangles", double(report.degenerate_triangles));
+    std::string line = type_ + ": " + std::to_string(k) + " Laplace-Beltrami eigenpairs of " +
+                       std::to_string(mesh.num_vertices()) + " vertices (" + basis->solver + ", " +
+                       plural(basis->iterations, "restart") + ", " +
+                       (basis->from_cache ? "from the cache, solved in " : "") + format_number(basis->seconds) +
+                       " s); " + plural(zeros, "zero eigenvalue") + " (one per component); " + summary;
+    if (report.isolated_vertices > 0)
+      line += "; " + std::to_string(report.isolated_vertices) +
+              (report.isolated_vertices == 1 ? " isolated vertex" : " isolated vertices") + " (zero rows)";
+    if (report.degenerate_triangles > 0)
+      line += "; " + plural(report.degenerate_triangles, "zero-area triangle") + " skipped";
+    context.log(line);
+    return Features{type_, std::move(values)};
+  }
+
+  spectral::BasisOptions options_;
+  const Index minimum_nonzero_;
+};
+
+class Wks final : public SpectralDescriptor {
+ public:
+  Wks() : SpectralDescriptor("wks", 2) {}
+
+  ParamSpecs parameters() const override {
+    ParamSpecs s;
+    declare_common(s);
+    s.integer("num_energies", 100, "log-energies sampled (the descriptor's dimension)").at_least(1);
+    s.real("variance", 6.0,
+           "width of the energy band-pass filters: sigma = variance · (log λ_max − log λ_min) / num_energies; the "
+           "energies are inset by 2 sigma at both ends, so num_energies must exceed 4 · variance")
+        .greater_than(0);
+    return s;
+  }
+
+ private:
+  void do_configure(const Params& p) override {
+    configure_common(p);
+    num_energies_ = p.get_int("num_energies");
+    variance_ = p.get_real("variance");
+    if (!(double(num_energies_) > 4 * variance_))
+      throw p.error("num_energies", "num_energies = " + std::to_string(num_energies_) +
+                                        " must exceed 4 · variance = " + format_number(4 * variance_, 6) +
+                                        " (the energies are inset by 2 sigma = 2 · variance / num_energies of the "
+                                        "log-eigenvalue range at each end)");
+  }
+
+  Eigen::MatrixXd signature(const Eigen::VectorXd& eigenvalues, const Eigen::MatrixXd& squared, Index zeros,
+                            std::string& summary) const override {
+    const Index k = eigenvalues.size() - zeros;
+    const Eigen::ArrayXd log_lambda = eigenvalues.tail(k).array().log();
+    const double range = log_lambda[k - 1] - log_lambda[0];
+    if (!(range > 1e-9))
+      throw InputError("wks: the " + plural(k, "non-zero eigenvalue") + " span no energy range (log λ from " +
+                       format_number(log_lambda[0], 6) + " to " + format_number(log_lambda[k - 1], 6) +
+                       "); raise num_eigenvectors");
+    const double sigma = variance_ * range / double(num_energies_);
+    const Eigen::VectorXd energies = linspace(log_lambda[0] + 2 * sigma, log_lambda[k - 1] - 2 * sigma, num_energies_);
+    // weights(e, j) = exp(−(e − log λ_j)² / 2σ²). For the scaled signature each row is shifted by its largest
+    // exponent first (the ratio is unchanged, and a far-off energy cannot underflow to 0/0).
+    Eigen::MatrixXd weights(num_energies_, k);
+    for (Index e = 0; e < num_energies_; ++e) {
+      const Eigen::ArrayXd exponent = -(energies[e] - log_lambda).square() / (2 * sigma * sigma);
+      weights.row(e) = (scaled_ ? exponent - exponent.maxCoeff() : exponent).exp().matrix().transpose();
+    }
+    Eigen::MatrixXd out = squared.rightCols(k) * weights.transpose();
+    if (scaled_) out *= weights.rowwise().sum().cwiseInverse().asDiagonal();
+    summary = std::to_string(num_energies_) + (num_energies_ == 1 ? " energy" : " energies") + ", log λ " +
+              format_number(log_lambda[0]) + " to " + format_number(log_lambda[k - 1]) + ", sigma " +
+              format_number(sigma);
+    return out;
+  }
+
+  Index num_energies_ = 100;
+  double variance_ = 6;
+};
+
+class Hks final : public SpectralDescriptor {
+ public:
+  Hks() : SpectralDescriptor("hks", 1) {}
+
+  ParamSpecs parameters() const override {
+    ParamSpecs s;
+    declare_common(s);
+    s.integer("num_times", 100,
+              "diffusion times sampled, geometrically from 4 ln 10 / λ_max to 4 ln 10 / λ_min (the descriptor's "
+              "dimension)")
+        .at_least(1);
+    return s;
+  }
+
+ private:
+  void do_configure(const Params& p) override {
+    configure_common(p);
+    num_times_ = p.get_int("num_times");
+  }
+
+  Eigen::MatrixXd signature(const Eigen::VectorXd& eigenvalues, const Eigen::MatrixXd& squared, Index zeros,
+                            std::string& summary) const override {
+    const Index k = eigenvalues.size();
+    const double t_min = 4 * std::log(10.0) / eigenvalues[k - 1], t_max = 4 * std::log(10.0) / eigenvalues[zeros];
+    const Eigen::VectorXd log_times = linspace(std::log(t_min), std::log(t_max), num_times_);  // geomspace
+    // weights(t, j) = exp(−t λ_j); scaled: exp(−t (λ_j − λ_0)), the same ratio without underflow.
+    const Eigen::ArrayXd lambda = eigenvalues.array() - (scaled_ ? eigenvalues[0] : 0.0);
+    Eigen::MatrixXd weights(num_times_, k);
+    for (Index t = 0; t < num_times_; ++t)
+      weights.row(t) = (-std::exp(log_times[t]) * lambda).exp().matrix().transpose();
+    Eigen::MatrixXd out = squared * weights.transpose();
+    if (scaled_) out *= weights.rowwise().sum().cwiseInverse().asDiagonal();
+    summary = plural(num_times_, "time") + " from " + format_number(t_min) + " to " + format_number(t_max);
+    return out;
+  }
+
+  Index num_times_ = 100;
+};
+
+}  // namespace
+
+}  // namespace twosq::plugins::spectral_descriptors
+
+TWOSQ_PLUGIN("spectral_descriptors", "0.1.0", [](twosq::Registrar& r) {
+  using namespace twosq::plugins::spectral_descriptors;
+  r.add<Wks>("wks",
+             "Wave Kernel Signature (Aubry et al. 2011; pyFM's formula): per-vertex energy distribution of the "
+             "Laplace-Beltrami eigenfunctions of the unit-area mesh through num_energies log-normal band-pass "
+             "filters. Invariant to rigid motion and scale; zero eigenvalues (one per component) are skipped.");
+  r.add<Hks>("hks",
+             "Heat Kernel Signature (Sun et al. 2009; pyFM's formula): heat remaining at each vertex after "
+             "num_times diffusion times, from the Laplace-Beltrami eigenpairs of the unit-area mesh. Invariant to "
+             "rigid motion and scale.");
+})
