@@ -1,0 +1,406 @@
+#include "fmap_solvers.hpp"
+
+#include <omp.h>
+
+#include <Eigen/SparseCholesky>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <flann/flann.hpp>
+#include <limits>
+
+#include "twosq/error.hpp"
+#include "twosq/geometry.hpp"
+
+namespace twosq::fmap {
+
+namespace {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+// Rows of Φ[map] (the pull-back of the basis through a point map).
+MatrixXd gather_rows(const Eigen::Ref<const MatrixXd>& m, const Map& map) {
+  MatrixXd out(Index(map.size()), m.cols());
+  for (std::size_t i = 0; i < map.size(); ++i) out.row(Index(i)) = m.row(map[i]);
+  return out;
+}
+
+MatrixXf to_float(const MatrixXd& m) { return m.cast<float>(); }
+
+// Columns side by side, each block scaled.
+MatrixXf concat(std::initializer_list<std::pair<const MatrixXd*, double>> blocks) {
+  Index rows = 0, cols = 0;
+  for (const auto& [m, w] : blocks) rows = m->rows(), cols += m->cols();
+  MatrixXf out(rows, cols);
+  Index c = 0;
+  for (const auto& [m, w] : blocks) {
+    out.middleCols(c, m->cols()) = (*m * w).cast<float>();
+    c += m->cols();
+  }
+  return out;
+}
+
+}  // namespace
+
+Map nearest_rows(const MatrixXf& data, const MatrixXf& queries, const Search& search) {
+  if (data.rows() == 0) throw InputError("nearest_rows: no data rows");
+  Map out(std::size_t(queries.rows()));
+  if (search.kind == Search::Kind::kdtree) {
+    flann::Matrix<float> d(const_cast<float*>(data.data()), std::size_t(data.rows()), std::size_t(data.cols()));
+    std::srand(search.seed);  // FLANN's randomised trees draw from rand()
+    flann::Index<flann::L2<float>> index(d, flann::KDTreeIndexParams(search.trees));
+    index.buildIndex();
+    flann::Matrix<float> q(const_cast<float*>(queries.data()), std::size_t(queries.rows()),
+                           std::size_t(queries.cols()));
+    std::vector<float> d2(out.size());
+    flann::Matrix<int> ids_m(out.data(), out.size(), 1);
+    flann::Matrix<float> d2_m(d2.data(), d2.size(), 1);
+    flann::SearchParams params(search.checks);
+    params.cores = std::max(1, search.threads);
+    index.knnSearch(q, ids_m, d2_m, 1, params);
+    return out;
+  }
+  // Exact: ‖q − d‖² = ‖q‖² + ‖d‖² − 2 q·d, the cross terms by blocks of a float GEMM.
+  const Eigen::VectorXf norms = data.rowwise().squaredNorm();
+  constexpr Index block = 256;
+  const Index blocks = (queries.rows() + block - 1) / block;
+#pragma omp parallel for schedule(dynamic) num_threads(std::max(1, search.threads))
+  for (Index b = 0; b < blocks; ++b) {
+    const Index begin = b * block, rows = std::min(block, queries.rows() - begin);
+    Eigen::MatrixXf g = (queries.middleRows(begin, rows) * data.transpose());
+    for (Index r = 0; r < rows; ++r) {
+      Index best = 0;
+      float best_d = std::numeric_limits<float>::infinity();
+      for (Index j = 0; j < data.rows(); ++j) {
+        const float dj = norms[j] - 2 * g(r, j);
+        if (dj < best_d) best_d = dj, best = j;
+      }
+      out[std::size_t(begin + r)] = int(best);
+    }
+  }
+  return out;
+}
+
+Map local_descent(const MatrixXf& data, const MatrixXf& queries, const Map& start,
+                  const std::vector<std::vector<int>>& data_neighbours, int threads) {
+  Map out(start.size());
+  const Index nq = queries.rows();
+#pragma omp parallel for schedule(static) num_threads(std::max(1, threads))
+  for (Index q = 0; q < nq; ++q) {
+    int j = start[std::size_t(q)];
+    float best = (data.row(j) - queries.row(q)).squaredNorm();
+    for (bool moved = true; moved;) {
+      moved = false;
+      for (int u : data_neighbours[std::size_t(j)]) {
+        const float d = (data.row(u) - queries.row(q)).squaredNorm();
+        if (d < best) best = d, j = u, moved = true;
+      }
+    }
+    out[std::size_t(q)] = j;
+  }
+  return out;
+}
+
+Shape make_shape(const Mesh& mesh, int k, int max_iterations) {
+  spectral::BasisOptions options;
+  options.num_eigenpairs = k;
+  options.unit_area = true;
+  options.max_iterations = max_iterations;
+  Shape s;
+  s.basis = spectral::laplace_beltrami_basis(mesh.vertices, mesh.triangles, options);
+  s.mass = s.basis->mass.diagonal();
+  s.stiffness = s.basis->stiffness;
+  s.points = (mesh.vertices.rowwise() - area_centroid(mesh)) * s.basis->scale;
+  s.neighbours.resize(std::size_t(mesh.num_vertices()));
+  for (Index f = 0; f < mesh.num_triangles(); ++f)
+    for (int a = 0; a < 3; ++a) {
+      auto& ring = s.neighbours[std::size_t(mesh.triangles(f, a))];
+      for (int b = 1; b < 3; ++b) {
+        const int v = mesh.triangles(f, (a + b) % 3);
+        if (std::find(ring.begin(), ring.end(), v) == ring.end()) ring.push_back(v);
+      }
+    }
+  return s;
+}
+
+Map most_similar(const FeatureMatrix& a, const FeatureMatrix& b, bool cosine, int threads) {
+  auto prepared = [&](const FeatureMatrix& f) {
+    MatrixXf m = f;
+    if (cosine)
+      for (Index i = 0; i < m.rows(); ++i) {
+        const float n = m.row(i).norm();
+        if (n > 0) m.row(i) /= n;
+      }
+    return m;
+  };
+  return nearest_rows(prepared(b), prepared(a), Search{.kind = Search::Kind::exact, .threads = threads});
+}
+
+MatrixXd descriptor_functional_map(const Shape& s1, const Shape& s2, const MatrixXd& f1, const MatrixXd& f2, int k,
+                                   const DescriptorEnergy& e, SolveReport* report) {
+  const auto phi1 = s1.phi(k), phi2 = s2.phi(k);
+  // Descriptor columns of unit M-norm on their own shape (a zero column stays zero).
+  auto normalised = [](const MatrixXd& f, const VectorXd& mass) {
+    MatrixXd g = f;
+    for (Index c = 0; c < g.cols(); ++c) {
+      const double n = std::sqrt(g.col(c).cwiseAbs2().dot(mass));
+      if (n > 0) g.col(c) /= n;
+    }
+    return g;
+  };
+  const MatrixXd g1 = normalised(f1, s1.mass), g2 = normalised(f2, s2.mass);
+  const MatrixXd a = phi1.transpose() * s1.mass.asDiagonal() * g1;  // k×p
+  const MatrixXd b = phi2.transpose() * s2.mass.asDiagonal() * g2;
+  const Index p = g1.cols();
+  std::vector<MatrixXd> d1(static_cast<std::size_t>(p)), d2(static_cast<std::size_t>(p));
+  for (Index c = 0; c < p; ++c) {
+    d1[std::size_t(c)] = phi1.transpose() * (s1.mass.cwiseProduct(g1.col(c))).asDiagonal() * phi1;
+    d2[std::size_t(c)] = phi2.transpose() * (s2.mass.cwiseProduct(g2.col(c))).asDiagonal() * phi2;
+  }
+  const VectorXd l1 = s1.basis->eigenvalues.head(k), l2 = s2.basis->eigenvalues.head(k);
+  MatrixXd sq(k, k);  // (λ1_j − λ2_i)², Frobenius-normalised like pyFM
+  for (Index i = 0; i < k; ++i)
+    for (Index j = 0; j < k; ++j) sq(i, j) = (l1[j] - l2[i]) * (l1[j] - l2[i]);
+  if (sq.norm() > 0) sq /= sq.norm();
+
+  const MatrixXd gram = a * a.transpose();
+  const double wd = e.descriptor_weight, wl = e.laplacian_weight, wc = e.commutativity_weight;
+  auto apply = [&](const MatrixXd& c) {  // the Hessian of the energy applied to C
+    MatrixXd h = wd * c * gram + wl * sq.cwiseProduct(c);
+    if (wc > 0)
+      for (Index f = 0; f < p; ++f) {
+        const MatrixXd r = c * d1[std::size_t(f)] - d2[std::size_t(f)] * c;
+        h += wc * (r * d1[std::size_t(f)] - d2[std::size_t(f)] * r);
+      }
+    return h;
+  };
+  MatrixXd precond = wl * sq;
+  precond.rowwise() += wd * gram.diagonal().transpose();
+  if (wc > 0)
+    for (Index f = 0; f < p; ++f) {
+      const MatrixXd& x = d1[std::size_t(f)];
+      const MatrixXd& y = d2[std::size_t(f)];
+      const VectorXd xx = (x * x).diagonal(), yy = (y * y).diagonal();
+      for (Index i = 0; i < k; ++i)
+        for (Index j = 0; j < k; ++j) precond(i, j) += wc * (xx[j] + yy[i] - 2 * x(j, j) * y(i, i));
+    }
+  const double floor = std::max(1e-12, 1e-12 * precond.maxCoeff());
+  precond = precond.cwiseMax(floor).cwiseInverse();
+
+  // Preconditioned conjugate gradients on H(C) = w_d B Aᵀ, from C = 0.
+  const MatrixXd rhs = wd * b * a.transpose();
+  MatrixXd c = MatrixXd::Zero(k, k), r = rhs, z = precond.cwiseProduct(r), dir = z;
+  double rz = r.cwiseProduct(z).sum();
+  const double rhs_norm = rhs.norm();
+  SolveReport rep;
+  if (rhs_norm == 0) {
+    rep.converged = true;
+  } else {
+    for (rep.iterations = 0; rep.iterations < e.max_iterations; ++rep.iterations) {
+      rep.relative_residual = r.norm() / rhs_norm;
+      if (rep.relative_residual <= e.tolerance) {
+        rep.converged = true;
+        break;
+      }
+      const MatrixXd hd = apply(dir);
+      const double curvature = dir.cwiseProduct(hd).sum();
+      if (!(curvature > 0)) break;  // flat direction: C is a minimiser along everything left
+      const double alpha = rz / curvature;
+      c += alpha * dir;
+      r -= alpha * hd;
+      z = precond.cwiseProduct(r);
+      const double rz_next = r.cwiseProduct(z).sum();
+      dir = z + (rz_next / rz) * dir;
+      rz = rz_next;
+    }
+    rep.relative_residual = r.norm() / rhs_norm;
+    rep.converged = rep.converged || rep.relative_residual <= e.tolerance;
+  }
+  if (report) *report = rep;
+  return c;
+}
+
+Map point_map_21(const Shape& s1, const Shape& s2, const MatrixXd& c12, const Search& search) {
+  const Index k1 = c12.cols(), k2 = c12.rows();
+  const MatrixXd data = s1.phi(int(k1)) * c12.transpose();
+  return nearest_rows(to_float(data), to_float(s2.phi(int(k2))), search);
+}
+
+MatrixXd functional_map_12(const Shape& s1, const Shape& s2, const Map& p21, int k) {
+  const MatrixXd m2_phi2 = s2.mass.asDiagonal() * s2.phi(k);
+  return m2_phi2.transpose() * gather_rows(s1.phi(k), p21);
+}
+
+std::vector<int> spectral_sizes(int start, int end, int step) {
+  std::vector<int> sizes;
+  for (int k = start; k <= end; k += std::max(1, step)) sizes.push_back(k);
+  return sizes;
+}
+
+void zoomout(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const std::vector<int>& sizes, int inner,
+             const Search& search, RefinementReport* report) {
+  RefinementReport rep;
+  auto t = std::chrono::steady_clock::now();
+  auto lap = [&t](double& acc) {
+    const auto now = std::chrono::steady_clock::now();
+    acc += std::chrono::duration<double>(now - t).count();
+    t = now;
+  };
+  for (int k : sizes)
+    for (int it = 0; it < inner; ++it) {
+      const MatrixXd c12 = functional_map_12(s1, s2, p21, k);
+      const MatrixXd c21 = functional_map_12(s2, s1, p12, k);
+      lap(rep.functional_map_seconds);
+      p21 = point_map_21(s1, s2, c12, search);
+      p12 = point_map_21(s2, s1, c21, search);
+      lap(rep.search_seconds);
+      ++rep.iterations;
+    }
+  if (report) {
+    report->functional_map_seconds += rep.functional_map_seconds;
+    report->search_seconds += rep.search_seconds;
+    report->iterations += rep.iterations;
+  }
+}
+
+namespace {
+
+// C12 from both point maps with the bijective energy (SmoothFunctionalMaps' weighted bijective FM):
+// (I + w E2ᵀ M1 E2) C12 = Φ2ᵀ M2 Φ1[p21] + w E2ᵀ M1 Φ1, with E2 = Φ2[p12]. The n×k products run in float
+// (they dominate the cost; the k×k system is solved in double).
+struct SpectralBlock {  // Φ_k and M Φ_k of one shape, in float
+  MatrixXf phi, mass_phi;
+  SpectralBlock(const Shape& s, int k)
+      : phi(s.phi(k).cast<float>()), mass_phi(s.mass.cast<float>().asDiagonal() * phi) {}
+};
+
+MatrixXf gather_rows_f(const MatrixXf& m, const Map& map) {
+  MatrixXf out(Index(map.size()), m.cols());
+  for (std::size_t i = 0; i < map.size(); ++i) out.row(Index(i)) = m.row(map[i]);
+  return out;
+}
+
+MatrixXd bijective_functional_map_12(const Shape& s1, const SpectralBlock& b1, const SpectralBlock& b2, const Map& p12,
+                                     const Map& p21, double w) {
+  const Index k = b1.phi.cols();
+  const MatrixXf e2 = gather_rows_f(b2.phi, p12);                                     // n1×k
+  const MatrixXf m1_e2 = s1.mass.cast<float>().asDiagonal() * e2;                     // M1 E2
+  const Eigen::MatrixXf gram = m1_e2.transpose() * e2;                                // E2ᵀ M1 E2
+  const Eigen::MatrixXf pull = b2.mass_phi.transpose() * gather_rows_f(b1.phi, p21);  // Φ2ᵀ M2 Φ1[p21]
+  const Eigen::MatrixXf push = m1_e2.transpose() * b1.phi;                            // E2ᵀ M1 Φ1
+  const MatrixXd lhs = MatrixXd::Identity(k, k) + w * gram.cast<double>();
+  const MatrixXd rhs = pull.cast<double>() + w * push.cast<double>();
+  return lhs.ldlt().solve(rhs);
+}
+
+// The RHM smooth embedding Y12 of shape 1 into shape 2's space (Magnet et al. 2022, eq. for the reversible
+// harmonic map): min ‖Y‖²_W1 + w_c ‖Y − Π12 X2‖²_M1 + w_b ‖Π21 Y − X2‖²_M2, i.e. the sparse SPD system
+// (W1 + w_c M1 + w_b Π21ᵀ M2 Π21) Y = w_c M1 Π12 X2 + w_b Π21ᵀ M2 X2. With a lumped M2, Π21ᵀ M2 Π21 is
+// diagonal, so the pattern is W1's and only the numeric factorisation is redone per call.
+class HarmonicEmbedding {
+ public:
+  HarmonicEmbedding(const Shape& s1, double coupling, double bijectivity) : s1_(s1), wc_(coupling), wb_(bijectivity) {
+    std::vector<Eigen::Triplet<double>> t;
+    for (Index c = 0; c < s1.stiffness.outerSize(); ++c)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(s1.stiffness, c); it; ++it)
+        t.emplace_back(it.row(), it.col(), it.value());
+    for (Index i = 0; i < s1.size(); ++i) t.emplace_back(i, i, 0.0);  // every diagonal entry exists
+    system_.resize(s1.size(), s1.size());
+    system_.setFromTriplets(t.begin(), t.end());
+    base_diagonal_ = system_.diagonal();
+    solver_.analyzePattern(system_);
+  }
+
+  MatrixXd solve(const Shape& s2, const Map& p12, const Map& p21) {
+    VectorXd pulled = VectorXd::Zero(s1_.size());  // diag of Π21ᵀ M2 Π21
+    MatrixXd rhs = wc_ * s1_.mass.asDiagonal() * gather_rows(s2.points, p12);
+    for (std::size_t j = 0; j < p21.size(); ++j) {
+      pulled[p21[j]] += s2.mass[Index(j)];
+      rhs.row(p21[j]) += wb_ * s2.mass[Index(j)] * s2.points.row(Index(j));
+    }
+    const VectorXd diagonal = base_diagonal_ + wc_ * s1_.mass + wb_ * pulled;
+    for (Index i = 0; i < s1_.size(); ++i) system_.coeffRef(i, i) = diagonal[i];
+    solver_.factorize(system_);
+    if (solver_.info() != Eigen::Success)
+      throw RunError("functional_map: the smooth (RHM) embedding system did not factorise");
+    return solver_.solve(rhs);
+  }
+
+ private:
+  const Shape& s1_;
+  double wc_, wb_;
+  Eigen::SparseMatrix<double> system_;
+  VectorXd base_diagonal_;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver_;
+};
+
+// One point-map step: global search at the first inner iteration (an approximate k-d tree result polished
+// by descent), descent from the previous map afterwards when search.local.
+Map point_step(const MatrixXf& data, const MatrixXf& queries, const Map& previous,
+               const std::vector<std::vector<int>>& neighbours, int inner_iteration, const Search& search) {
+  if (search.local && inner_iteration > 0) return local_descent(data, queries, previous, neighbours, search.threads);
+  Map p = nearest_rows(data, queries, search);
+  if (search.kind == Search::Kind::kdtree) p = local_descent(data, queries, p, neighbours, search.threads);
+  return p;
+}
+
+double mass_norm(const MatrixXd& y, const VectorXd& mass) { return std::sqrt(y.rowwise().squaredNorm().dot(mass)); }
+
+}  // namespace
+
+void smooth_discrete(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const std::vector<int>& sizes, int inner,
+                     const SmoothDiscrete& sd, const Search& search, RefinementReport* report) {
+  RefinementReport rep;
+  auto t = std::chrono::steady_clock::now();
+  auto lap = [&t](double& acc) {
+    const auto now = std::chrono::steady_clock::now();
+    acc += std::chrono::duration<double>(now - t).count();
+    t = now;
+  };
+  const double wc = sd.primal_coupling_weight / sd.smooth_weight, wb = sd.primal_bijectivity_weight / sd.smooth_weight;
+  HarmonicEmbedding y12_solver(s1, wc, wb), y21_solver(s2, wc, wb);
+  const double w_fm = sd.spectral_bijectivity_weight / sd.spectral_coupling_weight;
+  const std::size_t outer = sizes.size();
+  for (std::size_t it = 0; it < outer; ++it) {
+    const int k = sizes[it];
+    // Geometric schedule of the primal embedding's weight (np.geomspace over the outer iterations).
+    const double reweight = outer > 1
+                                ? sd.primal_reweight_start * std::pow(sd.primal_reweight_end / sd.primal_reweight_start,
+                                                                      double(it) / double(outer - 1))
+                                : sd.primal_reweight_start;
+    const double spectral = sd.spectral_reweight / std::sqrt(double(k));
+    const double sc = spectral * std::sqrt(sd.spectral_coupling_weight);
+    const double sb = spectral * std::sqrt(sd.spectral_bijectivity_weight);
+    const double pc = reweight * std::sqrt(sd.primal_coupling_weight);
+    const MatrixXd phi1 = s1.phi(k), phi2 = s2.phi(k);
+    const SpectralBlock b1(s1, k), b2(s2, k);
+    for (int in = 0; in < inner; ++in) {
+      const MatrixXd c12 = bijective_functional_map_12(s1, b1, b2, p12, p21, w_fm);
+      const MatrixXd c21 = bijective_functional_map_12(s2, b2, b1, p21, p12, w_fm);
+      lap(rep.functional_map_seconds);
+      const MatrixXd y21 = y21_solver.solve(s1, p21, p12);  // shape 2 placed on shape 1
+      const MatrixXd y12 = y12_solver.solve(s2, p12, p21);  // shape 1 placed on shape 2
+      lap(rep.embedding_seconds);
+      const MatrixXd phi2_c12 = phi2 * c12, phi1_c21 = phi1 * c21;
+      {
+        const double f = mass_norm(y12, s1.mass);
+        const MatrixXf data = concat({{&s2.points, pc / f}, {&phi2, sc}, {&phi2_c12, sb}});
+        const MatrixXf queries = concat({{&y12, pc / f}, {&phi1_c21, sc}, {&phi1, sb}});
+        p12 = point_step(data, queries, p12, s2.neighbours, in, search);
+      }
+      {
+        const double f = mass_norm(y21, s2.mass);
+        const MatrixXf data = concat({{&s1.points, pc / f}, {&phi1, sc}, {&phi1_c21, sb}});
+        const MatrixXf queries = concat({{&y21, pc / f}, {&phi2_c12, sc}, {&phi2, sb}});
+        p21 = point_step(data, queries, p21, s1.neighbours, in, search);
+      }
+      lap(rep.search_seconds);
+      ++rep.iterations;
+    }
+  }
+  if (report) *report = rep;
+}
+
+}  // namespace twosq::fmap

@@ -1,0 +1,120 @@
+// The numerical core of the `functional_map` matcher, free of plugin plumbing so it can be read against the
+// papers and tested piece by piece. Conventions (pyFM / SmoothFunctionalMaps): shape 1 is the matcher's
+// source, shape 2 its target; p12[i] is the vertex of 2 matched to vertex i of 1, p21[j] the vertex of 1
+// matched to vertex j of 2; the functional map C12 (k×k) takes spectral coefficients of functions on 1 to
+// those on 2, so that Π21 Φ1 ≈ Φ2 C12 (Π21: the n2×n1 matrix of p21).
+#pragma once
+#include <Eigen/Dense>
+#include <Eigen/Sparse>
+#include <memory>
+#include <vector>
+
+#include "twosq/spectral.hpp"
+#include "twosq/types.hpp"
+
+namespace twosq::fmap {
+
+using Map = std::vector<int>;
+using MatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+/// A shape prepared for matching: its Laplace–Beltrami basis, the lumped mass, and the vertices centred and
+/// scaled like the basis (unit area), which the smooth (primal) refinement embeds.
+struct Shape {
+  std::shared_ptr<const spectral::Basis> basis;
+  Eigen::VectorXd mass;                      ///< lumped mass diagonal of the scaled mesh
+  Eigen::MatrixXd points;                    ///< n×3, centred at the area centroid, scaled by basis->scale
+  Eigen::SparseMatrix<double> stiffness;     ///< W of the scaled mesh
+  std::vector<std::vector<int>> neighbours;  ///< one-ring of every vertex (for the local search)
+  Index size() const { return points.rows(); }
+  /// First k eigenvectors (n×k).
+  auto phi(int k) const { return basis->eigenvectors.leftCols(k); }
+};
+/// The shape of `mesh` with its (unit-area, lumped-mass) basis of `k` eigenpairs, from the spectral cache.
+Shape make_shape(const Mesh& mesh, int k, int max_iterations = 1000);
+
+/// Nearest-row search used by every point-map step: for each row of `queries`, the nearest row of `data`.
+struct Search {
+  enum class Kind { exact, kdtree } kind = Kind::exact;
+  int trees = 1;
+  int checks = 16;
+  int threads = 1;
+  unsigned seed = 0;
+  /// Refinements: after the first iteration at a spectral size, search by descent from the previous match
+  /// (local_descent) instead of globally.
+  bool local = false;
+};
+Map nearest_rows(const MatrixXf& data, const MatrixXf& queries, const Search& search);
+/// Descent over the data mesh's edges: from start[q], move to the neighbour nearest to query q while that
+/// brings it closer (a local minimum of the distance to q over the data vertices; exact whenever the
+/// distance has one basin around the start, e.g. when a map moves little between iterations).
+Map local_descent(const MatrixXf& data, const MatrixXf& queries, const Map& start,
+                  const std::vector<std::vector<int>>& data_neighbours, int threads);
+
+/// Cosine (rows L2-normalised first) or L2 nearest neighbour of every row of a in b, exact.
+Map most_similar(const FeatureMatrix& a, const FeatureMatrix& b, bool cosine, int threads);
+
+/// Descriptor-based functional map (Ovsjanikov et al. 2012 with the Nogneng & Ovsjanikov 2017
+/// descriptor-commutativity term), pyFM's energy:
+///   w_d ½‖C A − B‖² + w_l ½ Σ_ij C_ij² (λ1_j − λ2_i)² / ‖(λ1_j − λ2_i)²‖ + w_c ½ Σ_f ‖C D1_f − D2_f C‖²
+/// with A = Φ1ᵀM1F1, B = Φ2ᵀM2F2 (descriptor columns of unit M-norm) and D_f = Φᵀ M diag(f) Φ. The energy
+/// is quadratic, so it is minimised exactly by Jacobi-preconditioned conjugate gradients on its normal
+/// equations.
+struct DescriptorEnergy {
+  double descriptor_weight = 1;
+  double laplacian_weight = 1e-2;
+  double commutativity_weight = 1e-1;
+  int max_iterations = 2000;
+  double tolerance = 1e-10;  ///< relative residual
+};
+struct SolveReport {
+  int iterations = 0;
+  double relative_residual = 0;
+  bool converged = false;
+};
+Eigen::MatrixXd descriptor_functional_map(const Shape& s1, const Shape& s2, const Eigen::MatrixXd& f1,
+                                          const Eigen::MatrixXd& f2, int k, const DescriptorEnergy& energy,
+                                          SolveReport* report = nullptr);
+
+/// The point map that a functional map C12 (k2×k1) induces from 2 to 1 (ZoomOut's adjoint form):
+/// p21[j] = argmin_i ‖Φ1[i] C12ᵀ − Φ2[j]‖.
+Map point_map_21(const Shape& s1, const Shape& s2, const Eigen::MatrixXd& c12, const Search& search);
+
+/// C12 = Φ2ᵀ M2 Π21 Φ1 at size k (the least-squares functional map of a point map, in the M2 inner product).
+Eigen::MatrixXd functional_map_12(const Shape& s1, const Shape& s2, const Map& p21, int k);
+
+/// The spectral sizes of a refinement schedule: start, start + step, … up to end (inclusive when reached).
+std::vector<int> spectral_sizes(int start, int end, int step);
+
+/// Where a refinement spent its time (accumulated over calls), and how many iterations it ran.
+struct RefinementReport {
+  double functional_map_seconds = 0;  ///< functional maps from point maps
+  double embedding_seconds = 0;       ///< smooth (RHM) embeddings: sparse factorisation + solves
+  double search_seconds = 0;          ///< nearest-neighbour point-map steps
+  int iterations = 0;
+};
+
+/// ZoomOut (Melzi et al. 2019), both directions independently: at each size, C from the point map, then the
+/// point map from C.
+void zoomout(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const std::vector<int>& sizes, int inner,
+             const Search& search, RefinementReport* report = nullptr);
+
+/// Smooth discrete optimisation (Magnet et al. 2022, "Smooth Non-Rigid Shape Matching via Effective Dirichlet
+/// Energy Optimization"), the reference `zoomout_rhm` recipe: at each spectral size and inner iteration,
+///  1. C12, C21 from both point maps with the bijective energy ‖Φ2 C12 − Π21 Φ1‖²_M2 + w ‖Π12 Φ2 C12 − Φ1‖²_M1,
+///  2. the smooth embeddings Y12 (1 placed on 2) and Y21 (RHM: a Dirichlet-energy solve coupled to the point
+///     maps, with a strong bijectivity term),
+///  3. both point maps by nearest neighbours in the joint primal + spectral embedding.
+struct SmoothDiscrete {
+  double spectral_coupling_weight = 1;     ///< sp couple_weight
+  double spectral_bijectivity_weight = 1;  ///< sp bij_weight
+  double spectral_reweight = 0.25;         ///< sp global_reweight (scale of the spectral embedding)
+  double smooth_weight = 1;                ///< sm smooth_weight (Dirichlet energy)
+  double primal_coupling_weight = 1;       ///< sm couple_weight
+  double primal_bijectivity_weight = 1e4;  ///< sm bij_weight
+  double primal_reweight_start = 0.15;     ///< sm_weight_range: geometric schedule of the primal embedding's
+  double primal_reweight_end = 1.5;        ///< scale over the outer iterations
+};
+void smooth_discrete(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const std::vector<int>& sizes, int inner,
+                     const SmoothDiscrete& params, const Search& search, RefinementReport* report = nullptr);
+
+}  // namespace twosq::fmap

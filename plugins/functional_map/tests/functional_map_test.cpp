@@ -1,0 +1,244 @@
+// functional_map: the solvers against exact answers (self-maps), the refinement against a pair with a known
+// dense ground truth (the shipped bull example: S1 is S0 with a leg bent, vertex i ↔ i), the closed-loop
+// check, and bad input.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "fmap_solvers.hpp"
+#include "twosq/geometry.hpp"
+#include "twosq/mesh_io.hpp"
+#include "twosq/testing/conformance.hpp"
+#include "twosq/testing/errors.hpp"
+
+using namespace twosq;
+using twosq::testing::create;
+using twosq::testing::error_text;
+using twosq::testing::icosphere;
+
+namespace {
+
+const Mesh& bull(const char* which) {
+  static const Mesh s0 = read_mesh(std::string(TWOSQ_EXAMPLE_DATA) + "/bull_s0.off");
+  static const Mesh s1 = read_mesh(std::string(TWOSQ_EXAMPLE_DATA) + "/bull_s1.off");
+  return std::string(which) == "s0" ? s0 : s1;
+}
+
+fmap::Shape shape(const Mesh& m, int k) { return fmap::make_shape(m, k); }
+
+Features coordinates(const Mesh& m) { return Features{"coordinates", m.vertices.cast<float>()}; }
+
+// Mean Euclidean distance between the matched and the true target vertex (identity ground truth), relative
+// to the target's bounding-box diagonal.
+double identity_error(const Correspondences& c, const Mesh& target) {
+  double sum = 0;
+  for (Index i = 0; i < c.size(); ++i)
+    sum += (target.vertices.row(c.target[i]) - target.vertices.row(c.source[i])).norm();
+  return sum / double(c.size()) / bounding_box_diagonal(target.vertices);
+}
+
+// Features that are the source coordinates plus noise: a noisy but roughly right initial map.
+Features noisy_coordinates(const Mesh& m, double sigma, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0, sigma * bounding_box_diagonal(m.vertices));
+  Features f = coordinates(m);
+  for (Index i = 0; i < f.values.rows(); ++i)
+    for (Index j = 0; j < 3; ++j) f.values(i, j) += float(n(rng));
+  return f;
+}
+
+}  // namespace
+
+TEST(FmapSolvers, PointMapOfTheIdentityIsTheIdentityFunctionalMap) {
+  const fmap::Shape s = shape(bull("s0"), 30);
+  fmap::Map id(std::size_t(s.size()));
+  for (std::size_t i = 0; i < id.size(); ++i) id[i] = int(i);
+  const Eigen::MatrixXd c = fmap::functional_map_12(s, s, id, 30);
+  // Φᵀ M Φ = I up to the eigensolver's orthonormality (1e-8 or better).
+  EXPECT_LT((c - Eigen::MatrixXd::Identity(30, 30)).norm(), 1e-6);
+  // The identity functional map gives back the identity point map, except where two vertices' 30-D spectral
+  // embeddings nearly coincide (then the match is a close neighbour).
+  const fmap::Map back = fmap::point_map_21(s, s, Eigen::MatrixXd::Identity(30, 30), {});
+  Index same = 0;
+  double far = 0;
+  for (std::size_t i = 0; i < id.size(); ++i) {
+    same += back[i] == int(i);
+    far = std::max(far, (s.points.row(back[i]) - s.points.row(Index(i))).norm());
+  }
+  EXPECT_GT(double(same) / double(id.size()), 0.95);
+  EXPECT_LT(far, 0.1);  // unit-area bull: the ambiguous ones are close neighbours (measured 0.055 √area)
+}
+
+TEST(FmapSolvers, DescriptorFunctionalMapOfAShapeWithItselfIsTheIdentity) {
+  const fmap::Shape s = shape(bull("s0"), 40);
+  // Heat-kernel-signature columns: functions every self-map preserves.
+  Eigen::MatrixXd f(s.size(), 8);
+  for (int c = 0; c < 8; ++c) {
+    const double t = 0.01 * std::pow(2.0, c);
+    const Eigen::VectorXd w = (-t * s.basis->eigenvalues.array()).exp();
+    f.col(c) = s.basis->eigenvectors.cwiseAbs2() * w;
+  }
+  fmap::SolveReport report;
+  const Eigen::MatrixXd c = fmap::descriptor_functional_map(s, s, f, f, 20, {}, &report);
+  EXPECT_TRUE(report.converged) << report.iterations << " iterations, residual " << report.relative_residual;
+  // C = I zeroes every term, and the energy is strictly convex here (the Laplacian term's gaps are non-zero
+  // off the diagonal, the bull's first 20 eigenvalues are simple), so the minimiser is I to solver accuracy.
+  EXPECT_LT((c - Eigen::MatrixXd::Identity(20, 20)).norm(), 1e-4);
+}
+
+TEST(FmapSolvers, ExactSearchIsExactAndTheKdTreeAgreesOnLowDimensions) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-1, 1);
+  fmap::MatrixXf data(500, 6), queries(300, 6);
+  for (Index i = 0; i < data.size(); ++i) data.data()[i] = u(rng);
+  for (Index i = 0; i < queries.size(); ++i) queries.data()[i] = u(rng);
+  const fmap::Map exact = fmap::nearest_rows(data, queries, {.threads = 2});
+  int agree = 0;
+  const fmap::Map tree = fmap::nearest_rows(data, queries, {.kind = fmap::Search::Kind::kdtree, .checks = 512});
+  for (Index q = 0; q < queries.rows(); ++q) {
+    Index best = 0;
+    (data.rowwise() - queries.row(q)).rowwise().squaredNorm().minCoeff(&best);
+    EXPECT_EQ(exact[std::size_t(q)], int(best));
+    agree += tree[std::size_t(q)] == int(best);
+  }
+  EXPECT_GE(agree, 290);  // 6-D, 512 checks of 500 points: approximate search misses at most a few
+}
+
+TEST(FmapSolvers, SpectralSizesFollowTheReferenceRecipe) {
+  EXPECT_EQ(fmap::spectral_sizes(10, 60, 5), (std::vector<int>{10, 15, 20, 25, 30, 35, 40, 45, 50, 55, 60}));
+  EXPECT_EQ(fmap::spectral_sizes(35, 50, 1).size(), 16u);
+}
+
+TEST(FunctionalMap, SmoothDiscreteRefinementRepairsANoisyInitialMap) {
+  const Mesh &s0 = bull("s0"), &s1 = bull("s1");
+  const Features fs = noisy_coordinates(s0, 0.03, 1), ft = coordinates(s1);
+  BasicContext c0, c1;
+  auto initial = create<Matcher>("functional_map", "{refinement: none, closed_loop_check: false}");
+  const Correspondences before = initial->match(s0, s1, &fs, &ft, c0);
+  auto refined = create<Matcher>("functional_map", "{closed_loop_check: false}");
+  const Correspondences after = refined->match(s0, s1, &fs, &ft, c1);
+  ASSERT_EQ(before.size(), s0.num_vertices());
+  ASSERT_EQ(after.size(), s0.num_vertices());
+  const double e0 = identity_error(before, s1), e1 = identity_error(after, s1);
+  // Noise of 3 % of the diagonal puts the initial matches about that far off; the refinement's smooth,
+  // bijective maps bring the mean error down by a large factor (measured: see the assertion's message).
+  EXPECT_GT(e0, 0.02);
+  EXPECT_LT(e1, 0.5 * e0) << "before " << e0 << ", after " << e1;
+  EXPECT_LT(e1, 0.01) << "before " << e0 << ", after " << e1;
+}
+
+TEST(FunctionalMap, ZoomOutFromADescriptorMapImprovesIt) {
+  const Mesh &s0 = bull("s0"), &s1 = bull("s1");
+  const Features fs = noisy_coordinates(s0, 0.03, 2), ft = coordinates(s1);
+  BasicContext c0, c1;
+  const std::string common = "{initialization: functional_map, fmap_size: 20, closed_loop_check: false, ";
+  auto plain = create<Matcher>("functional_map", common + "refinement: none}");
+  auto zoom = create<Matcher>(
+      "functional_map", common + "refinement: zoomout, spectral_start: 20, spectral_end: 60, inner_iterations: 1}");
+  const double e0 = identity_error(plain->match(s0, s1, &fs, &ft, c0), s1);
+  const double e1 = identity_error(zoom->match(s0, s1, &fs, &ft, c1), s1);
+  EXPECT_LT(e1, e0) << "functional map " << e0 << ", zoomout " << e1;
+  EXPECT_GT(c0.metrics().at("fmap_iterations"), 0);
+}
+
+TEST(FunctionalMap, ClosedLoopCheckKeepsConsistentMatchesWithThePapersConfidence) {
+  const Mesh &s0 = bull("s0"), &s1 = bull("s1");
+  const Features fs = noisy_coordinates(s0, 0.03, 1), ft = coordinates(s1);
+  BasicContext context;
+  auto m = create<Matcher>("functional_map", "{closed_loop_threshold: 0.02}");
+  const Correspondences c = m->match(s0, s1, &fs, &ft, context);
+  EXPECT_GT(c.size(), s0.num_vertices() / 2);
+  EXPECT_LE(c.size(), s0.num_vertices());
+  EXPECT_LE(c.confidence.maxCoeff(), 1.0f);
+  EXPECT_GE(c.confidence.minCoeff(), 0.0f);
+  EXPECT_LT(identity_error(c, s1), 0.01);
+  EXPECT_DOUBLE_EQ(context.metrics().at("closed_loop_delta"), 0.02 * std::sqrt(surface_area(s0)));
+}
+
+TEST(FunctionalMap, LeavesIsolatedVerticesOutAndToleratesDegenerateAndNonManifoldFaces) {
+  Mesh a = icosphere(3);
+  // A squashed sphere has distinct axes, so its low eigenfunctions are well separated.
+  a = twosq::testing::transformed(a, Eigen::Vector3d(1.0, 0.7, 0.45).asDiagonal(), Eigen::Vector3d::Zero());
+  const Index n = a.num_vertices();
+  a.vertices.conservativeResize(n + 2, 3);
+  a.vertices.row(n) << 5, 5, 5;  // isolated
+  a.vertices.row(n + 1) << 0, 0, 2;
+  a.triangles.conservativeResize(a.num_triangles() + 2, 3);
+  a.triangles.row(a.num_triangles() - 2) << 0, 0, 1;                                           // degenerate
+  a.triangles.row(a.num_triangles() - 1) << a.triangles(0, 0), a.triangles(0, 1), int(n + 1);  // a fin: non-manifold
+  // The fin vertex is a real surface vertex; the isolated one must not be matched.
+  const Features f = coordinates(a);
+  BasicContext context;
+  auto m = create<Matcher>("functional_map", "{closed_loop_check: false, spectral_end: 30}");
+  const Correspondences c = m->match(a, a, &f, &f, context);
+  EXPECT_EQ(c.size(), n + 1);
+  for (Index i = 0; i < c.size(); ++i) EXPECT_NE(c.source[i], int(n));
+  for (Index i = 0; i < c.size(); ++i) EXPECT_NE(c.target[i], int(n));
+  EXPECT_EQ(context.metrics().at("unmatched_isolated_vertices"), 2.0);  // once per side
+}
+
+TEST(FunctionalMap, MatchesAcrossConnectedComponents) {
+  Mesh two = icosphere(2);
+  two = twosq::testing::transformed(two, Eigen::Vector3d(1.0, 0.7, 0.45).asDiagonal(), Eigen::Vector3d::Zero());
+  const Mesh b = twosq::testing::transformed(two, Eigen::Matrix3d::Identity() * 0.5, Eigen::Vector3d(3, 0, 0));
+  const Index n = two.num_vertices();
+  two.vertices.conservativeResize(2 * n, 3);
+  two.vertices.bottomRows(n) = b.vertices;
+  const Index m0 = two.num_triangles();
+  two.triangles.conservativeResize(2 * m0, 3);
+  two.triangles.bottomRows(m0) = b.triangles.array() + int(n);
+  const Features f = coordinates(two);
+  BasicContext context;
+  auto m = create<Matcher>("functional_map", "{closed_loop_check: false, spectral_end: 30}");
+  const Correspondences c = m->match(two, two, &f, &f, context);
+  ASSERT_EQ(c.size(), 2 * n);
+  // Exact coordinate features start at the identity; the refinement must not move matches across components.
+  Index crossing = 0;
+  for (Index i = 0; i < c.size(); ++i) crossing += (c.source[i] < n) != (c.target[i] < n);
+  EXPECT_EQ(crossing, 0);
+}
+
+TEST(FunctionalMap, TooManyEigenvectorsForTheMeshIsAClearError) {
+  const Mesh a = icosphere(1);  // 42 vertices
+  const Features f = coordinates(a);
+  BasicContext context;
+  auto m = create<Matcher>("functional_map", "{}");
+  const std::string e = error_text<InputError>([&] { m->match(a, a, &f, &f, context); });
+  EXPECT_NE(e.find("functional_map: the source mesh's basis: "), std::string::npos) << e;
+  EXPECT_NE(e.find("(num_eigenvectors = 60, from fmap_size / spectral_end)"), std::string::npos) << e;
+}
+
+TEST(FunctionalMap, ParamsThatContradictEachOtherAreRejected) {
+  EXPECT_EQ(
+      error_text<ConfigError>([] { create<Matcher>("functional_map", "{spectral_start: 30, spectral_end: 20}"); }),
+      "<test>:1:36: params.spectral_end: spectral_end = 20 is below spectral_start = 30; the refinement grows the "
+      "spectral size from start to end");
+  EXPECT_EQ(
+      error_text<ConfigError>([] { create<Matcher>("functional_map", "{primal_reweight_range: [1]}"); }),
+      "<test>:1:25: params.primal_reweight_range: primal_reweight_range must be two positive numbers [first, last]");
+}
+
+TEST(FunctionalMap, BadLandmarksNameTheFileAndTheVertex) {
+  const Mesh a = icosphere(3);
+  const auto dir = std::filesystem::temp_directory_path() / "twosq_fm_landmarks";
+  std::filesystem::create_directories(dir);
+  const auto file = dir / "landmarks.csv";
+  std::ofstream(file) << "source,target,confidence\n0,0,1\n1,99999,1\n";
+  const Features f = coordinates(a);
+  BasicContext context;
+  auto m = create<Matcher>("functional_map", "{landmarks: " + file.string() + ", spectral_end: 30}");
+  EXPECT_EQ(error_text<InputError>([&] { m->match(a, a, &f, &f, context); }),
+            "functional_map: landmark 2 in " + file.string() +
+                ": target vertex 99999 is not a vertex of a surface triangle (the mesh has 642 vertices)");
+}
+
+TWOSQ_CONFORMANCE(FunctionalMap,
+                  twosq::testing::ConformanceCase{
+                      .type = "functional_map",
+                      .params = "{spectral_end: 20, closed_loop_threshold: 0.5}",
+                      .bad_params = {{"{closed_loop_threshold: 0}",
+                                      "closed_loop_threshold = 0 violates the constraint closed_loop_threshold > 0"},
+                                     {"{refinement: rhm}", "'rhm' is not one of: none, zoomout, smooth_discrete"}}});
