@@ -23,3 +23,19 @@ target_link_libraries(twosq_bench_classical PRIVATE twosq_testing twosq_meshio)
 target_compile_definitions(twosq_bench_classical PRIVATE TWOSQ_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data"
                                                          TWOSQ_EXAMPLE_DATA="${CMAKE_SOURCE_DIR}/examples/data")
 add_dependencies(twosq_bench_classical pcl_descriptors nearest_neighbour ceres_arap linear_interpolation)
+
+# twosq_bench_matching: shape-matching accuracy (geodesic error / sqrt(area), BCICP's TOSCA set) and speed of
+# descriptor + matcher graphs. Geodesics from CGAL's heat method, in their own TU like the ARAP baseline.
+add_library(twosq_bench_matching_cgal OBJECT matching_bench_cgal.cpp)
+target_link_libraries(twosq_bench_matching_cgal PRIVATE twosq_sdk CGAL::CGAL CGAL::Eigen3_support)
+add_executable(twosq_bench_matching matching_bench.cpp $<TARGET_OBJECTS:twosq_bench_matching_cgal>)
+# LINK_ONLY: the exact shortest paths (Epick kernel) need GMP at link time, not CGAL's compile flags.
+target_link_libraries(twosq_bench_matching PRIVATE twosq_testing twosq_meshio Threads::Threads $<LINK_ONLY:CGAL::CGAL>)
+target_compile_definitions(twosq_bench_matching PRIVATE TWOSQ_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
+add_dependencies(twosq_bench_matching pcl_descriptors nearest_neighbour)
+# Rows 1-5 need plugins that may not exist yet in a tree (they are skipped at run time when not registered).
+foreach(plugin IN ITEMS spectral_descriptors functional_map)
+  if(TARGET ${plugin})
+    add_dependencies(twosq_bench_matching ${plugin})
+  endif()
+endforeach()

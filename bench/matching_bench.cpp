@@ -1,0 +1,728 @@
+// Shape-matching accuracy and speed on TOSCA (remeshed, ~5k vertices, BCICP's isometric set).
+//
+//   twosq_bench_matching [DATA_DIR] [--pairs N] [--quick] [--symmetric] [--methods a,b,...] [--threads T]
+//
+// DATA_DIR defaults to ../shared/data/TOSCA_r5k_isometric beside the source tree. A map X←Y (for each vertex
+// of Y a vertex of X) is the matcher run with source = Y, target = X: a pair (y, x) means T(y) = x. Its error,
+// as in the functional-map literature, is, for each ground-truth row k (corres/<shape>.vts, one-based ids;
+// row k of two shapes of one class correspond),
+//     e_k = geodesic_X(T(vts_Y[k]), vts_X[k]) / sqrt(area(X)),
+// reported as the mean over k and the fraction of rows with e_k ≤ t, t = 0, 0.025, …, 0.25. Geodesics are
+// CGAL's heat method on the intrinsic Delaunay triangulation (checked once against CGAL's exact
+// Surface_mesh_shortest_path), one heat solve per distinct vts_X vertex, kept in memory while the pairs
+// with that X run. A matcher that returns fewer than every source vertex is evaluated on the rows whose
+// vts_Y vertex it maps; that coverage is printed next to the error.
+//
+// Rows (--methods picks by id): descriptors through twosq::testing::create<Descriptor>, matchers through
+// create<Matcher>, all with their default parameters except those shown. A row whose plugin type is not
+// registered (or rejects its parameters) is skipped with a note. --self-check (not in --help) runs the
+// evaluation on ground-truth maps, which must score error 0 and curve 1.
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "bench_common.hpp"
+#include "matching_bench_cgal.hpp"
+#include "twosq/error.hpp"
+#include "twosq/mesh_io.hpp"
+#include "twosq/testing/harness.hpp"
+
+namespace fs = std::filesystem;
+using namespace twosq;
+using twosq::testing::create;
+
+namespace {
+
+constexpr int kCurvePoints = 11;  // t = 0, 0.025, …, 0.25
+double curve_threshold(int i) { return 0.025 * i; }
+
+// ---------------------------------------------------------------------------------------------- the data
+
+struct Shape {
+  std::string name;
+  Mesh mesh;
+  std::vector<int> vts;      ///< zero-based vertex id per ground-truth row
+  std::vector<int> sym_vts;  ///< the left/right mirrored ground truth (<shape>.sym.vts), or empty
+  double sqrt_area = 1;
+};
+
+std::vector<int> read_vts(const fs::path& file, Index num_vertices) {
+  std::ifstream in(file);
+  if (!in) throw InputError("cannot read " + file.string());
+  std::vector<int> out;
+  long long id;
+  while (in >> id) {
+    if (id < 1 || id > num_vertices)
+      throw InputError(file.string() + ": vertex id " + std::to_string(id) + " outside [1, " +
+                       std::to_string(num_vertices) + "]");
+    out.push_back(int(id - 1));
+  }
+  if (out.empty()) throw InputError(file.string() + ": no vertex ids");
+  return out;
+}
+
+Shape load_shape(const fs::path& dir, const std::string& name) {
+  Shape s;
+  s.name = name;
+  s.mesh = read_mesh(dir / (name + ".off"));
+  s.mesh.name = name + ".off";
+  s.sqrt_area = std::sqrt(surface_area(s.mesh));
+  s.vts = read_vts(dir / "corres" / (name + ".vts"), s.mesh.num_vertices());
+  const fs::path sym = dir / "corres" / (name + ".sym.vts");
+  if (fs::exists(sym)) {
+    s.sym_vts = read_vts(sym, s.mesh.num_vertices());
+    if (s.sym_vts.size() != s.vts.size()) throw InputError(sym.string() + ": not as many rows as " + name + ".vts");
+  }
+  return s;
+}
+
+struct PairSpec {
+  std::string x, y;  ///< evaluate the map X←Y (matcher source Y, target X)
+  std::string label() const { return x + "<-" + y; }
+};
+
+std::vector<PairSpec> read_test_pairs(const fs::path& file) {
+  std::ifstream in(file);
+  if (!in) throw InputError("cannot read " + file.string());
+  std::vector<PairSpec> out;
+  std::string a, b, line;
+  while (std::getline(in, line)) {
+    std::istringstream row(line);
+    if (row >> a >> b) out.push_back({a, b});
+  }
+  return out;
+}
+
+// The pair-selection rule (printed by main).
+const char* const kSelectionRule =
+    "X candidates are the shape <class>0 of each class, in the order cat0, centaur0, dog0, horse0, then (only\n"
+    "  while fewer than N pairs are available) wolf0, david0, michael0, victoria0; the pairs are the lines of\n"
+    "  test_pairs.txt whose first shape is an X in use (X = first shape, Y = second), taken round-robin over\n"
+    "  the X shapes (file order within each), the first N of them.";
+
+std::vector<PairSpec> select_pairs(const std::vector<PairSpec>& listed, std::size_t n) {
+  const std::vector<std::string> order = {"cat0",  "centaur0", "dog0",     "horse0",
+                                          "wolf0", "david0",   "michael0", "victoria0"};
+  std::map<std::string, std::vector<PairSpec>> by_x;
+  for (const auto& p : listed) by_x[p.x].push_back(p);
+  std::vector<std::string> used;
+  std::size_t available = 0;
+  for (const auto& x : order) {
+    if (used.size() >= 4 && available >= n) break;
+    used.push_back(x);
+    available += by_x[x].size();
+  }
+  std::vector<PairSpec> out;
+  for (std::size_t round = 0; out.size() < n; ++round) {
+    bool any = false;
+    for (const auto& x : used)
+      if (round < by_x[x].size() && out.size() < n) {
+        out.push_back(by_x[x][round]);
+        any = true;
+      }
+    if (!any) break;
+  }
+  return out;
+}
+
+// ------------------------------------------------------------------------------------ ground truth, error
+
+/// Heat-method distances on X from every distinct vts_X vertex.
+struct XGeodesics {
+  bench::HeatGeodesicRows heat;
+  std::vector<int> row_of;  ///< per vertex of X: its row in `heat`, or −1
+  double distance(int from, int to) const { return heat.distance(std::size_t(row_of[std::size_t(from)]), to); }
+};
+
+XGeodesics geodesics_for(const Shape& x, int threads, bool symmetric) {
+  XGeodesics g;
+  std::set<int> unique(x.vts.begin(), x.vts.end());
+  if (symmetric) {
+    if (x.sym_vts.empty()) throw InputError("--symmetric: " + x.name + " has no .sym.vts");
+    unique.insert(x.sym_vts.begin(), x.sym_vts.end());
+  }
+  const std::vector<int> sources(unique.begin(), unique.end());
+  g.heat = bench::heat_geodesic_rows(x.mesh, sources, threads, true);
+  g.row_of.assign(std::size_t(x.mesh.num_vertices()), -1);
+  for (std::size_t r = 0; r < sources.size(); ++r) g.row_of[std::size_t(sources[r])] = int(r);
+  return g;
+}
+
+struct Accuracy {
+  double mean_error = NAN;
+  std::array<double, kCurvePoints> curve{};
+  double coverage = 0;  ///< fraction of ground-truth rows the map covers
+};
+
+/// `predicted[k]`: the vertex of X the map gives for ground-truth row k (−1: not covered); `truth[k]`: the
+/// right answer (x.vts, or x.sym_vts for the mirrored ground truth).
+Accuracy accuracy(const std::vector<int>& predicted, const std::vector<int>& truth, const Shape& x,
+                  const XGeodesics& g) {
+  Accuracy a;
+  std::size_t covered = 0;
+  double sum = 0;
+  std::array<std::size_t, kCurvePoints> below{};
+  for (std::size_t k = 0; k < truth.size(); ++k) {
+    if (predicted[k] < 0) continue;
+    const double e = g.distance(truth[k], predicted[k]) / x.sqrt_area;
+    ++covered;
+    sum += e;
+    for (int i = 0; i < kCurvePoints; ++i)
+      if (e <= curve_threshold(i)) ++below[std::size_t(i)];
+  }
+  a.coverage = double(covered) / double(truth.size());
+  if (covered) {
+    a.mean_error = sum / double(covered);
+    for (int i = 0; i < kCurvePoints; ++i) a.curve[std::size_t(i)] = double(below[std::size_t(i)]) / double(covered);
+  }
+  return a;
+}
+
+/// T(y) for every source vertex y (−1 where the matcher gave none; the most confident pair where several).
+std::vector<int> vertex_map(const Correspondences& c, Index num_source) {
+  std::vector<int> map(std::size_t(num_source), -1);
+  std::vector<float> best(std::size_t(num_source), -1.0f);
+  for (Index k = 0; k < c.size(); ++k) {
+    const auto y = std::size_t(c.source[k]);
+    if (c.confidence[k] > best[y]) {
+      best[y] = c.confidence[k];
+      map[y] = c.target[k];
+    }
+  }
+  return map;
+}
+
+std::vector<int> predicted_rows(const std::vector<int>& map, const Shape& y, std::size_t rows) {
+  std::vector<int> out(rows, -1);
+  for (std::size_t k = 0; k < rows && k < y.vts.size(); ++k) out[k] = map[std::size_t(y.vts[k])];
+  return out;
+}
+
+// ------------------------------------------------------------------------------------------- the methods
+
+struct Method {
+  std::string id, descriptor, matcher;
+  std::string params;              ///< YAML map entries (no braces) besides the dense switch
+  std::vector<std::string> dense;  ///< ways to ask for the dense map, tried in order ("" = none)
+  std::string note;
+  bool by_default = true;
+};
+
+// The dense map: functional_map with closed_loop_check: false. nearest_neighbour's δ is in bounding-box diagonals and a
+// loop is never longer than one, so δ = 10 keeps every vertex.
+const std::vector<Method>& all_methods() {
+  const std::vector<std::string> fmap_dense = {"closed_loop_check: false"};
+  static const std::vector<Method> m = {
+      {"wks_fmap", "wks", "functional_map", "initialization: functional_map, refinement: none", fmap_dense, ""},
+      {"wks_zoomout", "wks", "functional_map",
+       "initialization: functional_map, refinement: zoomout, spectral_start: 36, spectral_end: 50, spectral_step: 1, "
+       "inner_iterations: 1",
+       fmap_dense, "pyFM's ZoomOut: functional map at 35, then 36 … 50 one by one"},
+      {"wks_default", "wks", "functional_map", "", fmap_dense, "default recipe (similarity init + smooth_discrete)"},
+      {"wks_fmap_smooth", "wks", "functional_map", "initialization: functional_map, refinement: smooth_discrete",
+       fmap_dense, "WKS functional map + the zoomout_rhm recipe"},
+      {"wks_fmap_smooth_exact", "wks", "functional_map",
+       "initialization: functional_map, refinement: smooth_discrete, search: exact, local_search: false", fmap_dense,
+       "as wks_fmap_smooth with every nearest-neighbour step exact (the reference's search)", false},
+      {"wks_fmap_smooth_kd", "wks", "functional_map",
+       "initialization: functional_map, refinement: smooth_discrete, local_search: false", fmap_dense,
+       "as wks_fmap_smooth, global k-d tree search at every iteration", false},
+      {"wks_fmap_smooth_exact_local", "wks", "functional_map",
+       "initialization: functional_map, refinement: smooth_discrete, search: exact", fmap_dense,
+       "as wks_fmap_smooth, exact global search at the first iteration of each size", false},
+      {"fpfh_fmap", "fpfh", "functional_map", "", fmap_dense, "default recipe"},
+      {"shot_fmap", "shot", "functional_map", "", fmap_dense, "default recipe"},
+      {"fpfh_nn", "fpfh", "nearest_neighbour", "", {"closed_loop_threshold: 10"}, "dense: no closed-loop filter"},
+      {"shot_nn", "shot", "nearest_neighbour", "", {"closed_loop_threshold: 10"}, "dense: no closed-loop filter"},
+      {"fpfh_nn_loop", "fpfh", "nearest_neighbour", "", {""}, "default closed-loop check: survivors only", false},
+      {"shot_nn_loop", "shot", "nearest_neighbour", "", {""}, "default closed-loop check: survivors only", false},
+  };
+  return m;
+}
+
+std::string yaml_params(const Method& m, const std::string& dense) {
+  return "{" + m.params + (m.params.empty() || dense.empty() ? "" : ", ") + dense + "}";
+}
+
+struct Options {
+  fs::path data;
+  std::size_t pairs = 20;
+  bool quick = false, self_check = false, symmetric = false;
+  std::vector<std::string> methods;
+  int threads = 2;
+};
+
+struct Timed {
+  Features features;
+  double seconds = 0;
+};
+
+struct PairResult {
+  std::string label;
+  bool ok = false;
+  std::string error;
+  Accuracy accuracy;
+  std::optional<Accuracy> symmetric;  ///< against the mirrored ground truth (--symmetric)
+  double describe_x = 0, describe_y = 0, match = 0;
+  bool x_cached = false, y_cached = false;
+  std::map<std::string, double> metrics;
+  std::vector<std::string> log;
+  double peak_mb = 0;
+  double seconds_per_pair() const { return describe_x + describe_y + match; }
+};
+
+/// Runs every usable method, caching descriptors per shape.
+class Runner {
+ public:
+  Runner(std::vector<const Method*> methods, int threads) : methods_(std::move(methods)), threads_(threads) {
+    const auto descriptors = testing::registered_types(StageKind::descriptor);
+    const auto matchers = testing::registered_types(StageKind::matcher);
+    auto has = [](const std::vector<std::string>& v, const std::string& s) {
+      return std::find(v.begin(), v.end(), s) != v.end();
+    };
+    for (const Method* m : methods_) {
+      std::string why;
+      if (!has(descriptors, m->descriptor))
+        why = "descriptor type '" + m->descriptor + "' is not registered";
+      else if (!has(matchers, m->matcher))
+        why = "matcher type '" + m->matcher + "' is not registered";
+      else
+        for (const auto& dense : m->dense) {
+          try {
+            matcher_[m->id] = create<Matcher>(m->matcher, yaml_params(*m, dense));
+            params_[m->id] = yaml_params(*m, dense);
+            why.clear();
+            break;
+          } catch (const Error& e) {
+            why = e.what();
+          }
+        }
+      if (why.empty() && !descriptor_.count(m->descriptor)) try {
+          descriptor_[m->descriptor] = create<Descriptor>(m->descriptor);
+        } catch (const Error& e) {
+          why = e.what();
+        }
+      if (why.empty())
+        usable_.push_back(m);
+      else
+        std::printf("  skipped %-15s %s\n", m->id.c_str(), why.c_str());
+    }
+  }
+
+  const std::vector<const Method*>& usable() const { return usable_; }
+  /// The matcher parameters in use (the dense switch the plugin accepted).
+  const std::string& params(const Method& m) const { return params_.at(m.id); }
+
+  PairResult run(const Method& m, const Shape& x, const Shape& y, const XGeodesics& g, bool symmetric) {
+    PairResult r;
+    r.label = x.name + "<-" + y.name;
+    bench::reset_peak_rss();
+    try {
+      const Timed& fx = describe(m.descriptor, x, &r.x_cached);
+      const Timed& fy = describe(m.descriptor, y, &r.y_cached);
+      r.describe_x = fx.seconds;
+      r.describe_y = fy.seconds;
+      BasicContext context({}, 0, threads_);
+      const auto t0 = std::chrono::steady_clock::now();
+      const Correspondences c = matcher_.at(m.id)->match(y.mesh, x.mesh, &fy.features, &fx.features, context);
+      r.match = bench::seconds_since(t0);
+      r.metrics = context.metrics();
+      r.log = context.lines();
+      const std::vector<int> predicted = predicted_rows(vertex_map(c, y.mesh.num_vertices()), y, x.vts.size());
+      r.accuracy = accuracy(predicted, x.vts, x, g);
+      if (symmetric) r.symmetric = accuracy(predicted, x.sym_vts, x, g);
+      r.ok = true;
+    } catch (const std::exception& e) {
+      r.error = e.what();
+    }
+    r.peak_mb = bench::peak_rss_mb();
+    return r;
+  }
+
+  /// Drops the cached features of every shape not in `keep`.
+  void forget_except(const std::set<std::string>& keep) {
+    for (auto it = features_.begin(); it != features_.end();)
+      it = keep.count(it->first.second) ? std::next(it) : features_.erase(it);
+  }
+
+ private:
+  const Timed& describe(const std::string& type, const Shape& s, bool* cached) {
+    const auto key = std::make_pair(type, s.name);
+    auto it = features_.find(key);
+    *cached = it != features_.end();
+    if (*cached) return it->second;
+    BasicContext context({}, 0, threads_);
+    Timed t;
+    const auto t0 = std::chrono::steady_clock::now();
+    t.features = descriptor_.at(type)->describe(s.mesh, context);
+    t.seconds = bench::seconds_since(t0);
+    return features_.emplace(key, std::move(t)).first->second;
+  }
+
+  std::vector<const Method*> methods_, usable_;
+  int threads_;
+  std::map<std::string, std::unique_ptr<Matcher>> matcher_;
+  std::map<std::string, std::string> params_;
+  std::map<std::string, std::unique_ptr<Descriptor>> descriptor_;
+  std::map<std::pair<std::string, std::string>, Timed> features_;
+};
+
+// -------------------------------------------------------------------------------------------- printing
+
+void print_curve_header(const char* first_column) {
+  std::printf("  %-22s %8s %7s", first_column, "error", "cover");
+  for (int i = 0; i < kCurvePoints; ++i) std::printf(" %5.3f", curve_threshold(i));
+  std::printf(" %8s\n", "s/pair");
+}
+
+void print_curve_row(const std::string& label, const Accuracy& a, double seconds) {
+  std::printf("  %-22s %8.5f %7.4f", label.c_str(), a.mean_error, a.coverage);
+  for (double v : a.curve) std::printf(" %5.3f", v);
+  std::printf(" %8.3f\n", seconds);
+}
+
+void print_speed(const Method& m, const PairResult& r) {
+  std::printf("  %-15s %s: %s %.3f s (X%s) + %.3f s (Y%s)   %s %.3f s   peak RSS %.0f MiB\n", m.id.c_str(),
+              r.label.c_str(), m.descriptor.c_str(), r.describe_x, r.x_cached ? ", cached" : "", r.describe_y,
+              r.y_cached ? ", cached" : "", m.matcher.c_str(), r.match, r.peak_mb);
+  if (r.metrics.empty()) return;
+  std::printf("  %-15s   metrics:", "");
+  int column = 0;
+  for (const auto& [name, value] : r.metrics) {
+    if (column++ && column % 4 == 1) std::printf("\n  %-15s           ", "");
+    std::printf("  %s %.6g", name.c_str(), value);
+  }
+  std::printf("\n");
+}
+
+/// Heat method vs exact geodesics from a few sources on `x` (intrinsic Delaunay and direct).
+void geodesic_sanity_check(const Shape& x) {
+  const std::vector<int> sources = {x.vts.front(), x.vts[x.vts.size() / 2], x.vts.back()};
+  std::printf("== heat-method geodesics vs exact (CGAL Surface_mesh_shortest_path) on %s, %zu sources\n",
+              x.name.c_str(), sources.size());
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<std::vector<double>> exact;
+  for (int s : sources) exact.push_back(bench::exact_geodesic_distances(x.mesh, s));
+  std::printf("  exact: %.2f s for %zu sources\n", bench::seconds_since(t0), sources.size());
+  // Also by distance band (in sqrt(area) units): near the source is where a good map's errors lie.
+  const std::array<double, 5> bands = {0.025, 0.05, 0.1, 0.25, INFINITY};
+  for (const bool idt : {true, false}) {
+    const bench::HeatGeodesicRows heat = bench::heat_geodesic_rows(x.mesh, sources, 1, idt);
+    double abs_sum = 0, exact_sum = 0, max_abs = 0;
+    std::array<double, 5> band_abs{}, band_signed{};
+    std::array<std::size_t, 5> band_n{};
+    for (std::size_t s = 0; s < sources.size(); ++s)
+      for (Index v = 0; v < x.mesh.num_vertices(); ++v) {
+        const double e = exact[s][std::size_t(v)], h = double(heat.distance(s, v));
+        const double d = std::abs(h - e);
+        abs_sum += d;
+        exact_sum += e;
+        max_abs = std::max(max_abs, d);
+        std::size_t b = 0;
+        while (e / x.sqrt_area >= bands[b]) ++b;
+        band_abs[b] += d / x.sqrt_area;
+        band_signed[b] += (h - e) / x.sqrt_area;
+        ++band_n[b];
+      }
+    std::printf("  %-18s  mean |heat - exact| / mean exact %.4f   max |heat - exact| / sqrt(area) %.4f\n",
+                idt ? "intrinsic Delaunay" : "direct", abs_sum / exact_sum, max_abs / x.sqrt_area);
+    std::printf("  %-18s  by exact distance / sqrt(area): mean |heat - exact| / sqrt(area) (mean signed)\n", "");
+    for (std::size_t b = 0; b < bands.size(); ++b)
+      if (band_n[b])
+        std::printf("  %-18s    [%.3f, %5.3f): %.4f (%+.4f), %zu vertices\n", "", b ? bands[b - 1] : 0.0, bands[b],
+                    band_abs[b] / double(band_n[b]), band_signed[b] / double(band_n[b]), band_n[b]);
+  }
+}
+
+/// The harness on ground truth: must give error 0 and curve 1 (exit 1 otherwise).
+bool self_check(const Shape& x, const Shape& y, const XGeodesics& g) {
+  std::printf("== self-check on %s<-%s\n", x.name.c_str(), y.name.c_str());
+  print_curve_header("map");
+  // (a) the ground-truth rows themselves.
+  const Accuracy a = accuracy(x.vts, x.vts, x, g);
+  print_curve_row("ground-truth rows", a, 0);
+  // (b) identity correspondences X←X through the correspondence → vertex-map → rows path.
+  const Accuracy b = accuracy(
+      predicted_rows(vertex_map(testing::identity_correspondences(x.mesh.num_vertices()), x.mesh.num_vertices()), x,
+                     x.vts.size()),
+      x.vts, x, g);
+  print_curve_row("identity X<-X", b, 0);
+  // (c) the ground truth as a vertex map of Y (first row per vertex): vts_Y repeats vertices with different
+  //     partners, so no vertex map reaches 0; this is the floor a dense matcher's figure sits on.
+  Correspondences c;
+  std::vector<int> src, dst;
+  std::set<int> seen;
+  for (std::size_t k = 0; k < y.vts.size(); ++k)
+    if (seen.insert(y.vts[k]).second) {
+      src.push_back(y.vts[k]);
+      dst.push_back(x.vts[k]);
+    }
+  c.source = Eigen::Map<Eigen::VectorXi>(src.data(), Index(src.size()));
+  c.target = Eigen::Map<Eigen::VectorXi>(dst.data(), Index(dst.size()));
+  c.confidence = Eigen::VectorXf::Ones(Index(src.size()));
+  print_curve_row("gt as Y vertex map",
+                  accuracy(predicted_rows(vertex_map(c, y.mesh.num_vertices()), y, x.vts.size()), x.vts, x, g), 0);
+  auto exact = [](const Accuracy& r) {
+    return r.mean_error == 0 && r.coverage == 1 &&
+           std::all_of(r.curve.begin(), r.curve.end(), [](double v) { return v == 1; });
+  };
+  // (d) the cached rows are the rows: a few recomputed on one thread must agree exactly, and the heat
+  //     distance between two sources should be nearly symmetric.
+  const std::vector<int> probe = {x.vts.front(), x.vts[x.vts.size() / 2], x.vts.back()};
+  const bench::HeatGeodesicRows fresh = bench::heat_geodesic_rows(x.mesh, probe, 1, true);
+  double row_difference = 0;
+  for (std::size_t s = 0; s < probe.size(); ++s)
+    for (Index v = 0; v < x.mesh.num_vertices(); ++v)
+      row_difference = std::max(row_difference, std::abs(double(fresh.distance(s, v)) - g.distance(probe[s], int(v))));
+  double asymmetry = 0;
+  for (std::size_t k = 0; k < x.vts.size(); k += 97) {
+    const int p = x.vts[k], q = x.vts[(k * 7919 + 13) % x.vts.size()];
+    asymmetry = std::max(asymmetry, std::abs(g.distance(p, q) - g.distance(q, p)) / x.sqrt_area);
+  }
+  std::printf("  cached rows vs recomputed (3 sources): max difference %g; max |d(p,q) - d(q,p)| / sqrt(area) %.4f\n",
+              row_difference, asymmetry);
+  const bool ok = exact(a) && exact(b) && row_difference == 0;
+  std::printf("  self-check %s (ground-truth rows and identity must give error 0, coverage 1, curve 1)\n",
+              ok ? "passed" : "FAILED");
+  return ok;
+}
+
+std::vector<std::string> split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  std::string item;
+  std::istringstream in(s);
+  while (std::getline(in, item, sep))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+int usage(const char* message) {
+  if (message) std::fprintf(stderr, "twosq_bench_matching: %s\n", message);
+  std::fprintf(stderr,
+               "usage: twosq_bench_matching [DATA_DIR] [--pairs N] [--quick] [--symmetric] [--methods a,b,...] "
+               "[--threads T]\n"
+               "  DATA_DIR   TOSCA_r5k_isometric folder (default %s/TOSCA_r5k_isometric)\n"
+               "  --pairs N  test pairs averaged (default 20)\n"
+               "  --quick    cat0<-cat1 and cat1<-cat0 only\n"
+               "  --symmetric  also the error against the mirrored ground truth (<shape>.sym.vts): a map that\n"
+               "             swaps left and right scores well there (more geodesic sources per X)\n"
+               "  --methods  rows by id:",
+               TWOSQ_SHARED_DATA);
+  for (const auto& m : all_methods()) std::fprintf(stderr, " %s%s", m.id.c_str(), m.by_default ? "" : "(*)");
+  std::fprintf(stderr, "\n             (*: not run by default)\n");
+  return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);  // progress lines show up when piped
+  Options opt;
+  opt.data = fs::path(TWOSQ_SHARED_DATA) / "TOSCA_r5k_isometric";
+  opt.threads = int(std::clamp(std::thread::hardware_concurrency(), 1u, 64u));
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    if (arg == "--quick") {
+      opt.quick = true;
+    } else if (arg == "--symmetric") {
+      opt.symmetric = true;
+    } else if (arg == "--self-check") {  // hidden: the harness on ground truth
+      opt.self_check = true;
+    } else if (arg == "--pairs" || arg == "--threads" || arg == "--methods") {
+      if (i + 1 >= argc) return usage((arg + " needs a value").c_str());
+      const std::string v = argv[++i];
+      if (arg == "--methods") {
+        opt.methods = split(v, ',');
+        continue;
+      }
+      const int n = std::atoi(v.c_str());
+      if (n < 1) return usage((arg + " needs a positive integer").c_str());
+      if (arg == "--pairs")
+        opt.pairs = std::size_t(n);
+      else
+        opt.threads = n;
+    } else if (arg == "-h" || arg == "--help") {
+      usage(nullptr);
+      return 0;
+    } else if (!arg.empty() && arg[0] == '-') {
+      return usage(("unknown option " + arg).c_str());
+    } else {
+      opt.data = arg;
+    }
+  }
+
+  std::vector<const Method*> methods;
+  for (const auto& m : all_methods())
+    if (opt.methods.empty() ? m.by_default : std::count(opt.methods.begin(), opt.methods.end(), m.id) > 0)
+      methods.push_back(&m);
+  for (const auto& id : opt.methods)
+    if (std::none_of(all_methods().begin(), all_methods().end(), [&](const Method& m) { return m.id == id; }))
+      return usage(("unknown method " + id).c_str());
+
+  try {
+    // The pairs, grouped by X (the geodesics are per X).
+    std::vector<PairSpec> pairs;
+    if (opt.quick || opt.self_check) {
+      pairs = {{"cat0", "cat1"}};
+      if (opt.quick) pairs.push_back({"cat1", "cat0"});
+    } else {
+      pairs = select_pairs(read_test_pairs(opt.data / "test_pairs.txt"), opt.pairs);
+    }
+    std::printf("twosq_bench_matching: %s, %d threads\n", opt.data.c_str(), opt.threads);
+    if (!opt.quick && !opt.self_check) {
+      std::printf("pairs (X<-Y, the map is from Y to X): %s\n ", kSelectionRule);
+      for (const auto& p : pairs) std::printf(" %s", p.label().c_str());
+      std::printf("  (%zu pairs)\n", pairs.size());
+      if (pairs.size() < opt.pairs) std::printf("  (only %zu pairs available)\n", pairs.size());
+    }
+    std::vector<std::string> xs;
+    for (const auto& p : pairs)
+      if (std::find(xs.begin(), xs.end(), p.x) == xs.end()) xs.push_back(p.x);
+
+    std::printf("\n");
+    {
+      const Shape x = load_shape(opt.data, pairs.front().x);
+      geodesic_sanity_check(x);
+    }
+    if (opt.self_check) {
+      const Shape x = load_shape(opt.data, "cat0"), y = load_shape(opt.data, "cat1");
+      const XGeodesics g = geodesics_for(x, opt.threads, false);
+      std::printf("  geodesics on %s: %zu sources, %.2f s\n", x.name.c_str(), g.heat.sources.size(), g.heat.seconds);
+      return self_check(x, y, g) ? 0 : 1;
+    }
+
+    std::printf("\n== methods\n");
+    Runner runner(methods, opt.threads);
+    for (const Method* m : runner.usable())
+      std::printf("  %-15s %s + %s %s%s%s\n", m->id.c_str(), m->descriptor.c_str(), m->matcher.c_str(),
+                  runner.params(*m).c_str(), m->note.empty() ? "" : "  -- ", m->note.c_str());
+
+    std::map<std::string, std::map<std::string, PairResult>> results;  // method → pair label → result
+    double geodesic_seconds = 0;
+    std::size_t geodesic_sources = 0;
+    for (const auto& xname : xs) {
+      const Shape x = load_shape(opt.data, xname);
+      std::printf("\n== X = %s (%lld vertices, sqrt(area) %.4g)\n", x.name.c_str(),
+                  static_cast<long long>(x.mesh.num_vertices()), x.sqrt_area);
+      const XGeodesics g = geodesics_for(x, opt.threads, opt.symmetric);
+      geodesic_seconds += g.heat.seconds;
+      geodesic_sources += g.heat.sources.size();
+      std::printf(
+          "  geodesics: %zu distinct ground-truth sources, %.2f s (precomputation %.2f s per thread, %d threads, "
+          "%.2f ms per source; %.0f MiB of rows)\n",
+          g.heat.sources.size(), g.heat.seconds, g.heat.precompute_seconds, opt.threads,
+          1e3 * g.heat.solve_seconds * opt.threads / double(g.heat.sources.size()),
+          double(g.heat.rows.size()) * sizeof(float) / (1024.0 * 1024.0));
+      for (const auto& p : pairs) {
+        if (p.x != xname) continue;
+        const Shape y = load_shape(opt.data, p.y);
+        const bool detail = p.x == "cat0" && p.y == "cat1";
+        for (const Method* m : runner.usable()) {
+          PairResult r = runner.run(*m, x, y, g, opt.symmetric);
+          if (!r.ok) {
+            std::printf("  %-15s %s failed: %s\n", m->id.c_str(), r.label.c_str(), r.error.c_str());
+          } else {
+            std::printf("  %-15s %-20s error %.5f  coverage %.4f", m->id.c_str(), r.label.c_str(),
+                        r.accuracy.mean_error, r.accuracy.coverage);
+            if (r.symmetric) std::printf("  vs mirrored gt %.5f", r.symmetric->mean_error);
+            std::printf("  (%.2f s)\n", r.seconds_per_pair());
+          }
+          if (detail && r.ok) print_speed(*m, r);
+          results[m->id][r.label] = std::move(r);
+        }
+        runner.forget_except({x.name});
+      }
+      runner.forget_except({});
+    }
+    std::printf("\ngeodesics: %zu sources on %zu X shapes, %.2f s in all\n", geodesic_sources, xs.size(),
+                geodesic_seconds);
+
+    // Per method: every pair, then the mean over the pairs that ran.
+    std::printf(
+        "\n== accuracy per method (error: mean geodesic error / sqrt(area X) over the covered rows; "
+        "cover: covered fraction of the ground-truth rows; then the fraction with error <= t)\n");
+    struct Summary {
+      std::optional<PairResult> cat;
+      Accuracy mean, mirrored;
+      double seconds = 0;
+      std::size_t n = 0;
+    };
+    std::map<std::string, Summary> summary;
+    for (const Method* m : runner.usable()) {
+      std::printf("\n %s: %s + %s %s\n", m->id.c_str(), m->descriptor.c_str(), m->matcher.c_str(),
+                  runner.params(*m).c_str());
+      print_curve_header("pair");
+      Summary& s = summary[m->id];
+      s.mean.mean_error = s.mirrored.mean_error = 0;
+      for (const auto& p : pairs) {
+        const auto it = results[m->id].find(p.label());
+        if (it == results[m->id].end() || !it->second.ok) {
+          std::printf("  %-22s failed\n", p.label().c_str());
+          continue;
+        }
+        const PairResult& r = it->second;
+        print_curve_row(r.label, r.accuracy, r.seconds_per_pair());
+        if (p.x == "cat0" && p.y == "cat1") s.cat = r;
+        ++s.n;
+        s.mean.mean_error += r.accuracy.mean_error;
+        s.mean.coverage += r.accuracy.coverage;
+        for (int i = 0; i < kCurvePoints; ++i) s.mean.curve[std::size_t(i)] += r.accuracy.curve[std::size_t(i)];
+        s.seconds += r.seconds_per_pair();
+        if (r.symmetric) {
+          s.mirrored.mean_error += r.symmetric->mean_error;
+          s.mirrored.coverage += r.symmetric->coverage;
+          for (int i = 0; i < kCurvePoints; ++i) s.mirrored.curve[std::size_t(i)] += r.symmetric->curve[std::size_t(i)];
+        }
+      }
+      if (s.n == 0) continue;
+      s.mean.mean_error /= double(s.n);
+      s.mean.coverage /= double(s.n);
+      for (double& v : s.mean.curve) v /= double(s.n);
+      s.seconds /= double(s.n);
+      print_curve_row("mean (" + std::to_string(s.n) + " pairs)", s.mean, s.seconds);
+      if (opt.symmetric) {
+        s.mirrored.mean_error /= double(s.n);
+        s.mirrored.coverage /= double(s.n);
+        for (double& v : s.mirrored.curve) v /= double(s.n);
+        print_curve_row("  vs mirrored gt", s.mirrored, s.seconds);
+      }
+    }
+
+    std::printf("\n== summary (error / sqrt(area); cover; s/pair = descriptors of both meshes + matcher)\n");
+    std::printf("  %-15s %10s %7s  %10s %7s %6s %6s %6s %6s %8s%s\n", "method", "cat0<-cat1", "cover",
+                ("mean(" + std::to_string(pairs.size()) + ")").c_str(), "cover", "<=.025", "<=.05", "<=.10", "<=.25",
+                "s/pair", opt.symmetric ? "  mirrored-gt error" : "");
+    for (const Method* m : runner.usable()) {
+      const Summary& s = summary[m->id];
+      std::printf("  %-15s", m->id.c_str());
+      if (s.cat)
+        std::printf(" %10.5f %7.4f ", s.cat->accuracy.mean_error, s.cat->accuracy.coverage);
+      else
+        std::printf(" %10s %7s ", "-", "-");
+      if (s.n == 0) {
+        std::printf(" %10s\n", "failed");
+        continue;
+      }
+      std::printf(" %10.5f %7.4f %6.3f %6.3f %6.3f %6.3f %8.3f", s.mean.mean_error, s.mean.coverage, s.mean.curve[1],
+                  s.mean.curve[2], s.mean.curve[4], s.mean.curve[10], s.seconds);
+      if (opt.symmetric) std::printf("  %10.5f", s.mirrored.mean_error);
+      std::printf("\n");
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "twosq_bench_matching: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
