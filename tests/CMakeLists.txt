@@ -35,5 +35,6 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/core_tests.cmake)
 add_executable(integration_test integration_test.cpp)
 target_link_libraries(integration_test PRIVATE twosq_testing twosq_meshio GTest::gtest_main)
 target_compile_definitions(integration_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>" TWOSQ_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-add_dependencies(integration_test twosq ${TWOSQ_BUILTIN_PLUGINS} pcl_descriptors nearest_neighbour ceres_arap)
+add_dependencies(integration_test twosq ${TWOSQ_BUILTIN_PLUGINS} pcl_descriptors nearest_neighbour ceres_arap
+                 spectral_descriptors functional_map)
 gtest_discover_tests(integration_test)

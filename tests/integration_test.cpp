@@ -58,3 +58,21 @@ TEST(Integration, SwappingTheDescriptorIsAConfigEdit) {
   EXPECT_EQ(read_npy(out / "features0" / "features.npy").cols(), 352);
   fs::remove_all(out.parent_path());
 }
+
+TEST(Integration, SpectralGraphMatchesTheExampleWithFunctionalMaps) {
+  const fs::path out = twosq::test::scratch_dir("integration") / "run";
+  ASSERT_EQ(
+      run("run '" + std::string(TWOSQ_SOURCE_DIR) + "/configs/graphs/spectral.yaml' --out '" + out.string() + "'"), 0);
+  const Mesh s1 = read_mesh(kExample / "bull_s1.off");
+  const double diagonal = bounding_box_diagonal(s1.vertices);
+  const Correspondences c = read_correspondences_csv(out / "match" / "correspondences.csv");
+  // wks + functional_map (smooth discrete) on this near-isometric pair: measured 100 % of the vertices
+  // survive the closed-loop check, mean error 0.1 % of the diagonal, 97 % within 1 %.
+  EXPECT_GT(double(c.size()) / double(s1.num_vertices()), 0.9);
+  double error = 0;
+  for (Index i = 0; i < c.size(); ++i) error += (s1.vertices.row(c.target[i]) - s1.vertices.row(c.source[i])).norm();
+  EXPECT_LT(error / double(c.size()) / diagonal, 0.005);
+  const Mesh last = read_mesh(out / "export" / "frame_0009.ply");
+  EXPECT_LT(mean_error(last.vertices, s1.vertices) / diagonal, 0.005);
+  fs::remove_all(out.parent_path());
+}

@@ -520,6 +520,19 @@ TEST_F(Spectral, CacheMissesOnAnyDifferenceInMeshOrOptions) {
   EXPECT_FALSE(basis(m, options(10))->from_cache);
 }
 
+TEST_F(Spectral, ALargerCachedSolveServesASmallerRequest) {
+  const Mesh m = ellipsoid();
+  const auto big = basis(m, options(12));
+  const auto small = basis(m, options(8));
+  EXPECT_TRUE(small->from_cache);
+  ASSERT_EQ(small->size(), 8);
+  EXPECT_EQ(small->eigenvalues, big->eigenvalues.head(8));
+  EXPECT_EQ(small->eigenvectors, big->eigenvectors.leftCols(8));
+  BasisOptions other = options(8);
+  other.tolerance = 1e-9;  // any other option difference still misses
+  EXPECT_FALSE(basis(m, other)->from_cache);
+}
+
 // Capacity 8, least recently used dropped.
 TEST_F(Spectral, CacheKeepsTheEightMostRecentlyUsed) {
   std::vector<Mesh> meshes;

@@ -279,11 +279,14 @@ struct Hasher {
   }
 };
 
-bool same_options(const BasisOptions& a, const BasisOptions& b) {
-  return a.num_eigenpairs == b.num_eigenpairs && a.unit_area == b.unit_area && a.laplacian.mass == b.laplacian.mass &&
+bool same_options_but_size(const BasisOptions& a, const BasisOptions& b) {
+  return a.unit_area == b.unit_area && a.laplacian.mass == b.laplacian.mass &&
          a.laplacian.max_cotangent == b.laplacian.max_cotangent && a.relative_shift == b.relative_shift &&
          a.max_iterations == b.max_iterations && a.tolerance == b.tolerance && a.subspace == b.subspace &&
          a.dense_below == b.dense_below;
+}
+bool same_options(const BasisOptions& a, const BasisOptions& b) {
+  return a.num_eigenpairs == b.num_eigenpairs && same_options_but_size(a, b);
 }
 
 std::uint64_t cache_hash(const Points& vertices, const Triangles& triangles, const BasisOptions& o) {
@@ -324,6 +327,23 @@ class BasisCache {
       copy->from_cache = true;
       if (again != entries_.end()) again->hit = copy, again->result = {};
       return copy;
+    }
+    // A finished solve of the same mesh with more eigenpairs serves a smaller request (its first k pairs, to
+    // the eigensolver's tolerance), so e.g. a 100-pair descriptor and a 60-pair matcher share one solve.
+    for (auto& e : entries_) {
+      if (e.options.num_eigenpairs <= o.num_eigenpairs || !same_options_but_size(e.options, o) ||
+          !same_bytes(e.vertices, vertices) || !same_bytes(e.triangles, triangles))
+        continue;
+      const std::shared_ptr<const Basis> done =
+          e.hit                                                                                         ? e.hit
+          : e.result.valid() && e.result.wait_for(std::chrono::seconds(0)) == std::future_status::ready ? e.result.get()
+                                                                                                        : nullptr;
+      if (!done) continue;
+      auto prefix = std::make_shared<Basis>(*done);
+      prefix->eigenvalues.conservativeResize(o.num_eigenpairs);
+      prefix->eigenvectors.conservativeResize(Eigen::NoChange, o.num_eigenpairs);
+      prefix->from_cache = true;
+      return prefix;
     }
 
     std::promise<std::shared_ptr<const Basis>> promise;
