@@ -1,0 +1,111 @@
+// velocity_mlp through the harness: a rigid rotation is recovered, any frame count integrates the same field,
+// another mesh in S0's frame is carried along, and bad input is refused with clear messages. Small networks
+// and few steps keep this fast; the full presets are measured by bench/velocity_bench.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <numbers>
+
+#include "twosq/geometry.hpp"
+#include "twosq/testing/conformance.hpp"
+#include "twosq/testing/errors.hpp"
+
+using namespace twosq;
+using twosq::testing::create;
+using twosq::testing::error_text;
+using twosq::testing::icosphere;
+using twosq::testing::transformed;
+
+namespace {
+
+const char* kSmall = "{width: 64, depth: 3, steps: 400, batch_size: 512, samples: 1000, learning_rate: 3e-3}";
+
+Eigen::Matrix3d rotation_z(double degrees) {
+  return Eigen::AngleAxisd(degrees * std::numbers::pi / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+}
+
+// A squashed sphere: not rotation-symmetric about z, so a rotation about z is visible.
+Mesh blob(int subdivisions) {
+  return transformed(icosphere(subdivisions), Eigen::Vector3d(1.0, 0.6, 0.4).asDiagonal(), Eigen::Vector3d::Zero());
+}
+
+}  // namespace
+
+TEST(VelocityMlp, RecoversARigidRotationWithItsLengthsKept) {
+  const Mesh s0 = blob(2), s1 = transformed(s0, rotation_z(30), Eigen::Vector3d::Zero());
+  BasicContext context(".", 3, 1);
+  auto d = create<Deformer>("velocity_mlp", kSmall)
+               ->deform(s0, s1, twosq::testing::identity_correspondences(s0.num_vertices()), context);
+  const std::vector<Points> frames = d->trajectory(s0.vertices, 6);
+  const double diagonal = bounding_box_diagonal(s0.vertices);
+  const double end_error = (frames.back() - s1.vertices).rowwise().norm().mean() / diagonal;
+  // 400 Adam steps of a 3×64 field: the end lands within a few % of the diagonal of the rotated copy.
+  EXPECT_LT(end_error, 0.03) << end_error;
+  // L_s, L_d keep the motion rigid-ish: every frame's area within a few % of S0's (linear interpolation of a
+  // 30° rotation shrinks the midpoint's area by 1 − cos 15° ≈ 3.4 %, more in the squashed axes).
+  const double a0 = surface_area(s0);
+  for (const Points& f : frames) {
+    Mesh m = s0;
+    m.vertices = f;
+    EXPECT_NEAR(surface_area(m) / a0, 1.0, 0.06);
+  }
+  EXPECT_GT(context.metrics().at("train_steps"), 0);
+  EXPECT_EQ(context.metrics().at("skipped_steps"), 0);
+}
+
+TEST(VelocityMlp, AnyFrameCountIntegratesTheSameFieldAndAnyMeshFollows) {
+  const Mesh s0 = blob(2), s1 = transformed(s0, rotation_z(30), Eigen::Vector3d::Zero());
+  BasicContext context(".", 3, 1);
+  auto d = create<Deformer>("velocity_mlp", kSmall)
+               ->deform(s0, s1, twosq::testing::identity_correspondences(s0.num_vertices()), context);
+  const double diagonal = bounding_box_diagonal(s0.vertices);
+  const Points end3 = d->trajectory(s0.vertices, 3).back(), end31 = d->trajectory(s0.vertices, 31).back();
+  // Δt = 1/T′ on one continuous field: the end points differ only by Euler discretisation, not in scale.
+  EXPECT_LT((end3 - end31).rowwise().norm().mean() / diagonal, 0.01);
+  EXPECT_LT((d->positions(s0.vertices, 1.0) - end31).rowwise().norm().mean() / diagonal, 0.01);
+  // A finer mesh of the same surface, never seen in training, is carried along.
+  const Mesh fine = blob(3);
+  const Points moved = d->positions(fine.vertices, 1.0);
+  const Points expected = fine.vertices * rotation_z(30).transpose();
+  EXPECT_LT((moved - expected).rowwise().norm().mean() / diagonal, 0.04);
+  EXPECT_EQ(d->trajectory(fine.vertices, 4).size(), 4u);
+}
+
+TEST(VelocityMlp, RefusesAPairOfVeryDifferentScales) {
+  const Mesh s0 = blob(1), s1 = transformed(s0, Eigen::Matrix3d::Identity() * 10, Eigen::Vector3d::Zero());
+  BasicContext context;
+  auto m = create<Deformer>("velocity_mlp", kSmall);
+  const std::string e = error_text<InputError>(
+      [&] { m->deform(s0, s1, twosq::testing::identity_correspondences(s0.num_vertices()), context); });
+  EXPECT_NE(e.find("velocity_mlp: source and target differ in scale"), std::string::npos) << e;
+  EXPECT_NE(e.find("ratio 10 > max_scale_ratio 3"), std::string::npos) << e;
+}
+
+TEST(VelocityMlp, FewCorrespondencesTrainFiniteAndSaySo) {
+  const Mesh s0 = blob(2), s1 = transformed(s0, rotation_z(10), Eigen::Vector3d::Zero());
+  Correspondences two;
+  two.source.resize(2), two.target.resize(2), two.confidence.resize(2);  // (element-wise: gcc 12's -Warray-bounds
+  two.source << 0, 5;                                                    //  false positive on Vector2 temporaries)
+  two.target << 0, 5;
+  two.confidence << 1, 1;
+  BasicContext context;
+  auto d = create<Deformer>("velocity_mlp", "{width: 32, depth: 2, steps: 50, batch_size: 256, samples: 500}")
+               ->deform(s0, s1, two, context);
+  EXPECT_TRUE(d->positions(s0.vertices, 1.0).allFinite());
+  bool warned = false;
+  for (const auto& line : context.lines()) warned |= line.find("only 2 correspondences") != std::string::npos;
+  EXPECT_TRUE(warned);
+}
+
+TEST(VelocityMlp, ContradictoryLearningRatesAreAConfigError) {
+  EXPECT_EQ(error_text<ConfigError>(
+                [] { create<Deformer>("velocity_mlp", "{learning_rate: 1e-4, min_learning_rate: 1e-3}"); }),
+            "<test>:1:42: params.min_learning_rate: min_learning_rate = 0.001 exceeds learning_rate = 0.0001");
+}
+
+TWOSQ_CONFORMANCE(VelocityMlp,
+                  twosq::testing::ConformanceCase{
+                      .type = "velocity_mlp",
+                      .params = "{width: 16, depth: 2, steps: 10, batch_size: 64, samples: 100}",
+                      .bad_params = {{"{euler_steps: 0}", "euler_steps = 0 violates the constraint euler_steps >= 1"},
+                                     {"{preset: gpu}", "'gpu' is not one of: cpu, paper"}}});

@@ -1,0 +1,397 @@
+// Velocity MLP, forward Euler, the six TwoSquared losses and the training loop (see velocity_field.hpp).
+#include "velocity_field.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <map>
+#include <sstream>
+#include <stdexcept>
+
+namespace twosq::velocity {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+torch::Tensor to_tensor(const RowPoints& m) {
+  if (m.rows() == 0) return torch::zeros({0, 3}, torch::kFloat);
+  return torch::from_blob(const_cast<float*>(m.data()), {static_cast<long>(m.rows()), 3}, torch::kFloat).clone();
+}
+
+RowPoints to_points(const torch::Tensor& t) {
+  const torch::Tensor c = t.detach().to(torch::kFloat).contiguous();
+  RowPoints m(c.size(0), 3);
+  if (c.size(0) > 0) std::memcpy(m.data(), c.data_ptr<float>(), sizeof(float) * 3 * c.size(0));
+  return m;
+}
+
+torch::Tensor safe_normalize(const torch::Tensor& n) { return n / n.norm(2, {1}, /*keepdim=*/true).clamp_min(1e-12); }
+
+/// autograd::grad of a scalar wrt x, a zero tensor when the output does not depend on x (a constant
+/// Jacobian, e.g. a linear test field, or a ReLU net's second derivative that autograd prunes).
+torch::Tensor grad_or_zero(const torch::Tensor& out, const torch::Tensor& x) {
+  if (!out.requires_grad()) return torch::zeros_like(x);
+  auto g = torch::autograd::grad({out}, {x}, {torch::ones_like(out)}, /*retain_graph=*/true,
+                                 /*create_graph=*/true, /*allow_unused=*/true)[0];
+  return g.defined() ? g : torch::zeros_like(x);
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------- network
+
+VelocityFieldImpl::VelocityFieldImpl(const NetworkOptions& options) : options_(options) {
+  if (options_.width < 1 || options_.depth < 1)
+    throw std::invalid_argument("velocity field: width and depth must be >= 1");
+  skip_at_ = (options_.skip && options_.depth >= 2) ? options_.depth / 2 : -1;
+  for (int i = 0; i < options_.depth; ++i) {
+    const int in = i == 0 ? 4 : (i == skip_at_ ? options_.width + 4 : options_.width);
+    layers_.push_back(register_module("layer" + std::to_string(i), torch::nn::Linear(in, options_.width)));
+  }
+  auto out = register_module("output", torch::nn::Linear(options_.width, 3));
+  // A near-zero initial field (identity flow) keeps the first steps' F close to I; PyTorch's default
+  // (Kaiming-uniform) init elsewhere, deterministic under torch::manual_seed.
+  {
+    torch::NoGradGuard no_grad;
+    out->weight.mul_(0.1);
+    out->bias.zero_();
+  }
+  layers_.push_back(out);
+}
+
+torch::Tensor VelocityFieldImpl::forward(const torch::Tensor& x, const torch::Tensor& t) {
+  const auto n = x.size(0);
+  torch::Tensor tt = t.to(x.dtype());
+  if (tt.numel() == 1) tt = tt.reshape({1, 1}).expand({n, 1});
+  const torch::Tensor input = torch::cat({x, tt.reshape({n, 1})}, 1);
+  torch::Tensor h = input;
+  const double inv_sqrt2 = 1.0 / std::sqrt(2.0);
+  for (int i = 0; i < options_.depth; ++i) {
+    if (i == skip_at_) h = torch::cat({h, input}, 1) * inv_sqrt2;
+    h = layers_[i]->forward(h);
+    if (options_.activation == Activation::relu)
+      h = torch::relu(h);
+    else
+      h = torch::nn::functional::softplus(
+          h, torch::nn::functional::SoftplusFuncOptions().beta(options_.softplus_beta).threshold(20));
+  }
+  return layers_.back()->forward(h);
+}
+
+// ---------------------------------------------------------------------------------------------- derivatives
+
+torch::Tensor jacobian(const torch::Tensor& v, const torch::Tensor& x) {
+  std::vector<torch::Tensor> rows;
+  rows.reserve(3);
+  for (int c = 0; c < 3; ++c) {
+    const torch::Tensor vc = v.select(1, c);
+    if (!vc.requires_grad()) {
+      rows.push_back(torch::zeros_like(x));
+      continue;
+    }
+    auto g = torch::autograd::grad({vc}, {x}, {torch::ones_like(vc)}, /*retain_graph=*/true,
+                                   /*create_graph=*/true, /*allow_unused=*/true)[0];
+    rows.push_back(g.defined() ? g : torch::zeros_like(x));
+  }
+  return torch::stack(rows, 1);  // N×3(c)×3(d)
+}
+
+torch::Tensor laplacian(const torch::Tensor& J, const torch::Tensor& x, LaplacianMode mode,
+                        torch::Generator* generator) {
+  std::vector<torch::Tensor> comps;
+  comps.reserve(3);
+  if (mode == LaplacianMode::exact) {
+    for (int c = 0; c < 3; ++c) {
+      torch::Tensor lap = torch::zeros({x.size(0)}, x.options());
+      for (int d = 0; d < 3; ++d) lap = lap + grad_or_zero(J.select(1, c).select(1, d).sum(), x).select(1, d);
+      comps.push_back(lap);
+    }
+  } else {
+    c10::optional<at::Generator> gen;
+    if (generator) gen = *generator;
+    const torch::Tensor z = torch::randint(0, 2, {x.size(0), 3}, gen, torch::TensorOptions().dtype(x.dtype())) * 2 - 1;
+    for (int c = 0; c < 3; ++c) {
+      const torch::Tensor g = grad_or_zero((J.select(1, c) * z).sum(), x);  // ∇(∇V_c·z)
+      comps.push_back((g * z).sum(1));
+    }
+  }
+  return torch::stack(comps, 1);
+}
+
+// ---------------------------------------------------------------------------------------------- losses
+
+namespace loss {
+
+torch::Tensor smoothness(const torch::Tensor& v, const torch::Tensor& laplacian_v, double alpha) {
+  const torch::Tensor r = v - alpha * laplacian_v;
+  return (r * r).sum(1).mean();
+}
+
+torch::Tensor chamfer(const torch::Tensor& a, const torch::Tensor& b) {
+  // Squared distances by expansion (≡ cdist², but without the sqrt whose gradient is undefined at 0).
+  const torch::Tensor d2 = (a.pow(2).sum(1, true) + b.pow(2).sum(1).unsqueeze(0) - 2 * a.matmul(b.t())).clamp_min(0);
+  return std::get<0>(d2.min(1)).mean() + std::get<0>(d2.min(0)).mean();
+}
+
+torch::Tensor normal(const torch::Tensor& transported, const torch::Tensor& target) {
+  const torch::Tensor r = safe_normalize(transported) - target;
+  return (r * r).sum(1).mean();
+}
+
+torch::Tensor stretching(const torch::Tensor& F, const torch::Tensor& normals) {
+  const auto n = normals.size(0);
+  const torch::Tensor nn = safe_normalize(normals).unsqueeze(2);  // N×3×1
+  const torch::Tensor eye = torch::eye(3, F.options()).expand({n, 3, 3});
+  const torch::Tensor P = eye - nn.matmul(nn.transpose(1, 2));
+  const torch::Tensor C = F.transpose(1, 2).matmul(F) - eye;
+  const torch::Tensor M = P.transpose(1, 2).matmul(C).matmul(P);
+  // Soft Frobenius norm √(‖M‖² + ε²) − ε (4Deform's soft_norm): finite gradient at M = 0.
+  constexpr double eps = 1e-6;
+  return ((M * M).sum({1, 2}) + eps * eps).sqrt().sub(eps).mean();
+}
+
+torch::Tensor match(const torch::Tensor& x_end, const torch::Tensor& y, const torch::Tensor& confidence) {
+  const torch::Tensor c = confidence.reshape({-1});
+  const torch::Tensor d2 = (x_end - y).pow(2).sum(1);
+  return (c * d2).sum() / c.sum().clamp_min(1e-12);  // all-zero confidence → 0, finite
+}
+
+torch::Tensor distortion(const torch::Tensor& J) {
+  const torch::Tensor D = 0.5 * (J + J.transpose(1, 2));
+  const torch::Tensor tr = D.diagonal(0, 1, 2).sum(1);
+  const torch::Tensor j2 = 0.5 * (D * D).sum({1, 2}) - tr * tr / 6.0;
+  return (j2 * j2).mean();
+}
+
+}  // namespace loss
+
+// ---------------------------------------------------------------------------------------------- training
+
+// F⁻ᵀ n up to the positive factor 1/|det F|: with rows r0, r1, r2 of F, F⁻ᵀ = [r1×r2; r2×r0; r0×r1]/det F
+// (cofactor matrix), so no inverse is needed and a singular F cannot produce Inf; only det's sign is used.
+torch::Tensor transport_normals(const torch::Tensor& F, const torch::Tensor& n, std::int64_t* near_singular) {
+  const torch::Tensor r0 = F.select(1, 0), r1 = F.select(1, 1), r2 = F.select(1, 2);
+  const torch::Tensor c0 = torch::linalg_cross(r1, r2, 1), c1 = torch::linalg_cross(r2, r0, 1),
+                      c2 = torch::linalg_cross(r0, r1, 1);
+  const torch::Tensor det = (r0 * c0).sum(1);
+  if (near_singular) *near_singular += (det.detach() < 1e-6).sum().item<std::int64_t>();
+  const torch::Tensor sign = torch::where(det.detach() < 0, -1.0, 1.0).to(n.dtype()).unsqueeze(1);
+  const torch::Tensor out = torch::stack({(c0 * n).sum(1), (c1 * n).sum(1), (c2 * n).sum(1)}, 1) * sign;
+  return safe_normalize(out);
+}
+
+namespace {
+
+bool all_finite(const std::vector<torch::Tensor>& grads) {
+  for (const auto& g : grads)
+    if (g.defined() && !torch::isfinite(g).all().item<bool>()) return false;
+  return true;
+}
+
+void check_rows(const RowPoints& a, const RowPoints& b, const char* what) {
+  if (b.rows() != 0 && b.rows() != a.rows()) {
+    std::ostringstream msg;
+    msg << "velocity training: " << what << " has " << b.rows() << " rows, expected " << a.rows() << " or 0";
+    throw std::invalid_argument(msg.str());
+  }
+}
+
+}  // namespace
+
+VelocityField train(const TrainingData& data, const TrainOptions& o, TrainReport* report,
+                    const std::function<void(int, double)>& progress) {
+  const auto t_start = Clock::now();
+  if (o.threads > 0) torch::set_num_threads(o.threads);
+  if (data.source_points.rows() == 0 || data.target_points.rows() == 0)
+    throw std::invalid_argument("velocity training: empty source or target point set");
+  if (o.euler_steps < 1 || o.batch_size < 1) throw std::invalid_argument("velocity training: T and batch >= 1");
+  check_rows(data.source_points, data.source_normals, "source_normals");
+  check_rows(data.target_points, data.target_normals, "target_normals");
+  if (data.matched_target.rows() != data.matched_source.rows())
+    throw std::invalid_argument("velocity training: matched_source and matched_target differ in size");
+  check_rows(data.matched_source, data.matched_source_normals, "matched_source_normals");
+  check_rows(data.matched_source, data.matched_target_normals, "matched_target_normals");
+  if (data.confidence.size() != 0 && data.confidence.size() != data.matched_source.rows())
+    throw std::invalid_argument("velocity training: confidence size differs from the correspondences");
+
+  torch::manual_seed(o.seed);
+  VelocityField field(o.network);
+  field->train();
+  torch::Generator gen = at::detail::createCPUGenerator(o.seed + 0x9E3779B97F4A7C15ull);
+
+  const torch::Tensor P0 = to_tensor(data.source_points), P1 = to_tensor(data.target_points);
+  // Missing normals → zero normals: P = I (stretching on all of R³), and the normal term is off.
+  const torch::Tensor N0 =
+      data.source_normals.rows() ? safe_normalize(to_tensor(data.source_normals)) : torch::zeros_like(P0);
+  const torch::Tensor X = to_tensor(data.matched_source), Y = to_tensor(data.matched_target);
+  const long n_matched = X.size(0);
+  const torch::Tensor NX = data.matched_source_normals.rows() ? safe_normalize(to_tensor(data.matched_source_normals))
+                                                              : torch::zeros_like(X);
+  const bool have_target_normals = data.matched_target_normals.rows() > 0 && n_matched > 0;
+  const torch::Tensor NY = have_target_normals ? safe_normalize(to_tensor(data.matched_target_normals)) : X;
+  const torch::Tensor C =
+      data.confidence.size()
+          ? torch::from_blob(const_cast<float*>(data.confidence.data()), {n_matched}, torch::kFloat).clone()
+          : torch::ones({n_matched}, torch::kFloat);
+
+  const LossWeights& w = o.weights;
+  torch::optim::Adam adam(field->parameters(), torch::optim::AdamOptions(o.learning_rate));
+  const double dt = 1.0 / o.euler_steps;
+  const long B = o.batch_size;
+  const torch::Tensor eye = torch::eye(3, torch::kFloat);
+
+  // Timing: forward wall time per term (the Jacobian, Laplacian and network forwards have their own entries,
+  // shared by the terms that use them), plus one "backward" entry (autograd backward + finiteness check) and
+  // one "optimizer" entry; backward is not split per term.
+  std::map<std::string, double> tsec;
+  TrainReport rep;
+  std::vector<std::pair<std::string, double>> last_terms;
+
+  for (int step = 0; step < o.steps; ++step) {
+    const bool warm = step < o.warmup_steps;
+    const double ws = w.smoothness, wm = w.match;
+    const double wo = warm ? 0 : w.chamfer, wn = (warm || !have_target_normals) ? 0 : w.normal;
+    const double wst = warm ? 0 : w.stretching, wd = warm ? 0 : w.distortion;
+    const bool need_J = ws > 0 || wn > 0 || wst > 0 || wd > 0;
+
+    auto t0 = Clock::now();
+    const torch::Tensor i0 = torch::randint(0, P0.size(0), {B}, gen, torch::kLong);
+    const torch::Tensor i1 = torch::randint(0, P1.size(0), {B}, gen, torch::kLong);
+    torch::Tensor xk = P0.index_select(0, i0), nk = N0.index_select(0, i0);
+    torch::Tensor im, ym, cm, nym;
+    if (n_matched > 0) {
+      im = torch::randint(0, n_matched, {B}, gen, torch::kLong);
+      xk = torch::cat({xk, X.index_select(0, im)}, 0);
+      nk = torch::cat({nk, NX.index_select(0, im)}, 0);
+      ym = Y.index_select(0, im);
+      cm = C.index_select(0, im);
+      nym = NY.index_select(0, im);
+    }
+    const torch::Tensor y1 = P1.index_select(0, i1);
+    tsec["sampling"] += seconds_since(t0);
+
+    torch::Tensor Lv = torch::zeros({}), Ld = torch::zeros({}), Ls = torch::zeros({});
+    for (int k = 0; k < o.euler_steps; ++k) {
+      if (k == 0) xk = xk.clone().requires_grad_(true);
+      t0 = Clock::now();
+      const torch::Tensor v = field->forward(xk, torch::full({1}, k * dt));
+      tsec["network"] += seconds_since(t0);
+      if (need_J) {
+        t0 = Clock::now();
+        const torch::Tensor J = jacobian(v, xk);
+        const torch::Tensor F = eye + dt * J;
+        tsec["jacobian"] += seconds_since(t0);
+        if (ws > 0) {
+          t0 = Clock::now();
+          // A ReLU network is piecewise linear: its Hessian, hence ΔV, is exactly 0 wherever it is defined (and
+          // autograd returns 0 there), so L_v reduces to ‖V‖² and the second-order passes are skipped. This is
+          // also what 4Deform's ReLU velocity net computes with jax.hessian. Softplus fields get the real ΔV.
+          const torch::Tensor lap =
+              o.network.activation == Activation::relu ? torch::zeros_like(v) : laplacian(J, xk, w.laplacian, &gen);
+          Lv = Lv + loss::smoothness(v, lap, w.alpha);
+          tsec["smoothness"] += seconds_since(t0);
+        }
+        if (wd > 0) {
+          t0 = Clock::now();
+          Ld = Ld + loss::distortion(J);
+          tsec["distortion"] += seconds_since(t0);
+        }
+        if (wst > 0) {
+          t0 = Clock::now();
+          Ls = Ls + loss::stretching(F, nk);
+          tsec["stretching"] += seconds_since(t0);
+        }
+        if (wn > 0) {
+          t0 = Clock::now();
+          nk = transport_normals(F, nk, &rep.near_singular);
+          tsec["normal"] += seconds_since(t0);
+        }
+      }
+      xk = xk + dt * v;
+    }
+    t0 = Clock::now();
+    torch::Tensor Lo = torch::zeros({}), Lm = torch::zeros({}), Ln = torch::zeros({});
+    if (wo > 0) Lo = loss::chamfer(xk.slice(0, 0, B), y1);
+    tsec["chamfer"] += seconds_since(t0);
+    t0 = Clock::now();
+    if (wm > 0 && n_matched > 0) Lm = loss::match(xk.slice(0, B), ym, cm);
+    tsec["match"] += seconds_since(t0);
+    t0 = Clock::now();
+    if (wn > 0) Ln = loss::normal(nk.slice(0, B), nym);
+    tsec["normal"] += seconds_since(t0);
+
+    const std::vector<std::pair<std::string, torch::Tensor>> terms = {
+        {"smoothness", ws * Lv / o.euler_steps},  {"chamfer", wo * Lo}, {"normal", wn * Ln},
+        {"stretching", wst * Ls / o.euler_steps}, {"match", wm * Lm},   {"distortion", wd * Ld / o.euler_steps}};
+    torch::Tensor total = torch::zeros({});
+    for (const auto& [name, value] : terms) total = total + value;
+
+    const double lr =
+        std::max(o.learning_rate * std::pow(o.decay_factor, step / std::max(1, o.decay_every)), o.min_learning_rate);
+    for (auto& group : adam.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
+
+    t0 = Clock::now();
+    adam.zero_grad();
+    const double total_value = total.item<double>();
+    bool ok = std::isfinite(total_value);
+    if (ok && total.requires_grad()) {
+      total.backward();
+      std::vector<torch::Tensor> grads;
+      for (const auto& p : field->parameters()) grads.push_back(p.grad());
+      ok = all_finite(grads);
+    }
+    tsec["backward"] += seconds_since(t0);
+    rep.loss_history.push_back(ok ? total_value : std::numeric_limits<double>::quiet_NaN());
+    if (ok) {
+      t0 = Clock::now();
+      adam.step();
+      tsec["optimizer"] += seconds_since(t0);
+    } else {
+      adam.zero_grad();
+      ++rep.skipped_steps;
+    }
+    rep.steps = step + 1;
+    if (rep.steps >= 20 && rep.skipped_steps > o.max_skipped_fraction * rep.steps) {
+      std::ostringstream msg;
+      msg << "velocity training aborted: " << rep.skipped_steps << " of " << rep.steps
+          << " steps had a NaN/Inf loss or gradient (fraction " << double(rep.skipped_steps) / rep.steps
+          << " > max_skipped_fraction " << o.max_skipped_fraction << ")";
+      throw std::runtime_error(msg.str());
+    }
+    if (step + 1 == o.steps) {
+      last_terms.clear();
+      for (const auto& [name, value] : terms) last_terms.emplace_back(name, value.item<double>());
+    }
+    if (progress && (step + 1) % 100 == 0) progress(step + 1, total_value);
+  }
+
+  rep.seconds = seconds_since(t_start);
+  rep.final_loss = rep.loss_history.empty() ? 0 : rep.loss_history.back();
+  rep.final_terms = std::move(last_terms);
+  for (const auto& [name, s] : tsec) rep.term_seconds.emplace_back(name, s);
+  if (report) *report = std::move(rep);
+  field->eval();
+  return field;
+}
+
+std::vector<RowPoints> integrate(VelocityField& field, const RowPoints& points, int frames, int threads) {
+  if (frames < 1) throw std::invalid_argument("integrate: frames must be >= 1");
+  if (threads > 0) torch::set_num_threads(threads);
+  torch::NoGradGuard no_grad;
+  const double dt = 1.0 / frames;
+  std::vector<RowPoints> out;
+  out.reserve(frames + 1);
+  out.push_back(points);
+  torch::Tensor x = to_tensor(points);
+  for (int k = 0; k < frames; ++k) {
+    x = x + dt * field->forward(x, torch::full({1}, k * dt));
+    out.push_back(to_points(x));
+  }
+  return out;
+}
+
+}  // namespace twosq::velocity

@@ -1,0 +1,311 @@
+// `velocity_mlp` deformer (TwoSquared §3.3–3.4): a velocity MLP V(x, t) trained on the two keyframes with the
+// paper's six losses and integrated by forward Euler. The returned Deformation evaluates the trained field:
+// any frame count (Δt = 1/T′ on the same continuous field), any points given in S0's frame — e.g. a
+// full-resolution textured mesh while training saw a decimated one — since the field is defined in space,
+// not on vertices. Presets: `cpu` (trains a 5k-vertex pair in minutes on 2 cores) and `paper` (8×256).
+#include <dlfcn.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <random>
+#include <sstream>
+
+#include "twosq/error.hpp"
+#include "twosq/geometry.hpp"
+#include "twosq/plugin.hpp"
+#include "velocity_field.hpp"
+
+namespace twosq::plugins {
+
+namespace {
+
+namespace vf = twosq::velocity;
+
+std::string number(double v, int digits = 4) {
+  std::ostringstream os;
+  os.precision(digits);
+  os << v;
+  return os.str();
+}
+
+/// The similarity both keyframes are mapped by for training: x̂ = (x − centre) · scale.
+struct Frame {
+  Eigen::RowVector3d centre = Eigen::RowVector3d::Zero();
+  double scale = 1;
+  vf::RowPoints to_training(const Points& p) const { return ((p.rowwise() - centre) * scale).cast<float>(); }
+  Points from_training(const vf::RowPoints& p) const { return (p.cast<double>() / scale).rowwise() + centre; }
+};
+
+/// Area-weighted surface samples with their face normals, then the vertices with vertex normals.
+void sample_surface(const Mesh& mesh, int count, std::mt19937_64& rng, vf::RowPoints& points, vf::RowPoints& normals) {
+  const Index nf = mesh.num_triangles(), nv = mesh.num_vertices();
+  std::vector<double> area(static_cast<std::size_t>(nf));
+  Points face_normal(nf, 3);
+  for (Index f = 0; f < nf; ++f) {
+    const Eigen::RowVector3d a = mesh.vertices.row(mesh.triangles(f, 0)), b = mesh.vertices.row(mesh.triangles(f, 1)),
+                             c = mesh.vertices.row(mesh.triangles(f, 2));
+    const Eigen::RowVector3d n = (b - a).cross(c - a);
+    area[std::size_t(f)] = 0.5 * n.norm();
+    face_normal.row(f) = n.norm() > 0 ? Eigen::RowVector3d(n / n.norm()) : Eigen::RowVector3d::Zero();
+  }
+  std::discrete_distribution<Index> pick(area.begin(), area.end());
+  std::uniform_real_distribution<double> u(0, 1);
+  const Points vn = vertex_normals(mesh);
+  points.resize(count + nv, 3);
+  normals.resize(count + nv, 3);
+  for (int s = 0; s < count; ++s) {
+    const Index f = pick(rng);
+    double r1 = u(rng), r2 = u(rng);
+    if (r1 + r2 > 1) r1 = 1 - r1, r2 = 1 - r2;
+    const Eigen::RowVector3d p = mesh.vertices.row(mesh.triangles(f, 0)) * (1 - r1 - r2) +
+                                 mesh.vertices.row(mesh.triangles(f, 1)) * r1 +
+                                 mesh.vertices.row(mesh.triangles(f, 2)) * r2;
+    points.row(s) = p.cast<float>();
+    normals.row(s) = face_normal.row(f).cast<float>();
+  }
+  for (Index v = 0; v < nv; ++v) {
+    points.row(count + v) = mesh.vertices.row(v).cast<float>();
+    normals.row(count + v) = vn.row(v).cast<float>();
+  }
+}
+
+/// Which BLAS serves LibTorch's GEMMs in this process (the issue: OpenBLAS, not the reference BLAS/ATLAS).
+std::string blas_in_use() {
+  using Config = char* (*)();
+  if (auto f = reinterpret_cast<Config>(dlsym(RTLD_DEFAULT, "openblas_get_config")))
+    return std::string("OpenBLAS ") + f();
+  Dl_info info{};
+  if (void* s = dlsym(RTLD_DEFAULT, "sgemm_"); s && dladdr(s, &info) && info.dli_fname)
+    return std::string("sgemm_ from ") + info.dli_fname;
+  return "unknown";
+}
+
+class VelocityDeformation final : public Deformation {
+ public:
+  VelocityDeformation(vf::VelocityField field, Frame frame, int euler_steps, int threads)
+      : field_(std::move(field)), frame_(frame), euler_steps_(euler_steps), threads_(threads) {}
+
+ private:
+  // Forward Euler from t = 0 in `steps` steps of Δt = t_end / steps, recording every `every` steps.
+  std::vector<Points> integrate(const Points& points, double t_end, int steps, int every) const {
+    std::lock_guard<std::mutex> lock(mutex_);  // one LibTorch evaluation at a time on this module
+    torch::NoGradGuard no_grad;
+    torch::set_num_threads(threads_);
+    vf::RowPoints x0 = frame_.to_training(points);
+    torch::Tensor x = torch::from_blob(x0.data(), {x0.rows(), 3}, torch::kFloat32).clone();
+    std::vector<Points> out{points};
+    const double dt = t_end / double(steps);
+    for (int k = 0; k < steps; ++k) {
+      const torch::Tensor t = torch::full({x.size(0), 1}, float(k * dt), torch::kFloat32);
+      x = x + float(dt) * field_->forward(x, t);
+      if ((k + 1) % every == 0) {
+        vf::RowPoints p(x.size(0), 3);
+        std::copy_n(x.contiguous().data_ptr<float>(), p.size(), p.data());
+        Points back = frame_.from_training(p);
+        out.push_back(std::move(back));
+      }
+    }
+    out.front() = points;
+    return out;
+  }
+
+  Points do_positions(const Points& points, double t) const override {
+    if (t == 0) return points;
+    // As many steps as training used over [0, 1], scaled to [0, t] (at least one).
+    const int steps = std::max(1, int(std::ceil(t * euler_steps_ - 1e-9)));
+    return integrate(points, t, steps, steps).back();
+  }
+
+  std::vector<Points> do_trajectory(const Points& points, int frame_count) const override {
+    // One Euler step per frame interval (Δt = 1/T′, T′ = frame_count − 1), subdivided so the whole path takes at
+    // least the training's T steps: a coarse T′ would otherwise change where the field's integral ends.
+    const int intervals = frame_count - 1;
+    const int sub = std::max(1, int(std::ceil(double(euler_steps_) / double(intervals))));
+    return integrate(points, 1.0, intervals * sub, sub);
+  }
+
+  mutable vf::VelocityField field_;
+  Frame frame_;
+  int euler_steps_, threads_;
+  mutable std::mutex mutex_;
+};
+
+struct Preset {
+  int width, depth, steps, batch;
+};
+// cpu: 4×128 trains at ~… s/step at batch 1024 on 2 cores (bench/velocity_bench); paper: 8×256, as 4Deform.
+constexpr Preset kCpu{128, 4, 1500, 1024};
+constexpr Preset kPaper{256, 8, 20000, 8192};
+
+}  // namespace
+
+class VelocityMlp final : public Deformer {
+ public:
+  ParamSpecs parameters() const override {
+    ParamSpecs s;
+    s.choice("preset", "cpu", {"cpu", "paper"},
+             "defaults for width, depth, steps and batch_size: cpu = 4×128, 1500 steps, batch 1024 (a 5k-vertex pair "
+             "on 2 cores in minutes); paper = 8×256, 20000 steps, batch 8192 (the paper's network, meant for a GPU)");
+    s.integer("width", 0, "hidden width (0: the preset's)").at_least(0);
+    s.integer("depth", 0, "hidden layers (0: the preset's)").at_least(0);
+    s.choice("activation", "relu", {"relu", "softplus"}, "hidden activation (softplus: softplus(100x)/100)");
+    s.boolean("skip", true, "concatenate the input (x, t) into the middle hidden layer (divided by √2)");
+    s.integer("euler_steps", 5, "T: forward Euler steps over [0, 1] in training (Δt = 1/T)").at_least(1);
+    s.integer("steps", 0, "optimiser steps (0: the preset's)").at_least(0);
+    s.integer("batch_size", 0, "points per step (0: the preset's)").at_least(0);
+    s.integer("samples", 10000, "surface samples per keyframe, added to its vertices (paper: k = 10,000)").at_least(0);
+    s.real("learning_rate", 5e-4, "Adam learning rate").greater_than(0);
+    s.integer("decay_every", 2000, "halve the learning rate every this many steps").at_least(1);
+    s.real("decay_factor", 0.5, "learning-rate factor per decay").greater_than(0).at_most(1);
+    s.real("min_learning_rate", 5e-6, "learning-rate floor").greater_than(0);
+    s.integer("warmup_steps", 0, "steps with only the matching and smoothness terms").at_least(0);
+    s.real("smoothness_weight", 20, "L_v: ‖(I − αΔ)V‖² (4Deform's laplacian = 20)").at_least(0);
+    s.real("alpha", 0.01, "α of L_v").at_least(0);
+    s.choice("laplacian", "hutchinson", {"hutchinson", "exact"},
+             "ΔV for L_v: Hutchinson's unbiased estimate (3 extra backward passes) or exact autograd (9)");
+    s.real("chamfer_weight", 100, "L_o: Chamfer overlap of the advected P0 with P1").at_least(0);
+    s.real("normal_weight", 30, "L_n: normals transported by F⁻ᵀ against the target's (4Deform: 30–100)").at_least(0);
+    s.real("stretching_weight", 0.7, "L_s: ‖Pᵀ(FᵀF − I)P‖_F, P = I − nnᵀ (4Deform: 0.7)").at_least(0);
+    s.real("match_weight", 100, "L_m: confidence-weighted ‖x_T − y‖² on the correspondences (4Deform: 100–200)")
+        .at_least(0);
+    s.real("distortion_weight", 30, "L_d: (½ tr D² − ⅙ (tr D)²)², D = sym ∇V (4Deform: 30–100)").at_least(0);
+    s.real("max_skipped_fraction", 0.1, "abort when more than this fraction of steps had a NaN loss or gradient")
+        .at_least(0)
+        .at_most(1);
+    s.real("max_scale_ratio", 3.0, "reject a pair whose bounding-box diagonals differ by more than this factor")
+        .at_least(1);
+    s.integer("threads", 0, "LibTorch threads (0: the run's thread count)").at_least(0);
+    return s;
+  }
+
+ private:
+  void do_configure(const Params& p) override {
+    const Preset preset = p.get_string("preset") == "paper" ? kPaper : kCpu;
+    preset_ = p.get_string("preset");
+    auto or_preset = [&](const char* name, int fallback) {
+      const int v = int(p.get_int(name));
+      return v > 0 ? v : fallback;
+    };
+    o_.network.width = or_preset("width", preset.width);
+    o_.network.depth = or_preset("depth", preset.depth);
+    o_.network.activation = p.get_string("activation") == "softplus" ? vf::Activation::softplus : vf::Activation::relu;
+    o_.network.skip = p.get_bool("skip");
+    o_.euler_steps = int(p.get_int("euler_steps"));
+    o_.steps = or_preset("steps", preset.steps);
+    o_.batch_size = or_preset("batch_size", preset.batch);
+    samples_ = int(p.get_int("samples"));
+    o_.learning_rate = p.get_real("learning_rate");
+    o_.decay_every = int(p.get_int("decay_every"));
+    o_.decay_factor = p.get_real("decay_factor");
+    o_.min_learning_rate = p.get_real("min_learning_rate");
+    if (o_.min_learning_rate > o_.learning_rate)
+      throw p.error("min_learning_rate", "min_learning_rate = " + number(o_.min_learning_rate) +
+                                             " exceeds learning_rate = " + number(o_.learning_rate));
+    o_.warmup_steps = int(p.get_int("warmup_steps"));
+    o_.weights.smoothness = p.get_real("smoothness_weight");
+    o_.weights.alpha = p.get_real("alpha");
+    o_.weights.laplacian =
+        p.get_string("laplacian") == "exact" ? vf::LaplacianMode::exact : vf::LaplacianMode::hutchinson;
+    o_.weights.chamfer = p.get_real("chamfer_weight");
+    o_.weights.normal = p.get_real("normal_weight");
+    o_.weights.stretching = p.get_real("stretching_weight");
+    o_.weights.match = p.get_real("match_weight");
+    o_.weights.distortion = p.get_real("distortion_weight");
+    o_.max_skipped_fraction = p.get_real("max_skipped_fraction");
+    max_scale_ratio_ = p.get_real("max_scale_ratio");
+    threads_ = int(p.get_int("threads"));
+  }
+
+  std::shared_ptr<const Deformation> do_deform(const Mesh& source, const Mesh& target,
+                                               const Correspondences& correspondences, Context& context) override {
+    const double ds = bounding_box_diagonal(source.vertices), dt = bounding_box_diagonal(target.vertices);
+    const double ratio = std::max(ds, dt) / std::min(ds, dt);
+    if (!(ratio <= max_scale_ratio_))
+      throw InputError("velocity_mlp: source and target differ in scale (bounding-box diagonals " + number(ds) +
+                       " and " + number(dt) + ", ratio " + number(ratio, 3) + " > max_scale_ratio " +
+                       number(max_scale_ratio_, 3) + "); normalise both meshes (mesh_file: normalise_scale) or " +
+                       "raise max_scale_ratio");
+    vf::TrainOptions o = o_;
+    o.threads = threads_ > 0 ? threads_ : std::max(1, context.threads());
+    o.seed = context.seed();
+    torch::set_num_threads(o.threads);
+    context.log("velocity_mlp: LibTorch " + std::string(TORCH_VERSION) + ", " + std::to_string(o.threads) +
+                " threads, BLAS: " + blas_in_use());
+
+    // One similarity for both keyframes: the union's bounding box centred at 0, its largest extent 1.
+    Frame frame;
+    Points both(source.num_vertices() + target.num_vertices(), 3);
+    both << source.vertices, target.vertices;
+    const Eigen::RowVector3d lo = both.colwise().minCoeff(), hi = both.colwise().maxCoeff();
+    frame.centre = 0.5 * (lo + hi);
+    frame.scale = 1.0 / std::max(1e-300, (hi - lo).maxCoeff());
+
+    vf::TrainingData data;
+    std::mt19937_64 rng(o.seed);
+    const Mesh s = transformed_copy(source, frame), t = transformed_copy(target, frame);
+    sample_surface(s, samples_, rng, data.source_points, data.source_normals);
+    sample_surface(t, samples_, rng, data.target_points, data.target_normals);
+    const Index m = correspondences.size();
+    const Points ns = vertex_normals(s), nt = vertex_normals(t);
+    data.matched_source.resize(m, 3);
+    data.matched_target.resize(m, 3);
+    data.matched_source_normals.resize(m, 3);
+    data.matched_target_normals.resize(m, 3);
+    data.confidence = correspondences.confidence;
+    for (Index i = 0; i < m; ++i) {
+      const int a = correspondences.source[i], b = correspondences.target[i];
+      data.matched_source.row(i) = s.vertices.row(a).cast<float>();
+      data.matched_target.row(i) = t.vertices.row(b).cast<float>();
+      data.matched_source_normals.row(i) = ns.row(a).cast<float>();
+      data.matched_target_normals.row(i) = nt.row(b).cast<float>();
+    }
+    const double confident = double(correspondences.confidence.sum());
+    if (m < 10 || confident < 1e-6)
+      context.log("velocity_mlp: warning: only " + std::to_string(m) + " correspondences (total confidence " +
+                  number(confident) +
+                  "): L_m barely constrains the field; the result leans on L_o and the "
+                  "regularisers");
+
+    vf::TrainReport report;
+    vf::VelocityField field{nullptr};
+    try {
+      field = vf::train(data, o, &report, [&](int step, double loss) {
+        if (step % 500 == 0) context.log("velocity_mlp: step " + std::to_string(step) + ", loss " + number(loss));
+      });
+    } catch (const std::runtime_error& e) {
+      throw RunError(std::string("velocity_mlp: ") + e.what());
+    }
+    context.log("velocity_mlp: " + std::to_string(o.network.depth) + "×" + std::to_string(o.network.width) + " (" +
+                preset_ + " preset), " + std::to_string(report.steps) + " steps in " + number(report.seconds, 3) +
+                " s (" + number(1e3 * report.seconds / std::max(1, report.steps), 3) + " ms/step), " +
+                std::to_string(report.skipped_steps) + " skipped, final loss " + number(report.final_loss));
+    context.metric("train_seconds", report.seconds);
+    context.metric("train_steps", report.steps);
+    context.metric("skipped_steps", report.skipped_steps);
+    context.metric("final_loss", report.final_loss);
+    for (const auto& [name, value] : report.final_terms) context.metric("loss_" + name, value);
+    return std::make_shared<VelocityDeformation>(field, frame, o.euler_steps, o.threads);
+  }
+
+  static Mesh transformed_copy(const Mesh& mesh, const Frame& frame) {
+    Mesh out;
+    out.vertices = (mesh.vertices.rowwise() - frame.centre) * frame.scale;
+    out.triangles = mesh.triangles;
+    return out;
+  }
+
+  vf::TrainOptions o_;
+  std::string preset_ = "cpu";
+  int samples_ = 10000, threads_ = 0;
+  double max_scale_ratio_ = 3.0;
+};
+
+}  // namespace twosq::plugins
+
+TWOSQ_PLUGIN("velocity_mlp", "0.1.0", [](twosq::Registrar& r) {
+  r.add<twosq::plugins::VelocityMlp>("velocity_mlp",
+                                     "velocity-field MLP (LibTorch) trained with the paper's six losses, Euler "
+                                     "integration, any frame count");
+})
