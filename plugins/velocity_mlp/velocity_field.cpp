@@ -131,10 +131,11 @@ torch::Tensor smoothness(const torch::Tensor& v, const torch::Tensor& laplacian_
   return (r * r).sum(1).mean();
 }
 
-torch::Tensor chamfer(const torch::Tensor& a, const torch::Tensor& b) {
+torch::Tensor chamfer(const torch::Tensor& a, const torch::Tensor& b, long reverse_rows) {
   // Squared distances by expansion (≡ cdist², but without the sqrt whose gradient is undefined at 0).
   const torch::Tensor d2 = (a.pow(2).sum(1, true) + b.pow(2).sum(1).unsqueeze(0) - 2 * a.matmul(b.t())).clamp_min(0);
-  return std::get<0>(d2.min(1)).mean() + std::get<0>(d2.min(0)).mean();
+  const torch::Tensor back = reverse_rows > 0 ? d2.slice(1, 0, reverse_rows) : d2;
+  return std::get<0>(d2.min(1)).mean() + std::get<0>(back.min(0)).mean();
 }
 
 torch::Tensor normal(const torch::Tensor& transported, const torch::Tensor& target) {
@@ -260,7 +261,9 @@ VelocityField train(const TrainingData& data, const TrainOptions& o, TrainReport
 
     auto t0 = Clock::now();
     const torch::Tensor i0 = torch::randint(0, P0.size(0), {B}, gen, torch::kLong);
-    const torch::Tensor i1 = torch::randint(0, P1.size(0), {B}, gen, torch::kLong);
+    // L_o's targets: 4× denser than the batch, so the batch → P1 distances are not floored by P1's sampling
+    // (a Chamfer between two sparse random samples of one surface is not 0 and jitters the field).
+    const torch::Tensor i1 = torch::randint(0, P1.size(0), {std::min<long>(P1.size(0), 4 * B)}, gen, torch::kLong);
     torch::Tensor xk = P0.index_select(0, i0), nk = N0.index_select(0, i0);
     torch::Tensor im, ym, cm, nym;
     if (n_matched > 0) {
@@ -315,7 +318,7 @@ VelocityField train(const TrainingData& data, const TrainOptions& o, TrainReport
     }
     t0 = Clock::now();
     torch::Tensor Lo = torch::zeros({}), Lm = torch::zeros({}), Ln = torch::zeros({});
-    if (wo > 0) Lo = loss::chamfer(xk.slice(0, 0, B), y1);
+    if (wo > 0) Lo = loss::chamfer(xk.slice(0, 0, B), y1, std::min<long>(B, y1.size(0)));
     tsec["chamfer"] += seconds_since(t0);
     t0 = Clock::now();
     if (wm > 0 && n_matched > 0) Lm = loss::match(xk.slice(0, B), ym, cm);

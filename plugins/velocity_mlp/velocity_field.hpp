@@ -61,8 +61,9 @@ torch::Tensor transport_normals(const torch::Tensor& F, const torch::Tensor& n, 
 namespace loss {
 /// L_v: ‖(I − αΔ)V‖² per point (summed over xyz).
 torch::Tensor smoothness(const torch::Tensor& v, const torch::Tensor& laplacian_v, double alpha);
-/// L_o: symmetric Chamfer distance (mean squared nearest distance, both ways) between point sets a and b.
-torch::Tensor chamfer(const torch::Tensor& a, const torch::Tensor& b);
+/// L_o: symmetric Chamfer distance (mean squared nearest distance, both ways) between point sets a and b;
+/// with reverse_rows > 0 only the first reverse_rows points of b are matched back to a.
+torch::Tensor chamfer(const torch::Tensor& a, const torch::Tensor& b, long reverse_rows = 0);
 /// L_n: normals transported by n′ ∝ F⁻ᵀ n (F = I + Δt J per step), compared with target normals:
 /// mean ‖n′/‖n′‖ − n_target‖².
 torch::Tensor normal(const torch::Tensor& transported, const torch::Tensor& target);
@@ -77,7 +78,7 @@ torch::Tensor distortion(const torch::Tensor& J);
 
 /// Weights (0 disables a term; that is how the ablations run). Defaults: see the plugin's documentation.
 struct LossWeights {
-  double smoothness = 20, chamfer = 100, normal = 30, stretching = 0.7, match = 100, distortion = 30;
+  double smoothness = 20, chamfer = 100, normal = 1, stretching = 0.7, match = 100, distortion = 30;
   double alpha = 0.01;  ///< α of L_v
   LaplacianMode laplacian = LaplacianMode::hutchinson;
 };

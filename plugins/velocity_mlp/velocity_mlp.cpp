@@ -71,6 +71,16 @@ void sample_surface(const Mesh& mesh, int count, std::mt19937_64& rng, vf::RowPo
   }
 }
 
+/// LibTorch's own build-time BLAS entry from torch::show_config() ("generic" on Debian: whatever provides
+/// libblas.so.3 at run time, which blas_in_use() then names).
+std::string torch_blas_info() {
+  const std::string config = torch::show_config();
+  const auto at = config.find("BLAS_INFO=");
+  if (at == std::string::npos) return "not reported";
+  const auto end = config.find_first_of(", \n", at);
+  return config.substr(at + 10, end == std::string::npos ? std::string::npos : end - at - 10);
+}
+
 /// Which BLAS serves LibTorch's GEMMs in this process (the issue: OpenBLAS, not the reference BLAS/ATLAS).
 std::string blas_in_use() {
   using Config = char* (*)();
@@ -135,8 +145,10 @@ class VelocityDeformation final : public Deformation {
 struct Preset {
   int width, depth, steps, batch;
 };
-// cpu: 4×128 trains at ~… s/step at batch 1024 on 2 cores (bench/velocity_bench); paper: 8×256, as 4Deform.
-constexpr Preset kCpu{128, 4, 1500, 1024};
+// cpu: 4×64, batch 512: 44–96 ms/step on this 2-core VM (1 thread), 2000 steps in 1.5–3 min; on the bull
+// example the matched points converge (the field then fits to ~0.1 % of the diagonal). 4×128 at batch 1024 costs
+// 358 ms/step. paper: 8×256 as 4Deform, batch 8192, 20000 steps (a GPU's budget).
+constexpr Preset kCpu{64, 4, 2000, 512};
 constexpr Preset kPaper{256, 8, 20000, 8192};
 
 }  // namespace
@@ -145,9 +157,10 @@ class VelocityMlp final : public Deformer {
  public:
   ParamSpecs parameters() const override {
     ParamSpecs s;
-    s.choice("preset", "cpu", {"cpu", "paper"},
-             "defaults for width, depth, steps and batch_size: cpu = 4×128, 1500 steps, batch 1024 (a 5k-vertex pair "
-             "on 2 cores in minutes); paper = 8×256, 20000 steps, batch 8192 (the paper's network, meant for a GPU)");
+    s.choice(
+        "preset", "cpu", {"cpu", "paper"},
+        "defaults for width, depth, steps and batch_size: cpu = 4×64, 2000 steps, batch 512 (a 5k-vertex pair in "
+        "under 3 minutes on 2 cores); paper = 8×256, 20000 steps, batch 8192 (the paper's network, meant for a GPU)");
     s.integer("width", 0, "hidden width (0: the preset's)").at_least(0);
     s.integer("depth", 0, "hidden layers (0: the preset's)").at_least(0);
     s.choice("activation", "relu", {"relu", "softplus"}, "hidden activation (softplus: softplus(100x)/100)");
@@ -166,7 +179,11 @@ class VelocityMlp final : public Deformer {
     s.choice("laplacian", "hutchinson", {"hutchinson", "exact"},
              "ΔV for L_v: Hutchinson's unbiased estimate (3 extra backward passes) or exact autograd (9)");
     s.real("chamfer_weight", 100, "L_o: Chamfer overlap of the advected P0 with P1").at_least(0);
-    s.real("normal_weight", 30, "L_n: normals transported by F⁻ᵀ against the target's (4Deform: 30–100)").at_least(0);
+    s.real("normal_weight", 1,
+           "L_n: normals transported by F⁻ᵀ against the target's at matched points (4Deform: 30–100; 1 here: "
+           "matched normals on coarse meshes differ by ~18° even for near-exact matches, and at 30 the term "
+           "dominated and doubled the end error on the bull example)")
+        .at_least(0);
     s.real("stretching_weight", 0.7, "L_s: ‖Pᵀ(FᵀF − I)P‖_F, P = I − nnᵀ (4Deform: 0.7)").at_least(0);
     s.real("match_weight", 100, "L_m: confidence-weighted ‖x_T − y‖² on the correspondences (4Deform: 100–200)")
         .at_least(0);
@@ -176,7 +193,11 @@ class VelocityMlp final : public Deformer {
         .at_most(1);
     s.real("max_scale_ratio", 3.0, "reject a pair whose bounding-box diagonals differ by more than this factor")
         .at_least(1);
-    s.integer("threads", 0, "LibTorch threads (0: the run's thread count)").at_least(0);
+    s.integer("threads", 1,
+              "LibTorch threads (0: the run's thread count). 1 by default: at the cpu preset's sizes (4×64, batch 512) "
+              "one thread ran at 54 ms/step and two at 672 ms/step on the 2-core VM with other work on it; the "
+              "paper preset's larger GEMMs do gain from 2 (DEPENDENCIES.md: 329 → 143 ms at 8×256, 1024 points)")
+        .at_least(0);
     return s;
   }
 
@@ -232,7 +253,7 @@ class VelocityMlp final : public Deformer {
     o.seed = context.seed();
     torch::set_num_threads(o.threads);
     context.log("velocity_mlp: LibTorch " + std::string(TORCH_VERSION) + ", " + std::to_string(o.threads) +
-                " threads, BLAS: " + blas_in_use());
+                " threads, show_config BLAS_INFO=" + torch_blas_info() + ", BLAS: " + blas_in_use());
 
     // One similarity for both keyframes: the union's bounding box centred at 0, its largest extent 1.
     Frame frame;
@@ -298,7 +319,7 @@ class VelocityMlp final : public Deformer {
 
   vf::TrainOptions o_;
   std::string preset_ = "cpu";
-  int samples_ = 10000, threads_ = 0;
+  int samples_ = 10000, threads_ = 1;
   double max_scale_ratio_ = 3.0;
 };
 

@@ -1,0 +1,396 @@
+// Speed and quality of the `velocity_mlp` deformer (TwoSquared §3.3–3.4).
+//
+//   twosq_bench_velocity --speed [--threads T] [--speed-steps-cpu N (50)] [--speed-steps-paper N (2)] [--data DIR]
+//   twosq_bench_velocity --quality [--steps N] [--inputs rigid,stretch,cat01,camel] [--threads T] [--data DIR]
+//
+// --speed: per preset (cpu 4×64 batch 512, paper 8×256 batch 8192) a few optimiser steps of
+// twosq::velocity::train on Sumner's cat reference → cat-01 (the plugin's normalisation and sampling), the time
+// per step, the projected time for the preset's step count, the share per loss term (TrainReport::term_seconds),
+// and the achieved GFLOP/s under a stated FLOP model against the sgemm peak (torch::mm 4096×256 · 256×256) measured
+// in the same process at the same thread count. The BLAS line is the plugin's own log line.
+//
+// --quality: four inputs — (a) rigid: the cat reference rotated 30° about (1, 1, 0)/√2 through its centroid,
+// (b) stretch: the cat reference scaled ×1.3 along x about its centroid, (c) cat01: cat reference → cat-01 (all
+// three with identity correspondences, ground truth per vertex), (d) camel: camel_gallop frame 01 → 03 (remeshed
+// independently; correspondences from shot + functional_map with default parameters; the 11-frame midpoint is
+// compared with frame 02). Per row: end-frame Chamfer / Hausdorff distance to the target and, for (a)–(c), the mean
+// vertex error against the ground truth, all relative to the target's bounding-box diagonal; midpoint CD / HD for
+// (d); the standard deviation of the surface area over 11 frames divided by its mean; steps and wall time.
+// Rows: velocity_mlp (cpu preset, --steps steps) with the full loss and without L_o, L_n, L_s; ceres_arap and
+// linear_interpolation with their defaults.
+#include <array>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <optional>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "bench_common.hpp"
+#include "twosq/mesh_io.hpp"
+#include "twosq/testing/harness.hpp"
+#include "velocity_field.hpp"
+
+namespace fs = std::filesystem;
+using namespace twosq;
+using twosq::testing::create;
+namespace vf = twosq::velocity;
+
+namespace {
+
+struct Options {
+  bool speed = false, quality = false;
+  int steps = 600, threads = 1, speed_steps_cpu = 50, speed_steps_paper = 2;  // paper: ~30 s/step on 2 cores
+  std::vector<std::string> inputs = {"rigid", "stretch", "cat01", "camel"};
+  fs::path data = TWOSQ_SHARED_DATA;
+};
+
+Mesh load(const fs::path& p) {
+  Mesh m = read_mesh(p);
+  m.name = p.filename().string();
+  m.normals = vertex_normals(m);
+  return m;
+}
+
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  std::string item;
+  while (std::getline(in, item, ','))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------- speed
+
+struct Preset {
+  std::string name;
+  int width, depth, steps, batch;  // as velocity_mlp.cpp's kCpu / kPaper
+};
+
+/// The plugin's training frame: the union's bounding box centred at 0, its largest extent 1.
+void normalise(Mesh& a, Mesh& b) {
+  Points both(a.num_vertices() + b.num_vertices(), 3);
+  both << a.vertices, b.vertices;
+  const Eigen::RowVector3d lo = both.colwise().minCoeff(), hi = both.colwise().maxCoeff();
+  const Eigen::RowVector3d centre = 0.5 * (lo + hi);
+  const double scale = 1.0 / (hi - lo).maxCoeff();
+  a.vertices = (a.vertices.rowwise() - centre) * scale;
+  b.vertices = (b.vertices.rowwise() - centre) * scale;
+}
+
+/// Area-weighted surface samples with face normals, then the vertices with vertex normals (as the plugin does).
+void sample(const Mesh& mesh, int count, std::mt19937_64& rng, vf::RowPoints& points, vf::RowPoints& normals) {
+  const Index nf = mesh.num_triangles(), nv = mesh.num_vertices();
+  std::vector<double> area(static_cast<std::size_t>(nf));
+  Points face_normal(nf, 3);
+  for (Index f = 0; f < nf; ++f) {
+    const Eigen::RowVector3d a = mesh.vertices.row(mesh.triangles(f, 0)), b = mesh.vertices.row(mesh.triangles(f, 1)),
+                             c = mesh.vertices.row(mesh.triangles(f, 2));
+    const Eigen::RowVector3d n = (b - a).cross(c - a);
+    area[std::size_t(f)] = 0.5 * n.norm();
+    face_normal.row(f) = n.norm() > 0 ? Eigen::RowVector3d(n / n.norm()) : Eigen::RowVector3d::Zero();
+  }
+  std::discrete_distribution<Index> pick(area.begin(), area.end());
+  std::uniform_real_distribution<double> u(0, 1);
+  const Points vn = vertex_normals(mesh);
+  points.resize(count + nv, 3);
+  normals.resize(count + nv, 3);
+  for (int s = 0; s < count; ++s) {
+    const Index f = pick(rng);
+    double r1 = u(rng), r2 = u(rng);
+    if (r1 + r2 > 1) r1 = 1 - r1, r2 = 1 - r2;
+    const Eigen::RowVector3d p = mesh.vertices.row(mesh.triangles(f, 0)) * (1 - r1 - r2) +
+                                 mesh.vertices.row(mesh.triangles(f, 1)) * r1 +
+                                 mesh.vertices.row(mesh.triangles(f, 2)) * r2;
+    points.row(s) = p.cast<float>();
+    normals.row(s) = face_normal.row(f).cast<float>();
+  }
+  for (Index v = 0; v < nv; ++v) {
+    points.row(count + v) = mesh.vertices.row(v).cast<float>();
+    normals.row(count + v) = vn.row(v).cast<float>();
+  }
+}
+
+vf::TrainingData training_data(Mesh s, Mesh t) {
+  normalise(s, t);
+  vf::TrainingData d;
+  std::mt19937_64 rng(0);
+  sample(s, 10000, rng, d.source_points, d.source_normals);
+  sample(t, 10000, rng, d.target_points, d.target_normals);
+  const Points ns = vertex_normals(s), nt = vertex_normals(t);
+  d.matched_source = s.vertices.cast<float>();
+  d.matched_target = t.vertices.cast<float>();
+  d.matched_source_normals = ns.cast<float>();
+  d.matched_target_normals = nt.cast<float>();
+  d.confidence = Eigen::VectorXf::Ones(s.num_vertices());
+  return d;
+}
+
+/// GFLOP/s of torch::mm (4096×256) · (256×256), float, at the current thread count (best of 5 rounds).
+double sgemm_peak() {
+  torch::manual_seed(0);
+  const torch::Tensor a = torch::randn({4096, 256}), b = torch::randn({256, 256});
+  torch::Tensor c = torch::mm(a, b);  // warm-up
+  const int reps = 20;
+  double best = 1e30;
+  for (int round = 0; round < 5; ++round) {
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int r = 0; r < reps; ++r) c = torch::mm(a, b);
+    best = std::min(best, bench::seconds_since(t0) / reps);
+  }
+  return 2.0 * 4096 * 256 * 256 / best * 1e-9;
+}
+
+std::string plugin_blas_line(int threads) {
+  auto d = create<Deformer>("velocity_mlp", "{steps: 1, width: 8, depth: 2, batch_size: 16, samples: 0, threads: " +
+                                                std::to_string(threads) + "}");
+  BasicContext context({}, 0, threads);
+  Mesh a;
+  a.vertices = Points(3, 3);
+  a.vertices << 0, 0, 0, 1, 0, 0, 0, 1, 0;
+  a.triangles = Triangles(1, 3);
+  a.triangles << 0, 1, 2;
+  Mesh b = a;
+  b.vertices.col(2).array() += 0.1;
+  d->deform(a, b, twosq::testing::identity_correspondences(3), context);
+  for (const auto& line : context.lines())
+    if (line.find("BLAS:") != std::string::npos) return line;
+  return "(no BLAS line logged)";
+}
+
+void run_speed(const Options& opt) {
+  const fs::path cats = opt.data / "sumner_cat_lion_poses" / "cat-poses";
+  const vf::TrainingData data = training_data(load(cats / "cat-reference.obj"), load(cats / "cat-01.obj"));
+  torch::set_num_threads(opt.threads);
+  std::printf("== velocity_mlp training speed (cat reference → cat-01, %lld + %lld points, %lld matches)\n",
+              static_cast<long long>(data.source_points.rows()), static_cast<long long>(data.target_points.rows()),
+              static_cast<long long>(data.matched_source.rows()));
+  std::printf("  %s\n", plugin_blas_line(opt.threads).c_str());
+  std::printf("  threads: %d (torch::get_num_threads %d)\n", opt.threads, int(torch::get_num_threads()));
+  const double peak = sgemm_peak();
+  std::printf("  sgemm peak (torch::mm 4096×256 · 256×256 float): %.1f GFLOP/s\n", peak);
+  const int T = 5;  // the plugin's default euler_steps
+  // Forward-equivalents (one pass of every layer's GEMM over N points) per Euler step, ReLU network: forward 1 +
+  // Jacobian 3 VJPs (grad wrt x only: one GEMM per layer each) = 4; the final backward differentiates each of
+  // those w.r.t. both its input and the weights, 2 GEMMs per GEMM = 8. The Hutchinson Laplacian does no GEMM work
+  // for ReLU (its second derivative is zero a.e. and autograd prunes it; see the smoothness row).
+  const double fe = 12.0 * T;
+  std::printf(
+      "  FLOP model per step: 2·P·N per forward-equivalent × %.0f (T = %d Euler steps × 12: forward 1 +\n"
+      "    Jacobian 3 VJPs = 4, backward of that graph w.r.t. inputs and weights ×2 = 8; the Hutchinson\n"
+      "    Laplacian adds no GEMMs for ReLU); P = parameters, N = 2·batch (P0 batch + matched batch);\n"
+      "    the Chamfer term's batch×batch distances are not counted\n",
+      fe, T);
+
+  const std::vector<Preset> presets = {{"cpu", 64, 4, 2000, 512},
+                                       {"paper", 256, 8, 20000, 8192}};  // = velocity_mlp.cpp
+  for (const auto& p : presets) {
+    vf::TrainOptions o;
+    o.network.width = p.width;
+    o.network.depth = p.depth;
+    o.batch_size = p.batch;
+    o.euler_steps = T;
+    o.steps = p.name == "cpu" ? opt.speed_steps_cpu : opt.speed_steps_paper;
+    o.threads = opt.threads;
+    vf::TrainReport report;
+    vf::VelocityField field = vf::train(data, o, &report);
+    std::int64_t params = 0;
+    for (const auto& t : field->parameters()) params += t.numel();
+    const double per_step = report.seconds / std::max(1, report.steps);
+    const double flop = 2.0 * double(params) * 2.0 * p.batch * fe;
+    std::printf(
+        "\n  preset %-5s %d×%d, batch %d, %lld parameters: %d steps in %.2f s → %.1f ms/step, "
+        "projected %d steps: %.0f s (%.1f min)\n",
+        p.name.c_str(), p.depth, p.width, p.batch, static_cast<long long>(params), report.steps, report.seconds,
+        1e3 * per_step, p.steps, per_step * p.steps, per_step * p.steps / 60);
+    std::printf("    model %.1f GFLOP/step → %.1f GFLOP/s achieved = %.0f%% of the sgemm peak; skipped %d\n",
+                flop * 1e-9, flop / per_step * 1e-9, 100 * flop / per_step * 1e-9 / peak, report.skipped_steps);
+    std::printf("    %-12s %10s %7s\n", "term", "ms/step", "share");
+    double accounted = 0;
+    for (const auto& [name, s] : report.term_seconds) {
+      accounted += s;
+      std::printf("    %-12s %10.2f %6.1f%%\n", name.c_str(), 1e3 * s / report.steps, 100 * s / report.seconds);
+    }
+    std::printf("    %-12s %10.2f %6.1f%%\n", "(untimed)", 1e3 * (report.seconds - accounted) / report.steps,
+                100 * (report.seconds - accounted) / report.seconds);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------- quality
+
+struct Input {
+  std::string name, description;
+  Mesh source, target;
+  Correspondences correspondences;
+  bool ground_truth = false;  // vertex i ↔ vertex i
+  std::optional<Points> midpoint;
+};
+
+Input make_input(const std::string& name, const Options& opt) {
+  const fs::path cats = opt.data / "sumner_cat_lion_poses" / "cat-poses";
+  Input in;
+  in.name = name;
+  if (name == "rigid" || name == "stretch" || name == "cat01") {
+    in.source = load(cats / "cat-reference.obj");
+    in.ground_truth = true;
+    in.correspondences = twosq::testing::identity_correspondences(in.source.num_vertices());
+    const Eigen::RowVector3d c = in.source.vertices.colwise().mean();
+    in.target = in.source;
+    if (name == "rigid") {
+      const Eigen::Matrix3d R = Eigen::AngleAxisd(M_PI / 6, Eigen::Vector3d(1, 1, 0).normalized()).toRotationMatrix();
+      in.target.vertices = ((in.source.vertices.rowwise() - c) * R.transpose()).rowwise() + c;
+      in.description = "cat reference rotated 30° about (1,1,0)/√2, identity";
+    } else if (name == "stretch") {
+      in.target.vertices.col(0) = (in.source.vertices.col(0).array() - c.x()) * 1.3 + c.x();
+      in.description = "cat reference scaled ×1.3 along x, identity";
+    } else {
+      in.target = load(cats / "cat-01.obj");
+      in.description = "cat reference → cat-01, identity";
+    }
+    in.target.normals = vertex_normals(in.target);
+    return in;
+  }
+  if (name == "camel") {
+    const fs::path camel = opt.data / "camel_gallop";
+    in.source = load(camel / "camel-gallop-01.off");
+    in.target = load(camel / "camel-gallop-03.off");
+    in.midpoint = load(camel / "camel-gallop-02.off").vertices;
+    BasicContext context({}, 0, opt.threads);
+    auto shot = create<Descriptor>("shot");
+    const Features fs = shot->describe(in.source, context), ft = shot->describe(in.target, context);
+    auto fm = create<Matcher>("functional_map");
+    in.correspondences = fm->match(in.source, in.target, &fs, &ft, context);
+    std::ostringstream d;
+    d << "camel_gallop 01 → 03 (midpoint 02), shot + functional_map: " << in.correspondences.size() << " matches";
+    in.description = d.str();
+    return in;
+  }
+  throw std::invalid_argument("unknown input '" + name + "' (rigid, stretch, cat01, camel)");
+}
+
+void quality_row(const Input& in, const std::string& label, const std::string& deformer, const std::string& params,
+                 int threads) {
+  BasicContext context({}, 0, threads);
+  double seconds = 0;
+  std::vector<Points> frames;
+  try {
+    auto d = create<Deformer>(deformer, params);
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto deformation = d->deform(in.source, in.target, in.correspondences, context);
+    frames = deformation->trajectory(in.source.vertices, 11);
+    seconds = bench::seconds_since(t0);
+  } catch (const std::exception& e) {
+    std::printf("  %-22s failed: %s\n", label.c_str(), e.what());
+    return;
+  }
+  const double diag = bounding_box_diagonal(in.target.vertices);
+  const auto end = bench::surface_distance(frames.back(), in.target.vertices);
+  std::string vertex = "      -", mid = "      -        -";
+  char buf[64];
+  if (in.ground_truth) {
+    const double e = (frames.back() - in.target.vertices).rowwise().norm().mean() / diag;
+    std::snprintf(buf, sizeof buf, "%7.5f", e);
+    vertex = buf;
+  }
+  if (in.midpoint) {
+    const auto m = bench::surface_distance(frames[5], *in.midpoint);
+    const double md = bounding_box_diagonal(*in.midpoint);
+    std::snprintf(buf, sizeof buf, "%7.5f  %7.5f", m.chamfer / md, m.hausdorff / md);
+    mid = buf;
+  }
+  const auto& metrics = context.metrics();
+  const auto steps = metrics.find("train_steps");
+  std::string steps_text = steps == metrics.end() ? "-" : std::to_string(int(steps->second));
+  std::printf("  %-22s %6s  %7.5f  %7.5f  %s  %s  %8.5f  %7.1f\n", label.c_str(), steps_text.c_str(),
+              end.chamfer / diag, end.hausdorff / diag, vertex.c_str(), mid.c_str(),
+              bench::relative_area_std(in.source, frames), seconds);
+  if (const auto skipped = metrics.find("skipped_steps"); skipped != metrics.end() && skipped->second > 0)
+    std::printf("    (%d skipped steps)\n", int(skipped->second));
+  std::fflush(stdout);
+}
+
+void run_quality(const Options& opt) {
+  const std::string base =
+      "{preset: cpu, steps: " + std::to_string(opt.steps) + ", threads: " + std::to_string(opt.threads);
+  const std::vector<std::array<std::string, 3>> rows = {
+      {"velocity_mlp full", "velocity_mlp", base + "}"},
+      {"velocity_mlp w/o L_o", "velocity_mlp", base + ", chamfer_weight: 0}"},
+      {"velocity_mlp w/o L_n", "velocity_mlp", base + ", normal_weight: 0}"},
+      {"velocity_mlp w/o L_s", "velocity_mlp", base + ", stretching_weight: 0}"},
+      {"ceres_arap", "ceres_arap", "{}"},
+      {"linear_interpolation", "linear_interpolation", "{}"}};
+  std::printf(
+      "== velocity_mlp quality (cpu preset, %d steps, %d threads; distances / target bbox diagonal;\n"
+      "   area std over 11 frames / mean area; mid = frame 5 of 11 vs the true midpoint)\n",
+      opt.steps, opt.threads);
+  const auto t_all = std::chrono::steady_clock::now();
+  for (const auto& name : opt.inputs) {
+    const Input in = make_input(name, opt);
+    std::printf("\n %s: %s (%lld → %lld vertices)\n", in.name.c_str(), in.description.c_str(),
+                static_cast<long long>(in.source.num_vertices()), static_cast<long long>(in.target.num_vertices()));
+    std::printf("  %-22s %6s  %7s  %7s  %7s  %7s  %7s  %8s  %7s\n", "row", "steps", "end CD", "end HD", "vtx err",
+                "mid CD", "mid HD", "area std", "wall s");
+    for (const auto& [label, deformer, params] : rows) quality_row(in, label, deformer, params, opt.threads);
+  }
+  std::printf("\n  total %.0f s\n", bench::seconds_since(t_all));
+}
+
+int usage() {
+  std::fprintf(stderr,
+               "usage: twosq_bench_velocity --speed [--speed-steps-cpu N] [--speed-steps-paper N]\n"
+               "       twosq_bench_velocity --quality [--steps N] [--inputs rigid,stretch,cat01,camel]\n"
+               "       common: [--threads T] [--data SHARED_DATA_DIR]\n");
+  return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options opt;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw std::invalid_argument(a + " needs a value");
+      return argv[++i];
+    };
+    try {
+      if (a == "--speed")
+        opt.speed = true;
+      else if (a == "--quality")
+        opt.quality = true;
+      else if (a == "--steps")
+        opt.steps = std::stoi(value());
+      else if (a == "--threads")
+        opt.threads = std::stoi(value());
+      else if (a == "--speed-steps-cpu")
+        opt.speed_steps_cpu = std::stoi(value());
+      else if (a == "--speed-steps-paper")
+        opt.speed_steps_paper = std::stoi(value());
+      else if (a == "--inputs")
+        opt.inputs = split(value());
+      else if (a == "--data")
+        opt.data = value();
+      else
+        return usage();
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "%s\n", e.what());
+      return usage();
+    }
+  }
+  if (!opt.speed && !opt.quality) return usage();
+  if (opt.steps < 1 || opt.threads < 1 || opt.speed_steps_cpu < 1 || opt.speed_steps_paper < 1) return usage();
+  try {
+    if (opt.speed) run_speed(opt);
+    if (opt.speed && opt.quality) std::printf("\n");
+    if (opt.quality) run_quality(opt);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "twosq_bench_velocity: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
