@@ -8,9 +8,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <mutex>
 #include <random>
 #include <sstream>
+#include <tuple>
 
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
@@ -193,6 +195,12 @@ class VelocityMlp final : public Deformer {
         .at_most(1);
     s.real("max_scale_ratio", 3.0, "reject a pair whose bounding-box diagonals differ by more than this factor")
         .at_least(1);
+    s.boolean("save_field", true,
+              "write the trained field (weights, network shape, normalisation) to field.pt in the node's run "
+              "directory, so a sequence can be re-rendered at another frame count without retraining (param field)");
+    s.path("field", "",
+           "load a field saved by save_field instead of training (e.g. runs/x/deform/field.pt); the network shape "
+           "and normalisation come from the file, the training params are ignored");
     s.integer("threads", 1,
               "LibTorch threads (0: the run's thread count). 1 by default: at the cpu preset's sizes (4×64, batch 512) "
               "one thread ran at 54 ms/step and two at 672 ms/step on the 2-core VM with other work on it; the "
@@ -237,6 +245,8 @@ class VelocityMlp final : public Deformer {
     o_.max_skipped_fraction = p.get_real("max_skipped_fraction");
     max_scale_ratio_ = p.get_real("max_scale_ratio");
     threads_ = int(p.get_int("threads"));
+    save_field_ = p.get_bool("save_field");
+    field_path_ = p.get_path("field");
   }
 
   std::shared_ptr<const Deformation> do_deform(const Mesh& source, const Mesh& target,
@@ -250,6 +260,13 @@ class VelocityMlp final : public Deformer {
                        "raise max_scale_ratio");
     vf::TrainOptions o = o_;
     o.threads = threads_ > 0 ? threads_ : std::max(1, context.threads());
+    if (!field_path_.empty()) {
+      auto [field, frame, euler_steps] = load_field(field_path_);
+      context.log("velocity_mlp: loaded the trained field " + field_path_.string() + " (" +
+                  std::to_string(field->options().depth) + "×" + std::to_string(field->options().width) +
+                  ", T = " + std::to_string(euler_steps) + "); no training");
+      return std::make_shared<VelocityDeformation>(field, frame, euler_steps, o.threads);
+    }
     o.seed = context.seed();
     torch::set_num_threads(o.threads);
     context.log("velocity_mlp: LibTorch " + std::string(TORCH_VERSION) + ", " + std::to_string(o.threads) +
@@ -307,7 +324,56 @@ class VelocityMlp final : public Deformer {
     context.metric("skipped_steps", report.skipped_steps);
     context.metric("final_loss", report.final_loss);
     for (const auto& [name, value] : report.final_terms) context.metric("loss_" + name, value);
+    if (save_field_ && !context.output_dir().empty()) {
+      const auto path = context.output_dir() / "field.pt";
+      save_field(field, frame, o.euler_steps, path);
+      context.log("velocity_mlp: saved the trained field to " + path.string());
+    }
     return std::make_shared<VelocityDeformation>(field, frame, o.euler_steps, o.threads);
+  }
+
+  // field.pt: LibTorch's archive of the module's parameters plus the network shape, T and the normalisation.
+  static void save_field(vf::VelocityField& field, const Frame& frame, int euler_steps,
+                         const std::filesystem::path& path) {
+    torch::serialize::OutputArchive archive;
+    field->save(archive);
+    const auto& n = field->options();
+    archive.write("twosq_network",
+                  torch::tensor({int64_t(n.width), int64_t(n.depth), int64_t(n.activation == vf::Activation::softplus),
+                                 int64_t(n.skip), int64_t(euler_steps)}));
+    archive.write("twosq_softplus_beta", torch::tensor({n.softplus_beta}, torch::kFloat64));
+    archive.write("twosq_frame",
+                  torch::tensor({frame.centre.x(), frame.centre.y(), frame.centre.z(), frame.scale}, torch::kFloat64));
+    const auto temp = path.string() + ".tmp";  // written whole, then renamed: never a half-written field.pt
+    archive.save_to(temp);
+    std::filesystem::rename(temp, path);
+  }
+
+  static std::tuple<vf::VelocityField, Frame, int> load_field(const std::filesystem::path& path) {
+    try {
+      torch::serialize::InputArchive archive;
+      archive.load_from(path.string());
+      torch::Tensor network, beta, frame_t;
+      archive.read("twosq_network", network);
+      archive.read("twosq_softplus_beta", beta);
+      archive.read("twosq_frame", frame_t);
+      vf::NetworkOptions n;
+      n.width = int(network[0].item<int64_t>());
+      n.depth = int(network[1].item<int64_t>());
+      n.activation = network[2].item<int64_t>() ? vf::Activation::softplus : vf::Activation::relu;
+      n.skip = network[3].item<int64_t>() != 0;
+      n.softplus_beta = beta[0].item<double>();
+      vf::VelocityField field(n);
+      field->load(archive);
+      Frame frame;
+      frame.centre =
+          Eigen::RowVector3d(frame_t[0].item<double>(), frame_t[1].item<double>(), frame_t[2].item<double>());
+      frame.scale = frame_t[3].item<double>();
+      return {field, frame, int(network[4].item<int64_t>())};
+    } catch (const c10::Error& e) {
+      throw InputError("velocity_mlp: " + path.string() + " is not a field saved by velocity_mlp (save_field): " +
+                       std::string(e.what_without_backtrace()));
+    }
   }
 
   static Mesh transformed_copy(const Mesh& mesh, const Frame& frame) {
@@ -320,6 +386,8 @@ class VelocityMlp final : public Deformer {
   vf::TrainOptions o_;
   std::string preset_ = "cpu";
   int samples_ = 10000, threads_ = 1;
+  bool save_field_ = true;
+  std::filesystem::path field_path_;
   double max_scale_ratio_ = 3.0;
 };
 

@@ -2,8 +2,11 @@
 // another mesh in S0's frame is carried along, and bad input is refused with clear messages. Small networks
 // and few steps keep this fast; the full presets are measured by bench/velocity_bench.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <Eigen/Geometry>
+#include <filesystem>
+#include <fstream>
 #include <numbers>
 
 #include "twosq/geometry.hpp"
@@ -69,6 +72,32 @@ TEST(VelocityMlp, AnyFrameCountIntegratesTheSameFieldAndAnyMeshFollows) {
   const Points expected = fine.vertices * rotation_z(30).transpose();
   EXPECT_LT((moved - expected).rowwise().norm().mean() / diagonal, 0.04);
   EXPECT_EQ(d->trajectory(fine.vertices, 4).size(), 4u);
+}
+
+TEST(VelocityMlp, ASavedFieldReRendersWithoutRetraining) {
+  const Mesh s0 = blob(1), s1 = transformed(s0, rotation_z(10), Eigen::Vector3d::Zero());
+  const auto dir = std::filesystem::temp_directory_path() / ("twosq_velocity_field_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  BasicContext context(dir, 3, 1);
+  auto trained = create<Deformer>("velocity_mlp", "{width: 16, depth: 2, steps: 20, batch_size: 64, samples: 100}")
+                     ->deform(s0, s1, twosq::testing::identity_correspondences(s0.num_vertices()), context);
+  ASSERT_TRUE(std::filesystem::exists(dir / "field.pt"));
+  BasicContext again;
+  auto loaded = create<Deformer>("velocity_mlp", "{field: " + (dir / "field.pt").string() + "}")
+                    ->deform(s0, s1, twosq::testing::identity_correspondences(s0.num_vertices()), again);
+  // The same weights, network shape, T and normalisation: every frame at any count is identical.
+  for (int frames : {2, 7}) {
+    const auto a = trained->trajectory(s0.vertices, frames), b = loaded->trajectory(s0.vertices, frames);
+    for (std::size_t k = 0; k < a.size(); ++k) EXPECT_EQ(a[k], b[k]) << frames << " frames, frame " << k;
+  }
+  std::ofstream(dir / "bad.pt") << "not an archive";
+  auto bad = create<Deformer>("velocity_mlp", "{field: " + (dir / "bad.pt").string() + "}");
+  const std::string e = error_text<InputError>(
+      [&] { bad->deform(s0, s1, twosq::testing::identity_correspondences(s0.num_vertices()), again); });
+  EXPECT_NE(e.find("velocity_mlp: " + (dir / "bad.pt").string() + " is not a field saved by velocity_mlp"),
+            std::string::npos)
+      << e;
+  std::filesystem::remove_all(dir);
 }
 
 TEST(VelocityMlp, RefusesAPairOfVeryDifferentScales) {
