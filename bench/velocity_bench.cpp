@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "bench_common.hpp"
+#include "training_data.hpp"
 #include "twosq/mesh_io.hpp"
 #include "twosq/testing/harness.hpp"
 #include "velocity_field.hpp"
@@ -72,63 +73,10 @@ struct Preset {
   int width, depth, steps, batch;  // as velocity_mlp.cpp's kCpu / kPaper
 };
 
-/// The plugin's training frame: the union's bounding box centred at 0, its largest extent 1.
-void normalise(Mesh& a, Mesh& b) {
-  Points both(a.num_vertices() + b.num_vertices(), 3);
-  both << a.vertices, b.vertices;
-  const Eigen::RowVector3d lo = both.colwise().minCoeff(), hi = both.colwise().maxCoeff();
-  const Eigen::RowVector3d centre = 0.5 * (lo + hi);
-  const double scale = 1.0 / (hi - lo).maxCoeff();
-  a.vertices = (a.vertices.rowwise() - centre) * scale;
-  b.vertices = (b.vertices.rowwise() - centre) * scale;
-}
-
-/// Area-weighted surface samples with face normals, then the vertices with vertex normals (as the plugin does).
-void sample(const Mesh& mesh, int count, std::mt19937_64& rng, vf::RowPoints& points, vf::RowPoints& normals) {
-  const Index nf = mesh.num_triangles(), nv = mesh.num_vertices();
-  std::vector<double> area(static_cast<std::size_t>(nf));
-  Points face_normal(nf, 3);
-  for (Index f = 0; f < nf; ++f) {
-    const Eigen::RowVector3d a = mesh.vertices.row(mesh.triangles(f, 0)), b = mesh.vertices.row(mesh.triangles(f, 1)),
-                             c = mesh.vertices.row(mesh.triangles(f, 2));
-    const Eigen::RowVector3d n = (b - a).cross(c - a);
-    area[std::size_t(f)] = 0.5 * n.norm();
-    face_normal.row(f) = n.norm() > 0 ? Eigen::RowVector3d(n / n.norm()) : Eigen::RowVector3d::Zero();
-  }
-  std::discrete_distribution<Index> pick(area.begin(), area.end());
-  std::uniform_real_distribution<double> u(0, 1);
-  const Points vn = vertex_normals(mesh);
-  points.resize(count + nv, 3);
-  normals.resize(count + nv, 3);
-  for (int s = 0; s < count; ++s) {
-    const Index f = pick(rng);
-    double r1 = u(rng), r2 = u(rng);
-    if (r1 + r2 > 1) r1 = 1 - r1, r2 = 1 - r2;
-    const Eigen::RowVector3d p = mesh.vertices.row(mesh.triangles(f, 0)) * (1 - r1 - r2) +
-                                 mesh.vertices.row(mesh.triangles(f, 1)) * r1 +
-                                 mesh.vertices.row(mesh.triangles(f, 2)) * r2;
-    points.row(s) = p.cast<float>();
-    normals.row(s) = face_normal.row(f).cast<float>();
-  }
-  for (Index v = 0; v < nv; ++v) {
-    points.row(count + v) = mesh.vertices.row(v).cast<float>();
-    normals.row(count + v) = vn.row(v).cast<float>();
-  }
-}
-
-vf::TrainingData training_data(Mesh s, Mesh t) {
-  normalise(s, t);
-  vf::TrainingData d;
-  std::mt19937_64 rng(0);
-  sample(s, 10000, rng, d.source_points, d.source_normals);
-  sample(t, 10000, rng, d.target_points, d.target_normals);
-  const Points ns = vertex_normals(s), nt = vertex_normals(t);
-  d.matched_source = s.vertices.cast<float>();
-  d.matched_target = t.vertices.cast<float>();
-  d.matched_source_normals = ns.cast<float>();
-  d.matched_target_normals = nt.cast<float>();
-  d.confidence = Eigen::VectorXf::Ones(s.num_vertices());
-  return d;
+/// The plugin's own preparation (training_data.hpp) with identity correspondences, seed 0.
+vf::TrainingData training_data(const Mesh& s, const Mesh& t) {
+  return vf::training_data(s, t, twosq::testing::identity_correspondences(s.num_vertices()), vf::training_frame(s, t),
+                           10000, 0);
 }
 
 /// GFLOP/s of torch::mm (4096×256) · (256×256), float, at the current thread count (best of 5 rounds).

@@ -29,6 +29,16 @@ MatrixXd gather_rows(const Eigen::Ref<const MatrixXd>& m, const Map& map) {
 
 MatrixXf to_float(const MatrixXd& m) { return m.cast<float>(); }
 
+// lap(acc) adds the time since the previous lap (or construction) to acc.
+struct Lap {
+  std::chrono::steady_clock::time_point t = std::chrono::steady_clock::now();
+  void operator()(double& acc) {
+    const auto now = std::chrono::steady_clock::now();
+    acc += std::chrono::duration<double>(now - t).count();
+    t = now;
+  }
+};
+
 // Columns side by side, each block scaled.
 MatrixXf concat(std::initializer_list<std::pair<const MatrixXd*, double>> blocks) {
   Index rows = 0, cols = 0;
@@ -242,12 +252,7 @@ std::vector<int> spectral_sizes(int start, int end, int step) {
 void zoomout(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const std::vector<int>& sizes, int inner,
              const Search& search, RefinementReport* report) {
   RefinementReport rep;
-  auto t = std::chrono::steady_clock::now();
-  auto lap = [&t](double& acc) {
-    const auto now = std::chrono::steady_clock::now();
-    acc += std::chrono::duration<double>(now - t).count();
-    t = now;
-  };
+  Lap lap;
   for (int k : sizes)
     for (int it = 0; it < inner; ++it) {
       const MatrixXd c12 = functional_map_12(s1, s2, p21, k);
@@ -353,12 +358,7 @@ double mass_norm(const MatrixXd& y, const VectorXd& mass) { return std::sqrt(y.r
 void smooth_discrete(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const std::vector<int>& sizes, int inner,
                      const SmoothDiscrete& sd, const Search& search, RefinementReport* report) {
   RefinementReport rep;
-  auto t = std::chrono::steady_clock::now();
-  auto lap = [&t](double& acc) {
-    const auto now = std::chrono::steady_clock::now();
-    acc += std::chrono::duration<double>(now - t).count();
-    t = now;
-  };
+  Lap lap;
   const double wc = sd.primal_coupling_weight / sd.smooth_weight, wb = sd.primal_bijectivity_weight / sd.smooth_weight;
   HarmonicEmbedding y12_solver(s1, wc, wb), y21_solver(s2, wc, wb);
   const double w_fm = sd.spectral_bijectivity_weight / sd.spectral_coupling_weight;

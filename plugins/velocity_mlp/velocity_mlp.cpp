@@ -10,10 +10,10 @@
 #include <cmath>
 #include <filesystem>
 #include <mutex>
-#include <random>
 #include <sstream>
 #include <tuple>
 
+#include "training_data.hpp"
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/plugin.hpp"
@@ -32,46 +32,7 @@ std::string number(double v, int digits = 4) {
   return os.str();
 }
 
-/// The similarity both keyframes are mapped by for training: x̂ = (x − centre) · scale.
-struct Frame {
-  Eigen::RowVector3d centre = Eigen::RowVector3d::Zero();
-  double scale = 1;
-  vf::RowPoints to_training(const Points& p) const { return ((p.rowwise() - centre) * scale).cast<float>(); }
-  Points from_training(const vf::RowPoints& p) const { return (p.cast<double>() / scale).rowwise() + centre; }
-};
-
-/// Area-weighted surface samples with their face normals, then the vertices with vertex normals.
-void sample_surface(const Mesh& mesh, int count, std::mt19937_64& rng, vf::RowPoints& points, vf::RowPoints& normals) {
-  const Index nf = mesh.num_triangles(), nv = mesh.num_vertices();
-  std::vector<double> area(static_cast<std::size_t>(nf));
-  Points face_normal(nf, 3);
-  for (Index f = 0; f < nf; ++f) {
-    const Eigen::RowVector3d a = mesh.vertices.row(mesh.triangles(f, 0)), b = mesh.vertices.row(mesh.triangles(f, 1)),
-                             c = mesh.vertices.row(mesh.triangles(f, 2));
-    const Eigen::RowVector3d n = (b - a).cross(c - a);
-    area[std::size_t(f)] = 0.5 * n.norm();
-    face_normal.row(f) = n.norm() > 0 ? Eigen::RowVector3d(n / n.norm()) : Eigen::RowVector3d::Zero();
-  }
-  std::discrete_distribution<Index> pick(area.begin(), area.end());
-  std::uniform_real_distribution<double> u(0, 1);
-  const Points vn = vertex_normals(mesh);
-  points.resize(count + nv, 3);
-  normals.resize(count + nv, 3);
-  for (int s = 0; s < count; ++s) {
-    const Index f = pick(rng);
-    double r1 = u(rng), r2 = u(rng);
-    if (r1 + r2 > 1) r1 = 1 - r1, r2 = 1 - r2;
-    const Eigen::RowVector3d p = mesh.vertices.row(mesh.triangles(f, 0)) * (1 - r1 - r2) +
-                                 mesh.vertices.row(mesh.triangles(f, 1)) * r1 +
-                                 mesh.vertices.row(mesh.triangles(f, 2)) * r2;
-    points.row(s) = p.cast<float>();
-    normals.row(s) = face_normal.row(f).cast<float>();
-  }
-  for (Index v = 0; v < nv; ++v) {
-    points.row(count + v) = mesh.vertices.row(v).cast<float>();
-    normals.row(count + v) = vn.row(v).cast<float>();
-  }
-}
+using Frame = vf::TrainingFrame;
 
 /// LibTorch's own build-time BLAS entry from torch::show_config() ("generic" on Debian: whatever provides
 /// libblas.so.3 at run time, which blas_in_use() then names).
@@ -273,32 +234,9 @@ class VelocityMlp final : public Deformer {
                 " threads, show_config BLAS_INFO=" + torch_blas_info() + ", BLAS: " + blas_in_use());
 
     // One similarity for both keyframes: the union's bounding box centred at 0, its largest extent 1.
-    Frame frame;
-    Points both(source.num_vertices() + target.num_vertices(), 3);
-    both << source.vertices, target.vertices;
-    const Eigen::RowVector3d lo = both.colwise().minCoeff(), hi = both.colwise().maxCoeff();
-    frame.centre = 0.5 * (lo + hi);
-    frame.scale = 1.0 / std::max(1e-300, (hi - lo).maxCoeff());
-
-    vf::TrainingData data;
-    std::mt19937_64 rng(o.seed);
-    const Mesh s = transformed_copy(source, frame), t = transformed_copy(target, frame);
-    sample_surface(s, samples_, rng, data.source_points, data.source_normals);
-    sample_surface(t, samples_, rng, data.target_points, data.target_normals);
+    const Frame frame = vf::training_frame(source, target);
+    const vf::TrainingData data = vf::training_data(source, target, correspondences, frame, samples_, o.seed);
     const Index m = correspondences.size();
-    const Points ns = vertex_normals(s), nt = vertex_normals(t);
-    data.matched_source.resize(m, 3);
-    data.matched_target.resize(m, 3);
-    data.matched_source_normals.resize(m, 3);
-    data.matched_target_normals.resize(m, 3);
-    data.confidence = correspondences.confidence;
-    for (Index i = 0; i < m; ++i) {
-      const int a = correspondences.source[i], b = correspondences.target[i];
-      data.matched_source.row(i) = s.vertices.row(a).cast<float>();
-      data.matched_target.row(i) = t.vertices.row(b).cast<float>();
-      data.matched_source_normals.row(i) = ns.row(a).cast<float>();
-      data.matched_target_normals.row(i) = nt.row(b).cast<float>();
-    }
     const double confident = double(correspondences.confidence.sum());
     if (m < 10 || confident < 1e-6)
       context.log("velocity_mlp: warning: only " + std::to_string(m) + " correspondences (total confidence " +
@@ -374,13 +312,6 @@ class VelocityMlp final : public Deformer {
       throw InputError("velocity_mlp: " + path.string() + " is not a field saved by velocity_mlp (save_field): " +
                        std::string(e.what_without_backtrace()));
     }
-  }
-
-  static Mesh transformed_copy(const Mesh& mesh, const Frame& frame) {
-    Mesh out;
-    out.vertices = (mesh.vertices.rowwise() - frame.centre) * frame.scale;
-    out.triangles = mesh.triangles;
-    return out;
   }
 
   vf::TrainOptions o_;
