@@ -4,7 +4,8 @@ configure_file(include/twosq/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/include/
 
 # twosquared::sdk — data types, stage interfaces, Params, errors, file formats, plugin handshake.
 add_library(twosq_sdk SHARED
-  src/error.cpp src/config_node.cpp src/params.cpp src/types.cpp src/stage.cpp src/io.cpp src/geometry.cpp)
+  src/error.cpp src/config_node.cpp src/params.cpp src/types.cpp src/stage.cpp src/io.cpp src/geometry.cpp
+  src/format.cpp)
 target_include_directories(twosq_sdk PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>

@@ -21,6 +21,7 @@
 #include "arap_system.hpp"
 #include "ceres_refinement.hpp"
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/plugin.hpp"
 #include "twosq/vertex_blend.hpp"
@@ -51,13 +52,6 @@ struct Trajectory {
 };
 
 constexpr int anderson_depth = 5;  // history of Anderson acceleration (Peng et al. use 5 for ARAP)
-
-std::string number(double v) {
-  std::ostringstream os;
-  os.precision(4);
-  os << v;
-  return os.str();
-}
 
 class ArapDeformation final : public Deformation {
  public:
@@ -256,10 +250,10 @@ class CeresArap final : public Deformer {
       context.log("ceres_arap: " + std::to_string(system->unpinned_components()) + " connected component(s) (" +
                   std::to_string(system->unpinned_vertices()) +
                   " vertices) have no correspondence with positive confidence and stay at their rest position");
-    context.log("ceres_arap: " + std::to_string(settings.frames) + " frames in " + number(trajectory->seconds) +
-                " s (factorisation " + number(system->factorisation_seconds()) + " s, " +
-                std::to_string(trajectory->iterations) + " local/global iterations), final energy " +
-                number(last.energy));
+    context.log("ceres_arap: " + std::to_string(settings.frames) + " frames in " +
+                format_number(trajectory->seconds, 4) + " s (factorisation " +
+                format_number(system->factorisation_seconds(), 4) + " s, " + std::to_string(trajectory->iterations) +
+                " local/global iterations), final energy " + format_number(last.energy, 4));
     return deformation;
   }
 

@@ -12,6 +12,7 @@
 #include "fmap_solvers.hpp"
 #include "twosq/closed_loop.hpp"
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
 #include "twosq/plugin.hpp"
@@ -22,13 +23,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-std::string fixed(double v, int digits = 4) {
-  std::ostringstream os;
-  os.precision(digits);
-  os << v;
-  return os.str();
-}
 
 // A mesh restricted to the vertices of its non-degenerate triangles (the same rule as the spectral
 // library's "isolated" vertices), with the map back to the original ids.
@@ -201,7 +195,7 @@ class FunctionalMap final : public Matcher {
                        (num_eigenvectors_ == 0 ? ", from fmap_size / spectral_end" : "") + ")");
     }
     context.log(std::string("functional_map: ") + which + " basis " + std::to_string(k) + " eigenpairs, " +
-                std::to_string(mesh.num_vertices()) + " vertices, " + fixed(s.basis->seconds, 3) + " s" +
+                std::to_string(mesh.num_vertices()) + " vertices, " + format_number(s.basis->seconds, 3) + " s" +
                 (s.basis->from_cache ? " (cached)" : ""));
     context.metric(std::string(which) + "_basis_seconds", s.basis->from_cache ? 0.0 : s.basis->seconds);
     return s;
@@ -320,7 +314,7 @@ class FunctionalMap final : public Matcher {
       for (const auto* r : {&r12, &r21})
         if (!r->converged)
           context.log("functional_map: the functional-map solve stopped after " + std::to_string(r->iterations) +
-                      " iterations at relative residual " + fixed(r->relative_residual, 3) +
+                      " iterations at relative residual " + format_number(r->relative_residual, 3) +
                       " (raise fmap_max_iterations for an exact minimiser)");
       context.metric("fmap_iterations", double(std::max(r12.iterations, r21.iterations)));
       p21 = fmap::point_map_21(s1, s2, c12, search);
@@ -395,9 +389,10 @@ class FunctionalMap final : public Matcher {
       context.metric("max_loop_distance", loop.max_loop_distance);
       if (result.size() == 0)
         throw InputError(
-            "functional_map: no correspondence survived the closed-loop check (δ = " + fixed(threshold_) + " × " +
-            unit_ + " = " + fixed(delta) + "; the smallest loop distance is " +
-            (std::isfinite(loop.min_loop_distance) ? fixed(loop.min_loop_distance) : std::string("beyond δ")) +
+            "functional_map: no correspondence survived the closed-loop check (δ = " + format_number(threshold_, 4) +
+            " × " + unit_ + " = " + format_number(delta, 4) + "; the smallest loop distance is " +
+            (std::isfinite(loop.min_loop_distance) ? format_number(loop.min_loop_distance, 4)
+                                                   : std::string("beyond δ")) +
             "); loosen 'closed_loop_threshold' or set closed_loop_check: false");
     }
     context.metric("closed_loop_seconds", since(t0));
@@ -405,7 +400,7 @@ class FunctionalMap final : public Matcher {
     context.metric("survivor_fraction", double(result.size()) / double(source.num_vertices()));
     context.metric("match_seconds", since(t_total));
     context.log("functional_map: " + std::to_string(result.size()) + " of " + std::to_string(source.num_vertices()) +
-                " source vertices matched (" + refinement_ + ", " + fixed(since(t_total), 3) + " s)");
+                " source vertices matched (" + refinement_ + ", " + format_number(since(t_total), 3) + " s)");
     return result;
   }
 

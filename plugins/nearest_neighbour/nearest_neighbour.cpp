@@ -9,6 +9,7 @@
 
 #include "twosq/closed_loop.hpp"
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/plugin.hpp"
 
@@ -17,13 +18,6 @@ namespace twosq::plugins {
 namespace {
 
 using FlannIndex = flann::Index<flann::L2<float>>;
-
-std::string fixed(double v, int digits = 4) {
-  std::ostringstream os;
-  os.precision(digits);
-  os << v;
-  return os.str();
-}
 
 // Nearest row of `database` for every row of `queries` (both row-major N×D float).
 std::vector<int> nearest(const FeatureMatrix& database, const FeatureMatrix& queries,
@@ -106,9 +100,9 @@ class NearestNeighbour final : public Matcher {
     const double ds = bounding_box_diagonal(source.vertices), dt = bounding_box_diagonal(target.vertices);
     const double ratio = std::max(ds, dt) / std::min(ds, dt);
     if (!(ratio <= max_scale_ratio_))
-      throw InputError("nearest_neighbour: source and target differ in scale (bounding-box diagonals " + fixed(ds) +
-                       " and " + fixed(dt) + ", ratio " + fixed(ratio, 3) + " > max_scale_ratio " +
-                       fixed(max_scale_ratio_, 3) +
+      throw InputError("nearest_neighbour: source and target differ in scale (bounding-box diagonals " +
+                       format_number(ds, 4) + " and " + format_number(dt, 4) + ", ratio " + format_number(ratio, 3) +
+                       " > max_scale_ratio " + format_number(max_scale_ratio_, 3) +
                        "); normalise both meshes (mesh_file: normalise_scale) or raise "
                        "max_scale_ratio");
     const int threads = threads_ > 0 ? threads_ : std::max(1, context.threads());
@@ -145,14 +139,15 @@ class NearestNeighbour final : public Matcher {
     context.metric("closed_loop_delta", delta);
     if (survivors == 0) {
       const double closest = loop.min_loop_distance;
-      throw InputError("nearest_neighbour: no correspondence survived the closed-loop check (δ = " + fixed(threshold_) +
-                       " × " + unit_ + " = " + fixed(delta) + "; the smallest loop distance is " +
-                       (std::isfinite(closest) ? fixed(closest) : std::string("beyond δ")) +
-                       (mutual_ ? ", mutual: true" : "") + "); loosen 'closed_loop_threshold'" +
-                       (mutual_ ? " or set mutual: false" : ""));
+      throw InputError(
+          "nearest_neighbour: no correspondence survived the closed-loop check (δ = " + format_number(threshold_, 4) +
+          " × " + unit_ + " = " + format_number(delta, 4) + "; the smallest loop distance is " +
+          (std::isfinite(closest) ? format_number(closest, 4) : std::string("beyond δ")) +
+          (mutual_ ? ", mutual: true" : "") + "); loosen 'closed_loop_threshold'" +
+          (mutual_ ? " or set mutual: false" : ""));
     }
     context.log("nearest_neighbour: " + std::to_string(survivors) + " of " + std::to_string(n) +
-                " source vertices survive the closed-loop check (δ = " + fixed(delta) + ")");
+                " source vertices survive the closed-loop check (δ = " + format_number(delta, 4) + ")");
     return loop.correspondences;
   }
 

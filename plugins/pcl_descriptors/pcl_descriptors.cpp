@@ -18,18 +18,13 @@
 
 #include "pcl_compute.hpp"
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/plugin.hpp"
 
 namespace twosq::plugins::pcl_descriptors {
 
 namespace {
-
-std::string format_number(double value, int significant_digits) {
-  char text[64];
-  std::snprintf(text, sizeof text, "%.*g", significant_digits, value);
-  return text;
-}
 
 /// "5 mean edge lengths", "1 mean edge length", "0.05 bounding-box diagonals".
 std::string relative_text(double value, const std::string& unit) {

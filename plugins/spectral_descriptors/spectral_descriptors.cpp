@@ -16,22 +16,13 @@
 #include <cstdio>
 
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 #include "twosq/plugin.hpp"
 #include "twosq/spectral.hpp"
 
 namespace twosq::plugins::spectral_descriptors {
 
 namespace {
-
-std::string format_number(double value, int significant_digits = 3) {
-  char text[64];
-  std::snprintf(text, sizeof text, "%.*g", significant_digits, value);
-  return text;
-}
-
-std::string plural(Index count, const char* noun) {
-  return std::to_string(count) + " " + noun + (count == 1 ? "" : "s");
-}
 
 /// Eigenvalues at or below this, relative to the largest requested one (and at least this absolute value on
 /// the unit-area mesh), are the zero eigenvalues of the locally constant functions, one per connected
@@ -134,7 +125,7 @@ class SpectralDescriptor : public Descriptor {
     std::string line = type_ + ": " + std::to_string(k) + " Laplace-Beltrami eigenpairs of " +
                        std::to_string(mesh.num_vertices()) + " vertices (" + basis->solver + ", " +
                        plural(basis->iterations, "restart") + ", " +
-                       (basis->from_cache ? "from the cache, solved in " : "") + format_number(basis->seconds) +
+                       (basis->from_cache ? "from the cache, solved in " : "") + format_number(basis->seconds, 3) +
                        " s); " + plural(zeros, "zero eigenvalue") + " (one per component); " + summary;
     if (report.isolated_vertices > 0)
       line += "; " + std::to_string(report.isolated_vertices) +
@@ -197,8 +188,8 @@ class Wks final : public SpectralDescriptor {
     Eigen::MatrixXd out = squared.rightCols(k) * weights.transpose();
     if (scaled_) out *= weights.rowwise().sum().cwiseInverse().asDiagonal();
     summary = std::to_string(num_energies_) + (num_energies_ == 1 ? " energy" : " energies") + ", log λ " +
-              format_number(log_lambda[0]) + " to " + format_number(log_lambda[k - 1]) + ", sigma " +
-              format_number(sigma);
+              format_number(log_lambda[0], 3) + " to " + format_number(log_lambda[k - 1], 3) + ", sigma " +
+              format_number(sigma, 3);
     return out;
   }
 
@@ -238,7 +229,7 @@ class Hks final : public SpectralDescriptor {
       weights.row(t) = (-std::exp(log_times[t]) * lambda).exp().matrix().transpose();
     Eigen::MatrixXd out = squared * weights.transpose();
     if (scaled_) out *= weights.rowwise().sum().cwiseInverse().asDiagonal();
-    summary = plural(num_times_, "time") + " from " + format_number(t_min) + " to " + format_number(t_max);
+    summary = plural(num_times_, "time") + " from " + format_number(t_min, 3) + " to " + format_number(t_max, 3);
     return out;
   }
 

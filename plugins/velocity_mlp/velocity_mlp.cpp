@@ -15,6 +15,7 @@
 
 #include "training_data.hpp"
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/plugin.hpp"
 #include "velocity_field.hpp"
@@ -24,13 +25,6 @@ namespace twosq::plugins {
 namespace {
 
 namespace vf = twosq::velocity;
-
-std::string number(double v, int digits = 4) {
-  std::ostringstream os;
-  os.precision(digits);
-  os << v;
-  return os.str();
-}
 
 using Frame = vf::TrainingFrame;
 
@@ -191,8 +185,8 @@ class VelocityMlp final : public Deformer {
     o_.decay_factor = p.get_real("decay_factor");
     o_.min_learning_rate = p.get_real("min_learning_rate");
     if (o_.min_learning_rate > o_.learning_rate)
-      throw p.error("min_learning_rate", "min_learning_rate = " + number(o_.min_learning_rate) +
-                                             " exceeds learning_rate = " + number(o_.learning_rate));
+      throw p.error("min_learning_rate", "min_learning_rate = " + format_number(o_.min_learning_rate, 4) +
+                                             " exceeds learning_rate = " + format_number(o_.learning_rate, 4));
     o_.warmup_steps = int(p.get_int("warmup_steps"));
     o_.weights.smoothness = p.get_real("smoothness_weight");
     o_.weights.alpha = p.get_real("alpha");
@@ -215,10 +209,10 @@ class VelocityMlp final : public Deformer {
     const double ds = bounding_box_diagonal(source.vertices), dt = bounding_box_diagonal(target.vertices);
     const double ratio = std::max(ds, dt) / std::min(ds, dt);
     if (!(ratio <= max_scale_ratio_))
-      throw InputError("velocity_mlp: source and target differ in scale (bounding-box diagonals " + number(ds) +
-                       " and " + number(dt) + ", ratio " + number(ratio, 3) + " > max_scale_ratio " +
-                       number(max_scale_ratio_, 3) + "); normalise both meshes (mesh_file: normalise_scale) or " +
-                       "raise max_scale_ratio");
+      throw InputError("velocity_mlp: source and target differ in scale (bounding-box diagonals " +
+                       format_number(ds, 4) + " and " + format_number(dt, 4) + ", ratio " + format_number(ratio, 3) +
+                       " > max_scale_ratio " + format_number(max_scale_ratio_, 3) +
+                       "); normalise both meshes (mesh_file: normalise_scale) or " + "raise max_scale_ratio");
     vf::TrainOptions o = o_;
     o.threads = threads_ > 0 ? threads_ : std::max(1, context.threads());
     if (!field_path_.empty()) {
@@ -240,7 +234,7 @@ class VelocityMlp final : public Deformer {
     const double confident = double(correspondences.confidence.sum());
     if (m < 10 || confident < 1e-6)
       context.log("velocity_mlp: warning: only " + std::to_string(m) + " correspondences (total confidence " +
-                  number(confident) +
+                  format_number(confident, 4) +
                   "): L_m barely constrains the field; the result leans on L_o and the "
                   "regularisers");
 
@@ -248,15 +242,17 @@ class VelocityMlp final : public Deformer {
     vf::VelocityField field{nullptr};
     try {
       field = vf::train(data, o, &report, [&](int step, double loss) {
-        if (step % 500 == 0) context.log("velocity_mlp: step " + std::to_string(step) + ", loss " + number(loss));
+        if (step % 500 == 0)
+          context.log("velocity_mlp: step " + std::to_string(step) + ", loss " + format_number(loss, 4));
       });
     } catch (const std::runtime_error& e) {
       throw RunError(std::string("velocity_mlp: ") + e.what());
     }
     context.log("velocity_mlp: " + std::to_string(o.network.depth) + "×" + std::to_string(o.network.width) + " (" +
-                preset_ + " preset), " + std::to_string(report.steps) + " steps in " + number(report.seconds, 3) +
-                " s (" + number(1e3 * report.seconds / std::max(1, report.steps), 3) + " ms/step), " +
-                std::to_string(report.skipped_steps) + " skipped, final loss " + number(report.final_loss));
+                preset_ + " preset), " + std::to_string(report.steps) + " steps in " +
+                format_number(report.seconds, 3) + " s (" +
+                format_number(1e3 * report.seconds / std::max(1, report.steps), 3) + " ms/step), " +
+                std::to_string(report.skipped_steps) + " skipped, final loss " + format_number(report.final_loss, 4));
     context.metric("train_seconds", report.seconds);
     context.metric("train_steps", report.steps);
     context.metric("skipped_steps", report.skipped_steps);

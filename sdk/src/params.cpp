@@ -6,6 +6,8 @@
 #include <cstdlib>
 #include <sstream>
 
+#include "twosq/format.hpp"
+
 namespace twosq {
 
 std::string_view to_string(ParamType type) {
@@ -29,13 +31,6 @@ std::string_view to_string(ParamType type) {
 }
 
 namespace {
-
-std::string format_number(double v) {
-  std::ostringstream os;
-  os.precision(12);
-  os << v;
-  return os.str();
-}
 
 std::string join(const std::vector<std::string>& items, std::string_view sep) {
   std::string out;
@@ -94,11 +89,11 @@ std::string format_value(const ParamValue& value) {
   struct Visitor {
     std::string operator()(bool b) const { return b ? "true" : "false"; }
     std::string operator()(std::int64_t i) const { return std::to_string(i); }
-    std::string operator()(double d) const { return format_number(d); }
+    std::string operator()(double d) const { return format_number(d, 12); }
     std::string operator()(const std::string& s) const { return s.empty() ? "\"\"" : s; }
     std::string operator()(const std::vector<double>& l) const {
       std::vector<std::string> parts;
-      for (double d : l) parts.push_back(format_number(d));
+      for (double d : l) parts.push_back(format_number(d, 12));
       std::string out = "[";
       out.append(join(parts, ", ")).append("]");  // (not "[" + …: gcc 12 -Wrestrict false positive)
       return out;
@@ -110,9 +105,9 @@ std::string format_value(const ParamValue& value) {
 std::string ParamSpec::constraint() const {
   if (type == ParamType::choice) return "one of: " + join(choices, ", ");
   std::string lower, upper;
-  if (min) lower = format_number(*min) + (min_exclusive ? " < " : " <= ");
-  if (max) upper = std::string(max_exclusive ? " < " : " <= ") + format_number(*max);
-  if (min && !max) return name + (min_exclusive ? " > " : " >= ") + format_number(*min);
+  if (min) lower = format_number(*min, 12) + (min_exclusive ? " < " : " <= ");
+  if (max) upper = std::string(max_exclusive ? " < " : " <= ") + format_number(*max, 12);
+  if (min && !max) return name + (min_exclusive ? " > " : " >= ") + format_number(*min, 12);
   if (!min && !max) return {};
   return lower + name + upper;
 }

@@ -28,22 +28,13 @@
 #include <vector>
 
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 
 namespace twosq::spectral {
 
 namespace {
 
 using Triplet = Eigen::Triplet<double>;
-
-std::string format_number(double value, int significant_digits = 6) {
-  char text[64];
-  std::snprintf(text, sizeof text, "%.*g", significant_digits, value);
-  return text;
-}
-
-std::string plural(Index count, const char* noun) {
-  return std::to_string(count) + " " + noun + (count == 1 ? "" : "s");
-}
 
 // ---- assembly ---------------------------------------------------------------------------------------------
 
@@ -78,7 +69,7 @@ class ShiftInvertOp {
     const SparseMatrix shifted = stiffness_ - sigma * mass_;
     factor_.compute(shifted);
     if (factor_.info() != Eigen::Success)
-      throw RunError("the sparse LDLT factorisation of W - sigma M (sigma = " + format_number(sigma) +
+      throw RunError("the sparse LDLT factorisation of W - sigma M (sigma = " + format_number(sigma, 6) +
                      ") failed; the mesh's stiffness matrix is not positive semi-definite");
     factored_ = true;
   }
@@ -155,7 +146,7 @@ Eigenpairs solve_lanczos(const SparseMatrix& stiffness, const SparseMatrix& mass
       throw RunError("Laplace-Beltrami basis: shift-invert Lanczos converged " + std::to_string(converged) + " of " +
                      std::to_string(nev) + " eigenpairs after " + plural(o.max_iterations, "restart") +
                      " (max_iterations = " + std::to_string(o.max_iterations) +
-                     ", tolerance = " + format_number(o.tolerance) + ", subspace = " + std::to_string(subspace) +
+                     ", tolerance = " + format_number(o.tolerance, 6) + ", subspace = " + std::to_string(subspace) +
                      "); increase max_iterations or subspace, or loosen tolerance");
     // Spectra counts the initial Lanczos factorisation as one iteration; restarts are the rest.
     pairs.iterations += int(solver.num_iterations()) - 1;
@@ -169,7 +160,7 @@ Eigenpairs solve_lanczos(const SparseMatrix& stiffness, const SparseMatrix& mass
     if (below <= found) return pairs;  // (below = −1: the check could not run; Lanczos' answer stands)
     if (attempt == kInertiaAttempts || nev >= m - 1)
       throw RunError("Laplace-Beltrami basis: shift-invert Lanczos missed " + std::to_string(below - found) +
-                     " of the " + std::to_string(below) + " eigenvalues below " + format_number(tau) +
+                     " of the " + std::to_string(below) + " eigenvalues below " + format_number(tau, 6) +
                      " (Sylvester inertia check) with " + std::to_string(nev) +
                      " eigenpairs requested; the mesh has many repeated eigenvalues: increase subspace");
     nev = std::min<Index>(m - 1, nev + (below - found) + std::max(10, k / 10));
@@ -197,9 +188,10 @@ void check_options(const BasisOptions& o) {
     fail("num_eigenpairs = " + std::to_string(o.num_eigenpairs) + " violates the constraint num_eigenpairs >= 1");
   if (o.max_iterations < 1)
     fail("max_iterations = " + std::to_string(o.max_iterations) + " violates the constraint max_iterations >= 1");
-  if (!(o.tolerance > 0)) fail("tolerance = " + format_number(o.tolerance) + " violates the constraint tolerance > 0");
+  if (!(o.tolerance > 0))
+    fail("tolerance = " + format_number(o.tolerance, 6) + " violates the constraint tolerance > 0");
   if (!(o.relative_shift < 0))
-    fail("relative_shift = " + format_number(o.relative_shift) +
+    fail("relative_shift = " + format_number(o.relative_shift, 6) +
          " violates the constraint relative_shift < 0 (W - sigma M must be positive definite)");
   if (o.subspace < 0) fail("subspace = " + std::to_string(o.subspace) + " violates the constraint subspace >= 0");
   if (o.dense_below < 0)
@@ -412,7 +404,7 @@ std::string to_string(MassType type) { return type == MassType::lumped ? "lumped
 
 Laplacian cotangent_laplacian(const Points& vertices, const Triangles& triangles, const LaplacianOptions& options) {
   if (!(options.max_cotangent > 0))
-    throw InputError("cotangent Laplacian: max_cotangent = " + format_number(options.max_cotangent) +
+    throw InputError("cotangent Laplacian: max_cotangent = " + format_number(options.max_cotangent, 6) +
                      " violates the constraint max_cotangent > 0");
   const Index n = vertices.rows(), num_triangles = triangles.rows();
   if (n == 0 || num_triangles == 0)
@@ -421,8 +413,8 @@ Laplacian cotangent_laplacian(const Points& vertices, const Triangles& triangles
   for (Index i = 0; i < n; ++i)
     if (!vertices.row(i).allFinite())
       throw InputError("cotangent Laplacian: vertex " + std::to_string(i) + " is not finite (" +
-                       format_number(vertices(i, 0)) + ", " + format_number(vertices(i, 1)) + ", " +
-                       format_number(vertices(i, 2)) + ")");
+                       format_number(vertices(i, 0), 6) + ", " + format_number(vertices(i, 1), 6) + ", " +
+                       format_number(vertices(i, 2), 6) + ")");
   for (Index t = 0; t < num_triangles; ++t)
     for (int j = 0; j < 3; ++j)
       if (triangles(t, j) < 0 || triangles(t, j) >= n)
