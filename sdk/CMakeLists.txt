@@ -15,8 +15,9 @@ target_compile_definitions(twosq_sdk PUBLIC BOOST_DLL_USE_STD_FS)
 set_target_properties(twosq_sdk PROPERTIES OUTPUT_NAME twosq_sdk EXPORT_NAME sdk
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 
-# twosquared::meshio — mesh files via OpenMesh (OBJ/PLY/OFF/STL) and tinygltf (glTF/GLB).
-add_library(twosq_meshio SHARED src/mesh_io.cpp)
+# twosquared::meshio — mesh files via OpenMesh (OBJ/PLY/OFF/STL) and tinygltf (glTF/GLB), one reader/writer per
+# format behind one registry.
+add_library(twosq_meshio SHARED src/mesh_io.cpp src/mesh_io_openmesh.cpp src/mesh_io_gltf.cpp src/mesh_io_obj.cpp)
 find_package(TinyGLTF REQUIRED)  # Debian ships the implementation (with stb_image) as libtinygltf.so
 # stb: stb_image_write for OBJ textures (libstb.so, which libtinygltf also uses).
 target_link_libraries(twosq_meshio PUBLIC twosq_sdk PRIVATE OpenMeshCore TinyGLTF::TinyGLTF stb)

@@ -581,7 +581,7 @@ TEST_F(MeshIoTest, GltfAccessorPastTheEndOfItsBuffer) {
 TEST_F(MeshIoTest, WriteUnsupportedExtension) {
   const fs::path path = dir_ / "mesh.stl";
   EXPECT_EQ(input_error([&] { twosq::write_mesh(path, octahedron()); }),
-            path.string() + ": unsupported mesh extension \".stl\" for writing (accepted: ply, obj)");
+            path.string() + ": unsupported mesh extension \".stl\" for writing (accepted: obj, ply)");
   EXPECT_FALSE(fs::exists(path));
 }
 
