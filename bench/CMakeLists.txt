@@ -1,37 +1,33 @@
-# Benchmarks: not tests. Each prints figures and ratios; they build with the tree.
-# They construct plugins through twosq_testing, which exists when TWOSQ_BUILD_TESTS is ON.
-if(NOT TWOSQ_BUILD_TESTS)
-  message(STATUS "bench: skipped (needs twosq_testing, i.e. TWOSQ_BUILD_TESTS=ON)")
-  return()
-endif()
+# Benchmarks (TWOSQ_BUILD_BENCH): not tests. Each prints figures and ratios, with baselines run in the same
+# process. They construct plugins through twosquared::harness, as the tests do, but need no GoogleTest.
 
 # twosq_bench_arap: ceres_arap against CGAL's Surface_mesh_deformation on Sumner's cat.
 find_package(CGAL 5.5 REQUIRED)  # header-only in Debian 12 (libcgal-dev); CGAL::CGAL, CGAL::Eigen3_support
 include(CGAL_Eigen3_support)     # CGAL_EIGEN3_ENABLED: Eigen's SparseLU and polar rotations inside CGAL
 # The CGAL translation unit on its own (it is slow to compile); the rest never sees a CGAL header.
 add_library(twosq_bench_arap_cgal OBJECT arap_bench_cgal.cpp)
-target_link_libraries(twosq_bench_arap_cgal PRIVATE twosq_sdk CGAL::CGAL CGAL::Eigen3_support)
+target_link_libraries(twosq_bench_arap_cgal PRIVATE twosquared::sdk CGAL::CGAL CGAL::Eigen3_support)
 add_executable(twosq_bench_arap arap_bench.cpp $<TARGET_OBJECTS:twosq_bench_arap_cgal>)
-target_link_libraries(twosq_bench_arap PRIVATE twosq_testing twosq_meshio)
-target_compile_definitions(twosq_bench_arap PRIVATE TWOSQ_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
+target_link_libraries(twosq_bench_arap PRIVATE twosquared::harness twosquared::meshio)
+target_compile_definitions(twosq_bench_arap PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 add_dependencies(twosq_bench_arap ceres_arap)
 
 # twosq_bench_classical: fpfh/shot + nearest_neighbour accuracy, ceres_arap/linear_interpolation quality,
 # stage timings (Sumner's cat poses and the shipped example pair).
 add_executable(twosq_bench_classical classical_bench.cpp)
-target_link_libraries(twosq_bench_classical PRIVATE twosq_testing twosq_meshio)
-target_compile_definitions(twosq_bench_classical PRIVATE TWOSQ_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data"
-                                                         TWOSQ_EXAMPLE_DATA="${CMAKE_SOURCE_DIR}/examples/data")
+target_link_libraries(twosq_bench_classical PRIVATE twosquared::harness twosquared::meshio)
+target_compile_definitions(twosq_bench_classical PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
+                                                         TWOSQ_EXAMPLE_DATA="${PROJECT_SOURCE_DIR}/examples/data")
 add_dependencies(twosq_bench_classical pcl_descriptors nearest_neighbour ceres_arap linear_interpolation)
 
 # twosq_bench_matching: shape-matching accuracy (geodesic error / sqrt(area), BCICP's TOSCA set) and speed of
 # descriptor + matcher graphs. Geodesics from CGAL's heat method, in their own TU like the ARAP baseline.
 add_library(twosq_bench_matching_cgal OBJECT matching_bench_cgal.cpp)
-target_link_libraries(twosq_bench_matching_cgal PRIVATE twosq_sdk CGAL::CGAL CGAL::Eigen3_support)
+target_link_libraries(twosq_bench_matching_cgal PRIVATE twosquared::sdk CGAL::CGAL CGAL::Eigen3_support)
 add_executable(twosq_bench_matching matching_bench.cpp $<TARGET_OBJECTS:twosq_bench_matching_cgal>)
 # LINK_ONLY: the exact shortest paths (Epick kernel) need GMP at link time, not CGAL's compile flags.
-target_link_libraries(twosq_bench_matching PRIVATE twosq_testing twosq_meshio Threads::Threads $<LINK_ONLY:CGAL::CGAL>)
-target_compile_definitions(twosq_bench_matching PRIVATE TWOSQ_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
+target_link_libraries(twosq_bench_matching PRIVATE twosquared::harness twosquared::meshio Threads::Threads $<LINK_ONLY:CGAL::CGAL>)
+target_compile_definitions(twosq_bench_matching PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 add_dependencies(twosq_bench_matching pcl_descriptors nearest_neighbour)
 # Rows 1-5 need plugins that may not exist yet in a tree (they are skipped at run time when not registered).
 foreach(plugin IN ITEMS spectral_descriptors functional_map)
@@ -46,8 +42,8 @@ endforeach()
 if(TARGET velocity_mlp)
   find_package(Torch REQUIRED)  # its imported targets are directory-scoped: twosq_velocity_core needs them here too
   add_executable(twosq_bench_velocity velocity_bench.cpp)
-  target_link_libraries(twosq_bench_velocity PRIVATE twosq_testing twosq_meshio twosq_velocity_core)
-  target_compile_definitions(twosq_bench_velocity PRIVATE TWOSQ_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
+  target_link_libraries(twosq_bench_velocity PRIVATE twosquared::harness twosquared::meshio twosq_velocity_core)
+  target_compile_definitions(twosq_bench_velocity PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
   add_dependencies(twosq_bench_velocity velocity_mlp ceres_arap linear_interpolation pcl_descriptors)
   if(TARGET functional_map)
     add_dependencies(twosq_bench_velocity functional_map)

@@ -4,9 +4,11 @@ find_package(nlohmann_json 3 REQUIRED)
 add_library(twosq_core SHARED src/config.cpp src/registry.cpp src/loader.cpp src/graph.cpp src/runner.cpp)
 target_include_directories(twosq_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(twosq_core PUBLIC twosq_sdk PRIVATE twosq_meshio yaml-cpp nlohmann_json::nlohmann_json)
+target_link_libraries(twosq_core PUBLIC twosquared::sdk
+  PRIVATE twosquared::meshio yaml-cpp nlohmann_json::nlohmann_json Boost::headers)
 set_target_properties(twosq_core PROPERTIES EXPORT_NAME core
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+add_library(twosquared::core ALIAS twosq_core)
 
 add_executable(twosq cli/main.cpp)
 target_link_libraries(twosq PRIVATE twosq_core Boost::program_options nlohmann_json::nlohmann_json)

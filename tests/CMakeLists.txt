@@ -6,35 +6,44 @@ endif()
 set(TWOSQ_BUILTIN_PLUGINS mesh_file sequence_exporters correspondence_file linear_interpolation)
 
 add_executable(sdk_test sdk_test.cpp)
-target_link_libraries(sdk_test PRIVATE twosq_testing twosq_spatial GTest::gtest_main)
+target_link_libraries(sdk_test PRIVATE twosquared::testing twosquared::spatial GTest::gtest_main)
 gtest_discover_tests(sdk_test)
 
 # twosquared::spectral: cotangent Laplacian, eigenbasis, cache (known answers on icospheres).
 add_executable(spectral_test spectral_test.cpp)
-target_link_libraries(spectral_test PRIVATE twosq_spectral twosq_testing GTest::gtest_main)
+target_link_libraries(spectral_test PRIVATE twosquared::spectral twosquared::testing GTest::gtest_main)
 gtest_discover_tests(spectral_test TEST_PREFIX "spectral." DISCOVERY_TIMEOUT 60)
 
 add_executable(plugins_test plugins_test.cpp)
-target_link_libraries(plugins_test PRIVATE twosq_testing twosq_meshio GTest::gtest_main)
+target_link_libraries(plugins_test PRIVATE twosquared::testing twosquared::meshio GTest::gtest_main)
 add_dependencies(plugins_test ${TWOSQ_BUILTIN_PLUGINS})
 gtest_discover_tests(plugins_test)
 
 # The installed SDK, used by a third party: install, build examples/hello_plugin against it, run it.
 add_test(NAME sdk_install_and_hello_plugin
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk_install_test.sh ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR})
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk_install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 if(CCACHE_PROGRAM)
   set_tests_properties(sdk_install_and_hello_plugin PROPERTIES ENVIRONMENT "CMAKE_CXX_COMPILER_LAUNCHER=${CCACHE_PROGRAM}")
 endif()
 
+# twosquared as a source dependency (FetchContent / add_subdirectory): the same twosq_add_plugin builds a
+# third-party plugin against the twosquared:: targets.
+add_test(NAME sdk_subdirectory_hello_plugin
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk_subdirectory_test.sh ${PROJECT_SOURCE_DIR})
+if(CCACHE_PROGRAM)
+  set_tests_properties(sdk_subdirectory_hello_plugin PROPERTIES
+    ENVIRONMENT "CMAKE_CXX_COMPILER_LAUNCHER=${CCACHE_PROGRAM}")
+endif()
+
 # The shipped example pair is exactly what scripts/make-example makes from the Debian package.
 add_test(NAME example_pair_is_reproducible
-  COMMAND bash -c "out=$(mktemp -d) && /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/make-example $out >/dev/null && for f in bull_s0 bull_s1 bull_mid; do cmp $out/$f.off ${CMAKE_SOURCE_DIR}/examples/data/$f.off || exit 1; done; rm -rf $out")
+  COMMAND bash -c "out=$(mktemp -d) && /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/make-example $out >/dev/null && for f in bull_s0 bull_s1 bull_mid; do cmp $out/$f.off ${PROJECT_SOURCE_DIR}/examples/data/$f.off || exit 1; done; rm -rf $out")
 include(${CMAKE_CURRENT_SOURCE_DIR}/core_tests.cmake)
 
 # Whole graphs on the shipped example, through the twosq executable.
 add_executable(integration_test integration_test.cpp)
-target_link_libraries(integration_test PRIVATE twosq_testing twosq_meshio GTest::gtest_main)
-target_compile_definitions(integration_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>" TWOSQ_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_link_libraries(integration_test PRIVATE twosquared::testing twosquared::meshio GTest::gtest_main)
+target_compile_definitions(integration_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>" TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(integration_test twosq ${TWOSQ_BUILTIN_PLUGINS} pcl_descriptors nearest_neighbour ceres_arap
                  spectral_descriptors functional_map)
 gtest_discover_tests(integration_test)

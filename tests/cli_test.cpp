@@ -253,9 +253,10 @@ TEST_F(Cli, LibraryWithoutEntryPoint) {
   std::ofstream(config_) << kPipeline;
   const Result r = twosq("validate " + quote(config_), TWOSQ_NO_ENTRY_DIR);
   EXPECT_EQ(r.code, 2);
-  EXPECT_EQ(r.err,
-            "twosq: plugin error: " + std::string(TWOSQ_NO_ENTRY_LIB) +
-                ": not a twosquared plugin: it exports no entry point 'twosq_plugin' (define one with TWOSQ_PLUGIN)\n");
+  EXPECT_EQ(
+      r.err,
+      "twosq: plugin error: " + std::string(TWOSQ_NO_ENTRY_LIB) +
+          ": not a twosquared plugin: it exports no entry point 'twosq_plugin_info' (define one with TWOSQ_PLUGIN)\n");
 }
 
 TEST_F(Cli, TwoLibrariesRegisteringTheSameName) {

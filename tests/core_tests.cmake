@@ -8,7 +8,7 @@ set(TWOSQ_BAD_PLUGIN_TARGETS)
 foreach(case bad_abi no_entry dup_a dup_b)
   set(target twosq_test_plugin_${case})
   add_library(${target} MODULE ${CMAKE_CURRENT_SOURCE_DIR}/plugins/${case}.cpp)
-  target_link_libraries(${target} PRIVATE twosq_sdk)
+  target_link_libraries(${target} PRIVATE twosquared::sdk)
   set_target_properties(${target} PROPERTIES
     PREFIX "" OUTPUT_NAME ${case}
     CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON
@@ -27,26 +27,26 @@ set(TWOSQ_BAD_PLUGIN_DEFINITIONS
 set(TWOSQ_BUILTIN_PLUGIN_TARGETS mesh_file sequence_exporters correspondence_file linear_interpolation)
 
 add_executable(twosq_config_test ${CMAKE_CURRENT_SOURCE_DIR}/config_test.cpp)
-target_link_libraries(twosq_config_test PRIVATE twosq_testing GTest::gtest_main)
+target_link_libraries(twosq_config_test PRIVATE twosquared::testing GTest::gtest_main)
 gtest_discover_tests(twosq_config_test TEST_PREFIX core.)
 
 add_executable(twosq_params_test ${CMAKE_CURRENT_SOURCE_DIR}/params_test.cpp)
-target_link_libraries(twosq_params_test PRIVATE twosq_testing GTest::gtest_main)
+target_link_libraries(twosq_params_test PRIVATE twosquared::testing GTest::gtest_main)
 gtest_discover_tests(twosq_params_test TEST_PREFIX core.)
 
 add_executable(twosq_graph_test ${CMAKE_CURRENT_SOURCE_DIR}/graph_test.cpp)
-target_link_libraries(twosq_graph_test PRIVATE twosq_testing GTest::gtest_main)
+target_link_libraries(twosq_graph_test PRIVATE twosquared::testing GTest::gtest_main)
 add_dependencies(twosq_graph_test ${TWOSQ_BUILTIN_PLUGIN_TARGETS})
 gtest_discover_tests(twosq_graph_test TEST_PREFIX core.)
 
 add_executable(twosq_loader_test ${CMAKE_CURRENT_SOURCE_DIR}/loader_test.cpp)
-target_link_libraries(twosq_loader_test PRIVATE twosq_testing GTest::gtest_main)
+target_link_libraries(twosq_loader_test PRIVATE twosquared::testing GTest::gtest_main)
 target_compile_definitions(twosq_loader_test PRIVATE ${TWOSQ_BAD_PLUGIN_DEFINITIONS})
 add_dependencies(twosq_loader_test ${TWOSQ_BAD_PLUGIN_TARGETS} ${TWOSQ_BUILTIN_PLUGIN_TARGETS})
 gtest_discover_tests(twosq_loader_test TEST_PREFIX core.)
 
 add_executable(twosq_cli_test ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cpp)
-target_link_libraries(twosq_cli_test PRIVATE twosq_testing twosq_meshio nlohmann_json::nlohmann_json GTest::gtest_main)
+target_link_libraries(twosq_cli_test PRIVATE twosquared::testing twosquared::meshio nlohmann_json::nlohmann_json GTest::gtest_main)
 target_compile_definitions(twosq_cli_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>" ${TWOSQ_BAD_PLUGIN_DEFINITIONS})
 add_dependencies(twosq_cli_test twosq ${TWOSQ_BAD_PLUGIN_TARGETS} ${TWOSQ_BUILTIN_PLUGIN_TARGETS})
 gtest_discover_tests(twosq_cli_test TEST_PREFIX core.)

@@ -1,5 +1,6 @@
-// Golden tests of twosq::core::build_graph with the real built-in plugins (plus one in-test descriptor,
-// since no built-in plugin is a descriptor). Every failure mode asserts the full message.
+// Golden tests of twosq::core::build_graph with the real built-in plugins, plus one in-test descriptor
+// (`coordinates`) so that the feature-input checks need no real descriptor. Every failure mode asserts the full
+// message.
 #include "twosq/core/graph.hpp"
 
 #include <gtest/gtest.h>
@@ -14,6 +15,7 @@
 #include "twosq/core/config.hpp"
 #include "twosq/core/loader.hpp"
 #include "twosq/error.hpp"
+#include "twosq/options.hpp"
 
 namespace fs = std::filesystem;
 using namespace twosq;
@@ -32,7 +34,23 @@ class Coordinates final : public Descriptor {
   }
 };
 
-/// The built-in plugins (TWOSQ_PLUGIN_PATH ignored, so messages list exactly these) and `coordinates`.
+/// A matcher whose options say whether it needs features: `optional_features`.
+struct OptionalFeaturesOptions {
+  bool use_features = true;
+};
+class OptionalFeatures final : public WithOptions<Matcher, OptionalFeaturesOptions> {
+ public:
+  bool needs_features() const override { return options().use_features; }
+
+ private:
+  void declare(OptionSpecs<OptionalFeaturesOptions>& s) const override {
+    s.boolean("use_features", &OptionalFeaturesOptions::use_features, "match by features (else i ↔ i)");
+  }
+  Correspondences do_match(const Mesh&, const Mesh&, const Features*, const Features*, Context&) override { return {}; }
+};
+
+/// The built-in plugins (TWOSQ_PLUGIN_PATH ignored, so messages list exactly these), `coordinates` and
+/// `optional_features`.
 const core::Registry& registry() {
   static const core::Registry* r = [] {
     ::unsetenv("TWOSQ_PLUGIN_PATH");
@@ -41,6 +59,10 @@ const core::Registry& registry() {
     reg->add(core::RegisteredType{StageType{StageKind::descriptor, "coordinates", "vertex positions (graph_test)",
                                             [] { return std::unique_ptr<Stage>(new Coordinates()); }},
                                   "graph_test", "graph_test", "0"});
+    reg->add(core::RegisteredType{
+        StageType{StageKind::matcher, "optional_features", "features as its options say (graph_test)",
+                  [] { return std::unique_ptr<Stage>(new OptionalFeatures()); }},
+        "graph_test", "graph_test", "0"});
     return reg;
   }();
   return *r;
@@ -201,6 +223,17 @@ TEST_F(Graph, MissingInput) {
             config_ +
                 ":15:5: nodes.match.inputs: missing input 'target' (a generator node: target mesh) of "
                 "correspondence_file");
+}
+
+TEST_F(Graph, NeedingFeaturesIsAnsweredByTheConfiguredMatcher) {
+  const std::string match =
+      "  match:\n    stage: matcher\n    plugin: optional_features\n    inputs:\n      source: load0\n"
+      "      target: load1\n    params:\n      use_features: ";
+  EXPECT_NO_THROW(build(kLoads + match + "false\n"));
+  EXPECT_EQ(error(kLoads + match + "true\n"),
+            config_ +
+                ":15:5: nodes.match.inputs: missing input 'source_features' (a descriptor node: features of the "
+                "source mesh) of optional_features");
 }
 
 TEST_F(Graph, DanglingInputWithSuggestion) {

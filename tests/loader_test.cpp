@@ -60,7 +60,7 @@ TEST(Loader, NoEntryPoint) {
   core::Registry registry;
   EXPECT_EQ(plugin_error([&] { core::load_plugin(TWOSQ_NO_ENTRY_LIB, registry); }),
             std::string(TWOSQ_NO_ENTRY_LIB) +
-                ": not a twosquared plugin: it exports no entry point 'twosq_plugin' (define one with TWOSQ_PLUGIN)");
+                ": not a twosquared plugin: it exports no entry point 'twosq_plugin_info' (define one with TWOSQ_PLUGIN)");
 }
 
 TEST(Loader, NonexistentFile) {

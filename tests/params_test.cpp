@@ -1,40 +1,69 @@
-// Golden tests of twosq::Params: conversions, defaults, every rejection message (in full), and the
-// read-side checks (undeclared names, wrong getters). Params come from twosq::testing::make_params,
-// whose params map has the YAML path "params" (so a value's path is "params.<key>").
+// Golden tests of parameters: options structs declared once per parameter (twosq/options.hpp), the Params
+// they are validated into, conversions, defaults, every rejection message (in full), and the declaration-side
+// checks. Params come from twosq::testing::make_params, whose params map has the YAML path "params" (so a
+// value's path is "params.<key>").
 #include "twosq/params.hpp"
 
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 
 #include "test_support.hpp"
 #include "twosq/error.hpp"
+#include "twosq/options.hpp"
 #include "twosq/testing/harness.hpp"
 
+using twosq::BoundOptions;
 using twosq::ConfigError;
+using twosq::OptionSpecs;
 using twosq::Params;
 using twosq::ParamSpecs;
 using twosq::testing::make_params;
 
-namespace {
+namespace demo {
 
-/// The declared parameters of an imaginary plugin type "demo".
-ParamSpecs demo_specs() {
-  ParamSpecs s;
-  s.boolean("flag", false, "a switch");
-  s.integer("count", 3, "how many").at_least(1).at_most(10);
-  s.real("ratio", 0.5, "a fraction").greater_than(0).less_than(1);
-  s.real("scale", 1.0, "a positive factor").at_least(0);
-  s.string("label", "none", "a name");
-  s.choice("mode", "fast", {"fast", "slow", "exact"}, "how to do it");
-  s.path("file", "default.txt", "an input file");
-  s.real_list("weights", {1.0, 2.0}, "per-axis weights").at_least(0);
-  return s;
+TWOSQ_ENUM(Mode, fast, slow, exact);
+TWOSQ_ENUM(Keyword, auto_, manual);
+
+/// The options of an imaginary plugin type "demo".
+struct Options {
+  bool flag = false;
+  int count = 3;
+  double ratio = 0.5;
+  double scale = 1.0;
+  std::string label = "none";
+  Mode mode = Mode::fast;
+  std::filesystem::path file = "default.txt";
+  std::vector<double> weights = {1.0, 2.0};
+};
+
+void declare(OptionSpecs<Options>& s) {
+  s.boolean("flag", &Options::flag, "a switch");
+  s.integer("count", &Options::count, "how many").at_least(1).at_most(10);
+  s.real("ratio", &Options::ratio, "a fraction").greater_than(0).less_than(1);
+  s.real("scale", &Options::scale, "a positive factor").at_least(0);
+  s.string("label", &Options::label, "a name");
+  s.choice("mode", &Options::mode, "how to do it");
+  s.path("file", &Options::file, "an input file");
+  s.real_list("weights", &Options::weights, "per-axis weights").at_least(0);
 }
 
-Params demo(const std::string& yaml, const std::string& file = "<test>") {
-  return make_params(demo_specs(), yaml, "demo", file);
+}  // namespace demo
+
+namespace {
+
+const BoundOptions<demo::Options>& bound() {
+  static const BoundOptions<demo::Options> b(demo::declare);
+  return b;
+}
+
+Params demo_params(const std::string& yaml, const std::string& file = "<test>") {
+  return make_params(bound().specs(), yaml, "demo", file);
+}
+demo::Options demo_options(const std::string& yaml, const std::string& file = "<test>") {
+  return bound().read(demo_params(yaml, file));
 }
 
 template <class F>
@@ -44,45 +73,50 @@ std::string config_error(F&& f) {
 
 // ---- conversions and defaults -------------------------------------------------------------------------
 
-TEST(Params, ConvertsEveryType) {
-  const Params p = demo(
+TEST(Options, ConvertsEveryType) {
+  const demo::Options o = demo_options(
       "flag: true\ncount: 7\nratio: 0.25\nscale: 2\nlabel: hello\nmode: slow\nfile: /data/in.off\n"
       "weights: [0.5, 3]\n");
-  EXPECT_EQ(p.get_bool("flag"), true);
-  EXPECT_EQ(p.get_int("count"), 7);
-  EXPECT_EQ(p.get_real("ratio"), 0.25);
-  EXPECT_EQ(p.get_real("scale"), 2.0);  // an integer literal is a valid float
-  EXPECT_EQ(p.get_string("label"), "hello");
-  EXPECT_EQ(p.get_string("mode"), "slow");  // choices are read as strings
-  EXPECT_EQ(p.get_path("file"), "/data/in.off");
-  EXPECT_EQ(p.get_real_list("weights"), (std::vector<double>{0.5, 3.0}));
+  EXPECT_EQ(o.flag, true);
+  EXPECT_EQ(o.count, 7);
+  EXPECT_EQ(o.ratio, 0.25);
+  EXPECT_EQ(o.scale, 2.0);  // an integer literal is a valid float
+  EXPECT_EQ(o.label, "hello");
+  EXPECT_EQ(o.mode, demo::Mode::slow);
+  EXPECT_EQ(o.file, "/data/in.off");
+  EXPECT_EQ(o.weights, (std::vector<double>{0.5, 3.0}));
 }
 
-TEST(Params, DefaultsApplyWhenNotGiven) {
-  const Params p = demo("{}");
-  EXPECT_EQ(p.get_bool("flag"), false);
-  EXPECT_EQ(p.get_int("count"), 3);
-  EXPECT_EQ(p.get_real("ratio"), 0.5);
-  EXPECT_EQ(p.get_string("label"), "none");
-  EXPECT_EQ(p.get_string("mode"), "fast");
-  EXPECT_EQ(p.get_real_list("weights"), (std::vector<double>{1.0, 2.0}));
+TEST(Options, DefaultsComeFromTheStruct) {
+  const demo::Options o = demo_options("{}");
+  const demo::Options d;
+  EXPECT_EQ(o.flag, d.flag);
+  EXPECT_EQ(o.count, d.count);
+  EXPECT_EQ(o.ratio, d.ratio);
+  EXPECT_EQ(o.label, d.label);
+  EXPECT_EQ(o.mode, d.mode);
+  EXPECT_EQ(o.weights, d.weights);
+  // ... and are what the specs declare (what `twosq plugins` prints).
+  EXPECT_EQ(twosq::format_value(*bound().specs().find("count")->default_value), "3");
+  EXPECT_EQ(twosq::format_value(*bound().specs().find("mode")->default_value), "fast");
+  EXPECT_EQ(bound().specs().find("mode")->choices, (std::vector<std::string>{"fast", "slow", "exact"}));
 }
 
-TEST(Params, NoParamsNodeMeansAllDefaults) {
-  const Params p(demo_specs(), nullptr, "nodes.x.params", "demo");
-  EXPECT_EQ(p.get_int("count"), 3);
+TEST(Options, NoParamsNodeMeansAllDefaults) {
+  const Params p(bound().specs(), nullptr, "nodes.x.params", "demo");
+  EXPECT_EQ(bound().read(p).count, 3);
   EXPECT_FALSE(p.is_set("count"));
 }
 
-TEST(Params, IsSetOnlyForGivenValues) {
-  const Params p = demo("count: 3\n");  // equal to the default, but given
+TEST(Options, IsSetOnlyForGivenValues) {
+  const Params p = demo_params("count: 3\n");  // equal to the default, but given
   EXPECT_TRUE(p.is_set("count"));
   EXPECT_FALSE(p.is_set("ratio"));
   EXPECT_FALSE(p.is_set("no_such_parameter"));
 }
 
-TEST(Params, ValuesListsEveryParameterInDeclarationOrder) {
-  const auto values = demo("count: 9\n").values();
+TEST(Options, ValuesListsEveryParameterInDeclarationOrder) {
+  const auto values = demo_params("count: 9\n").values();
   ASSERT_EQ(values.size(), 8u);
   EXPECT_EQ(values[0].first, "flag");
   EXPECT_EQ(values[1].first, "count");
@@ -90,174 +124,250 @@ TEST(Params, ValuesListsEveryParameterInDeclarationOrder) {
   EXPECT_EQ(twosq::format_value(values[7].second), "[1, 2]");
 }
 
+TEST(Options, ATrailingUnderscoreIsDroppedFromAnEnumName) {
+  EXPECT_EQ(twosq::enum_names<demo::Keyword>(), (std::vector<std::string>{"auto", "manual"}));
+  EXPECT_EQ(twosq::to_string(demo::Keyword::auto_), "auto");
+  EXPECT_EQ(twosq::enum_from_string<demo::Keyword>("auto"), demo::Keyword::auto_);
+  EXPECT_EQ(twosq::enum_from_string<demo::Keyword>("auto_"), std::nullopt);
+}
+
+// ---- groups -------------------------------------------------------------------------------------------
+
+struct Inner {
+  double threshold = 0.05;
+  demo::Mode mode = demo::Mode::exact;
+};
+struct Outer {
+  int k = 2;
+  Inner first;
+  Inner second{.threshold = 0.5};  // a group's defaults are those of the outer struct's member
+};
+
+TEST(Options, GroupsAreKeysOfTheSameNodeWithTheOuterDefaults) {
+  const BoundOptions<Outer> b([](OptionSpecs<Outer>& s) {
+    s.integer("k", &Outer::k, "k");
+    s.group(&Outer::first).real("first_threshold", &Inner::threshold, "first");
+    OptionSpecs<Inner> second = s.group(&Outer::second);
+    second.real("second_threshold", &Inner::threshold, "second");
+    second.choice("second_mode", &Inner::mode, "second mode");
+  });
+  EXPECT_EQ(twosq::format_value(*b.specs().find("second_threshold")->default_value), "0.5");
+  const Outer o = b.read(make_params(b.specs(), "{first_threshold: 0.1, second_mode: slow}", "outer"));
+  EXPECT_EQ(o.k, 2);
+  EXPECT_EQ(o.first.threshold, 0.1);
+  EXPECT_EQ(o.second.threshold, 0.5);
+  EXPECT_EQ(o.second.mode, demo::Mode::slow);
+  EXPECT_EQ(o.first.mode, demo::Mode::exact);  // not declared: the struct's default
+}
+
 // ---- paths --------------------------------------------------------------------------------------------
 
-TEST(Params, RelativePathIsResolvedAgainstTheConfigFilesDirectory) {
-  EXPECT_EQ(demo("file: meshes/../data/in.off\n", "/work/configs/graph.yaml").get_path("file"),
+TEST(Options, RelativePathIsResolvedAgainstTheConfigFilesDirectory) {
+  EXPECT_EQ(demo_options("file: meshes/../data/in.off\n", "/work/configs/graph.yaml").file,
             "/work/configs/data/in.off");
 }
 
-TEST(Params, AbsolutePathIsKept) {
-  EXPECT_EQ(demo("file: /abs/in.off\n", "/work/configs/graph.yaml").get_path("file"), "/abs/in.off");
+TEST(Options, AbsolutePathIsKept) {
+  EXPECT_EQ(demo_options("file: /abs/in.off\n", "/work/configs/graph.yaml").file, "/abs/in.off");
 }
 
-TEST(Params, CommandLinePathIsResolvedAgainstTheWorkingDirectory) {
-  EXPECT_EQ(demo("file: data/in.off\n", "<--set nodes.x.params.file=data/in.off>").get_path("file"),
+TEST(Options, CommandLinePathIsResolvedAgainstTheWorkingDirectory) {
+  EXPECT_EQ(demo_options("file: data/in.off\n", "<--set nodes.x.params.file=data/in.off>").file,
             std::filesystem::absolute("data/in.off"));
 }
 
-TEST(Params, EmptyPathMeansNoFile) {
-  const Params p = demo("file: ''\n", "/work/configs/graph.yaml");
-  EXPECT_EQ(p.get_path("file"), "");
+TEST(Options, EmptyPathMeansNoFile) {
+  const Params p = demo_params("file: ''\n", "/work/configs/graph.yaml");
+  EXPECT_EQ(bound().read(p).file, "");
   EXPECT_TRUE(p.is_set("file"));
 }
 
 // ---- wrong types --------------------------------------------------------------------------------------
 
-TEST(Params, WrongTypeBoolean) {
-  EXPECT_EQ(config_error([] { demo("flag: yes\n"); }),
+TEST(Options, WrongTypeBoolean) {
+  EXPECT_EQ(config_error([] { demo_params("flag: yes\n"); }),
             "<test>:1:7: params.flag: expected a boolean (true or false), got 'yes'");
 }
 
-TEST(Params, WrongTypeInteger) {
-  EXPECT_EQ(config_error([] { demo("count: 2.5\n"); }), "<test>:1:8: params.count: expected an integer, got '2.5'");
+TEST(Options, WrongTypeInteger) {
+  EXPECT_EQ(config_error([] { demo_params("count: 2.5\n"); }),
+            "<test>:1:8: params.count: expected an integer, got '2.5'");
 }
 
-TEST(Params, WrongTypeNumberGivenAMap) {
-  EXPECT_EQ(config_error([] { demo("ratio: {a: 1}\n"); }), "<test>:1:8: params.ratio: expected a number, got a map");
+TEST(Options, WrongTypeNumberGivenAMap) {
+  EXPECT_EQ(config_error([] { demo_params("ratio: {a: 1}\n"); }),
+            "<test>:1:8: params.ratio: expected a number, got a map");
 }
 
-TEST(Params, NonFiniteNumberIsRejected) {
-  EXPECT_EQ(config_error([] { demo("scale: nan\n"); }), "<test>:1:8: params.scale: expected a number, got 'nan'");
+TEST(Options, NonFiniteNumberIsRejected) {
+  EXPECT_EQ(config_error([] { demo_params("scale: nan\n"); }),
+            "<test>:1:8: params.scale: expected a number, got 'nan'");
 }
 
-TEST(Params, WrongTypeStringGivenAList) {
-  EXPECT_EQ(config_error([] { demo("label: [a]\n"); }), "<test>:1:8: params.label: expected a string, got a list");
+TEST(Options, WrongTypeStringGivenAList) {
+  EXPECT_EQ(config_error([] { demo_params("label: [a]\n"); }),
+            "<test>:1:8: params.label: expected a string, got a list");
 }
 
-TEST(Params, WrongTypeListGivenAScalar) {
-  EXPECT_EQ(config_error([] { demo("weights: 3\n"); }),
+TEST(Options, WrongTypeListGivenAScalar) {
+  EXPECT_EQ(config_error([] { demo_params("weights: 3\n"); }),
             "<test>:1:10: params.weights: expected a list of numbers, got '3'");
 }
 
-TEST(Params, ListElementNotANumber) {
-  EXPECT_EQ(config_error([] { demo("weights: [1, x]\n"); }),
+TEST(Options, ListElementNotANumber) {
+  EXPECT_EQ(config_error([] { demo_params("weights: [1, x]\n"); }),
             "<test>:1:14: params.weights[1]: expected a number, got 'x'");
 }
 
-TEST(Params, ParamsThatAreNotAMap) {
-  EXPECT_EQ(config_error([] { demo("[1, 2]\n"); }), "<test>:1:1: params: expected a map of parameters, got a list");
+TEST(Options, ParamsThatAreNotAMap) {
+  EXPECT_EQ(config_error([] { demo_params("[1, 2]\n"); }),
+            "<test>:1:1: params: expected a map of parameters, got a list");
 }
 
 // ---- ranges -------------------------------------------------------------------------------------------
 
-TEST(Params, InclusiveRangeAboveMaximum) {
-  EXPECT_EQ(config_error([] { demo("count: 11\n"); }),
+TEST(Options, InclusiveRangeAboveMaximum) {
+  EXPECT_EQ(config_error([] { demo_params("count: 11\n"); }),
             "<test>:1:8: params.count: count = 11 violates the constraint 1 <= count <= 10");
 }
 
-TEST(Params, InclusiveRangeBelowMinimum) {
-  EXPECT_EQ(config_error([] { demo("count: 0\n"); }),
+TEST(Options, InclusiveRangeBelowMinimum) {
+  EXPECT_EQ(config_error([] { demo_params("count: 0\n"); }),
             "<test>:1:8: params.count: count = 0 violates the constraint 1 <= count <= 10");
 }
 
-TEST(Params, InclusiveBoundsThemselvesAreAccepted) {
-  EXPECT_EQ(demo("count: 1\n").get_int("count"), 1);
-  EXPECT_EQ(demo("count: 10\n").get_int("count"), 10);
+TEST(Options, InclusiveBoundsThemselvesAreAccepted) {
+  EXPECT_EQ(demo_options("count: 1\n").count, 1);
+  EXPECT_EQ(demo_options("count: 10\n").count, 10);
 }
 
-TEST(Params, ExclusiveLowerBoundRejectsTheBound) {
-  EXPECT_EQ(config_error([] { demo("ratio: 0\n"); }),
+TEST(Options, ExclusiveLowerBoundRejectsTheBound) {
+  EXPECT_EQ(config_error([] { demo_params("ratio: 0\n"); }),
             "<test>:1:8: params.ratio: ratio = 0 violates the constraint 0 < ratio < 1");
 }
 
-TEST(Params, ExclusiveUpperBoundRejectsTheBound) {
-  EXPECT_EQ(config_error([] { demo("ratio: 1\n"); }),
+TEST(Options, ExclusiveUpperBoundRejectsTheBound) {
+  EXPECT_EQ(config_error([] { demo_params("ratio: 1\n"); }),
             "<test>:1:8: params.ratio: ratio = 1 violates the constraint 0 < ratio < 1");
 }
 
-TEST(Params, LowerBoundOnly) {
-  EXPECT_EQ(config_error([] { demo("scale: -0.5\n"); }),
+TEST(Options, LowerBoundOnly) {
+  EXPECT_EQ(config_error([] { demo_params("scale: -0.5\n"); }),
             "<test>:1:8: params.scale: scale = -0.5 violates the constraint scale >= 0");
 }
 
-TEST(Params, ListElementOutOfRange) {
-  EXPECT_EQ(config_error([] { demo("weights: [1, -2]\n"); }),
+TEST(Options, ListElementOutOfRange) {
+  EXPECT_EQ(config_error([] { demo_params("weights: [1, -2]\n"); }),
             "<test>:1:14: params.weights[1]: weights element -2 violates the constraint weights >= 0");
+}
+
+struct Sized {
+  int threads = 0;
+  std::int64_t big = 0;
+  std::uint64_t seed = 0;
+  std::vector<double> range = {0.1, 1};
+};
+const BoundOptions<Sized>& sized() {
+  static const BoundOptions<Sized> b([](OptionSpecs<Sized>& s) {
+    s.integer("threads", &Sized::threads, "threads").at_least(0);
+    s.integer("big", &Sized::big, "a 64-bit count");
+    s.integer("seed", &Sized::seed, "a seed");
+    s.real_list("range", &Sized::range, "first and last").size(2).greater_than(0);
+  });
+  return b;
+}
+Sized sized_options(const std::string& yaml) { return sized().read(make_params(sized().specs(), yaml, "sized")); }
+
+TEST(Options, AnIntegerBeyondItsTypeIsRejectedNotWrapped) {
+  EXPECT_EQ(config_error([] { sized_options("threads: 100000000000\n"); }),
+            "<test>:1:10: params.threads: threads = 100000000000 is outside the range of its integer type "
+            "(-2147483648 to 2147483647)");
+  EXPECT_EQ(config_error([] { sized_options("threads: 4294967295\n"); }),
+            "<test>:1:10: params.threads: threads = 4294967295 is outside the range of its integer type "
+            "(-2147483648 to 2147483647)");
+  EXPECT_EQ(sized_options("threads: 2147483647\n").threads, 2147483647);
+  EXPECT_EQ(config_error([] { sized_options("big: 99999999999999999999\n"); }),
+            "<test>:1:6: params.big: big = 99999999999999999999 is outside the range of its integer type "
+            "(-9223372036854775808 to 9223372036854775807)");
+  EXPECT_EQ(config_error([] { sized_options("seed: -1\n"); }),
+            "<test>:1:7: params.seed: seed = -1 is outside the range of its integer type (0 to 9223372036854775807)");
+  EXPECT_EQ(sized_options("big: -9223372036854775808\n").big, INT64_MIN);
+}
+
+TEST(Options, AListOfFixedLength) {
+  EXPECT_EQ(sized_options("range: [0.2, 3]\n").range, (std::vector<double>{0.2, 3}));
+  EXPECT_EQ(config_error([] { sized_options("range: [1, 2, 3]\n"); }),
+            "<test>:1:8: params.range: expected a list of 2 numbers, got 3");
+  EXPECT_EQ(sized().specs().find("range")->constraint(), "2 values, range > 0");
 }
 
 // ---- choices, unknown and missing keys ----------------------------------------------------------------
 
-TEST(Params, ChoiceWithSuggestion) {
-  EXPECT_EQ(config_error([] { demo("mode: fsat\n"); }),
+TEST(Options, ChoiceWithSuggestion) {
+  EXPECT_EQ(config_error([] { demo_params("mode: fsat\n"); }),
             "<test>:1:7: params.mode: 'fsat' is not one of: fast, slow, exact; did you mean 'fast'?");
 }
 
-TEST(Params, ChoiceWithoutSuggestionWhenNothingIsClose) {
-  EXPECT_EQ(config_error([] { demo("mode: quadratic\n"); }),
+TEST(Options, ChoiceWithoutSuggestionWhenNothingIsClose) {
+  EXPECT_EQ(config_error([] { demo_params("mode: quadratic\n"); }),
             "<test>:1:7: params.mode: 'quadratic' is not one of: fast, slow, exact");
 }
 
-TEST(Params, UnknownKeyWithSuggestionAndAcceptedList) {
+TEST(Options, UnknownKeyWithSuggestionAndAcceptedList) {
   EXPECT_EQ(
-      config_error([] { demo("flag: true\ncoutn: 4\n"); }),
+      config_error([] { demo_params("flag: true\ncoutn: 4\n"); }),
       "<test>:2:1: params.coutn: unknown parameter 'coutn' of demo (accepted: flag, count, ratio, scale, label, mode, "
       "file, weights); did you mean 'count'?");
 }
 
-TEST(Params, UnknownKeyOfATypeWithoutParameters) {
+TEST(Options, UnknownKeyOfATypeWithoutParameters) {
   EXPECT_EQ(config_error([] { make_params(ParamSpecs{}, "k: 1\n", "bare"); }),
             "<test>:1:1: params.k: unknown parameter 'k' of bare (it takes no parameters)");
 }
 
-TEST(Params, RequiredParameterMissing) {
-  ParamSpecs specs;
-  specs.path("input", "the mesh to read");
-  specs.integer("k", 1, "neighbours");
-  EXPECT_EQ(config_error([&] { make_params(specs, "k: 2\n", "reader"); }),
+struct Reader {
+  std::filesystem::path input;
+  int k = 1;
+  double radius = 1;
+};
+
+TEST(Options, RequiredParameterMissing) {
+  const BoundOptions<Reader> b([](OptionSpecs<Reader>& s) {
+    s.path("input", &Reader::input, "the mesh to read").required();
+    s.integer("k", &Reader::k, "neighbours");
+  });
+  EXPECT_EQ(config_error([&] { make_params(b.specs(), "k: 2\n", "reader"); }),
             "<test>:1:1: params: missing required parameter 'input' of reader (path: the mesh to read)");
 }
 
-TEST(Params, RequiredParameterMissingWithoutAParamsMap) {
-  ParamSpecs specs;
-  specs.real("radius", 1.0, "radius").required();
-  EXPECT_EQ(config_error([&] { Params(specs, nullptr, "nodes.x.params", "reader"); }),
+TEST(Options, RequiredParameterMissingWithoutAParamsMap) {
+  const BoundOptions<Reader> b(
+      [](OptionSpecs<Reader>& s) { s.real("radius", &Reader::radius, "radius").greater_than(0).required(); });
+  EXPECT_EQ(config_error([&] { Params(b.specs(), nullptr, "nodes.x.params", "reader"); }),
             "nodes.x.params: missing required parameter 'radius' of reader (float: radius)");
 }
 
 // ---- error() and the read side ------------------------------------------------------------------------
 
-TEST(Params, ErrorPointsAtAGivenParameter) {
-  const Params p = demo("flag: true\ncount: 4\n");
+TEST(Options, ErrorPointsAtAGivenParameter) {
+  const Params p = demo_params("flag: true\ncount: 4\n");
   EXPECT_EQ(std::string(p.error("count", "must be even").what()), "<test>:2:8: params.count: must be even");
 }
 
-TEST(Params, ErrorPointsAtTheParamsMapForADefault) {
-  const Params p = demo("flag: true\n");
+TEST(Options, ErrorPointsAtTheParamsMapForADefault) {
+  const Params p = demo_params("flag: true\n");
   EXPECT_EQ(std::string(p.error("count", "must be even").what()), "<test>:1:1: params: must be even");
 }
 
-TEST(Params, ReadingAnUndeclaredParameter) {
-  const Params p = demo("flag: true\n");
-  EXPECT_EQ(config_error([&] { p.get_int("nope"); }), "<test>:1:1: params: demo read undeclared parameter 'nope'");
+TEST(Options, ReadingAnUndeclaredParameter) {
+  const Params p = demo_params("flag: true\n");
+  EXPECT_EQ(twosq::test::error_text([&] { p.value("nope"); }), "demo: no parameter 'nope' is declared");
 }
 
-TEST(Params, ReadingWithTheWrongGetter) {
-  const Params p = demo("flag: true\n");
-  EXPECT_EQ(config_error([&] { p.get_real("count"); }),
-            "<test>:1:1: params: demo read parameter 'count' as float but declared it as int");
-}
+// ---- declarations -------------------------------------------------------------------------------------
 
-TEST(Params, ReadingAPathAsAString) {
-  const Params p = demo("flag: true\n");
-  EXPECT_EQ(config_error([&] { p.get_string("file"); }),
-            "<test>:1:1: params: demo read parameter 'file' as string but declared it as path");
-}
-
-// ---- specs ----------------------------------------------------------------------------------------------
-
-TEST(ParamSpecsTest, ConstraintTexts) {
-  const ParamSpecs s = demo_specs();
+TEST(Options, ConstraintTexts) {
+  const ParamSpecs& s = bound().specs();
   EXPECT_EQ(s.find("count")->constraint(), "1 <= count <= 10");
   EXPECT_EQ(s.find("ratio")->constraint(), "0 < ratio < 1");
   EXPECT_EQ(s.find("scale")->constraint(), "scale >= 0");
@@ -265,15 +375,30 @@ TEST(ParamSpecsTest, ConstraintTexts) {
   EXPECT_EQ(s.find("label")->constraint(), "");
 }
 
-TEST(ParamSpecsTest, DeclaringANameTwiceIsAnError) {
-  ParamSpecs s;
-  s.integer("k", 1, "k");
-  try {
-    s.real("k", 1.0, "again");
-    FAIL() << "no error";
-  } catch (const twosq::Error& e) {
-    EXPECT_EQ(std::string(e.what()), "parameter 'k' declared twice");
-  }
+TEST(Options, DeclaringANameTwiceIsAnError) {
+  EXPECT_EQ(twosq::test::error_text([] {
+              BoundOptions<Reader> b([](OptionSpecs<Reader>& s) {
+                s.integer("k", &Reader::k, "k");
+                s.real("k", &Reader::radius, "again");
+              });
+            }),
+            "parameter 'k' declared twice");
+}
+
+TEST(Options, ABoundTheDefaultViolatesIsAnErrorOfTheDeclaration) {
+  EXPECT_EQ(twosq::test::error_text([] {
+              BoundOptions<Reader> b([](OptionSpecs<Reader>& s) { s.integer("k", &Reader::k, "k").at_least(2); });
+            }),
+            "the default 1 of parameter 'k' violates its constraint k >= 2");
+}
+
+TEST(Options, ABuilderStaysValidWhileMoreParametersAreDeclared) {
+  const BoundOptions<demo::Options> b([](OptionSpecs<demo::Options>& s) {
+    auto count = s.integer("count", &demo::Options::count, "how many");
+    for (const char* name : {"a", "b", "c", "d", "e", "f", "g", "h"}) s.real(name, &demo::Options::ratio, "filler");
+    count.at_most(5);  // the specs have grown (and moved) since `count` was returned
+  });
+  EXPECT_EQ(b.specs().find("count")->constraint(), "count <= 5");
 }
 
 }  // namespace

@@ -1,16 +1,20 @@
-// SDK basics: data validation messages, run-directory file formats, atomic writes, geometry measures.
+// SDK basics: data validation messages, run-directory file formats, atomic writes, geometry measures, and the
+// spatial library (nearest-row search, vertex blending, the closed-loop check).
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <numbers>
+#include <random>
 
 #include "test_support.hpp"
 #include "twosq/closed_loop.hpp"
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
+#include "twosq/nearest.hpp"
 #include "twosq/testing/harness.hpp"
 #include "twosq/vertex_blend.hpp"
 
@@ -178,6 +182,46 @@ TEST(Deformation, ValidatesTimeAndFrameCount) {
   EXPECT_TRUE(frames[1].isApprox(1.5 * p));  // x + t (2x − x) at t = 1/2
 }
 
+TEST(NearestRows, ExactIsExactAndTheApproximateIndicesAgreeOnLowDimensions) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-1, 1);
+  FeatureMatrix data(500, 6), queries(300, 6);
+  for (Index i = 0; i < data.size(); ++i) data.data()[i] = u(rng);
+  for (Index i = 0; i < queries.size(); ++i) queries.data()[i] = u(rng);
+  const std::vector<int> exact = nearest_rows(data, queries, {.threads = 2});
+  const std::vector<int> tree = nearest_rows(data, queries, {.index = SearchIndex::kdtree, .checks = 512});
+  const std::vector<int> clusters = nearest_rows(data, queries, {.index = SearchIndex::hierarchical, .checks = 512});
+  int tree_agrees = 0, clusters_agree = 0;
+  for (Index q = 0; q < queries.rows(); ++q) {
+    Index best = 0;
+    (data.rowwise() - queries.row(q)).rowwise().squaredNorm().minCoeff(&best);
+    EXPECT_EQ(exact[std::size_t(q)], int(best));
+    tree_agrees += tree[std::size_t(q)] == int(best);
+    clusters_agree += clusters[std::size_t(q)] == int(best);
+  }
+  // 6-D, 512 checks of 500 points: approximate search misses at most a few.
+  EXPECT_GE(tree_agrees, 290);
+  EXPECT_GE(clusters_agree, 290);
+}
+
+TEST(NearestRows, ExactIsTheSameWithAnyThreadCount) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-1, 1);
+  FeatureMatrix data(2000, 40), queries(700, 40);
+  for (Index i = 0; i < data.size(); ++i) data.data()[i] = u(rng);
+  for (Index i = 0; i < queries.size(); ++i) queries.data()[i] = u(rng);
+  EXPECT_EQ(nearest_rows(data, queries, {.threads = 1}), nearest_rows(data, queries, {.threads = 2}));
+}
+
+TEST(NearestRows, MismatchedDimensionsAreInputErrors) {
+  EXPECT_EQ(twosq::test::error_text<InputError>(
+                [] { nearest_rows(FeatureMatrix::Zero(4, 3), FeatureMatrix::Zero(2, 5), {}); }),
+            "nearest-row search: data rows have 3 columns, queries 5");
+  EXPECT_EQ(
+      twosq::test::error_text<InputError>([] { nearest_rows(FeatureMatrix(0, 3), FeatureMatrix::Zero(2, 3), {}); }),
+      "nearest-row search: no data rows");
+}
+
 TEST(VertexBlend, SitesKeepTheirDisplacementAndMidpointsAverage) {
   Points sites(3, 3);
   sites << 0, 0, 0, 1, 0, 0, 10, 0, 0;
@@ -233,5 +277,32 @@ TEST(ClosedLoop, MapsOfTheWrongSizeOrOutOfRangeAreInputErrors) {
   EXPECT_EQ(twosq::test::error_text<InputError>([&] {
               closed_loop_check(m, m, {0, 1, 2, 7}, {0, 1, 2, 3}, {.threshold = 1});
             }),
-            "closed-loop check: the forward map sends vertex 3 to 7, outside [0, 4)");
+            "closed-loop check: the forward map sends vertex 3 to 7, outside [0, 4) (−1: no match)");
+}
+
+TEST(ClosedLoop, UnmatchedVerticesHaveNoLoopAndDoNotSurvive) {
+  const Mesh m = strip();
+  // Vertex 1 has no match; vertex 3's target (2) has none back.
+  const ClosedLoopResult r = closed_loop_check(m, m, {0, -1, 2, 2}, {0, 1, -1, 3}, {.threshold = 9});
+  EXPECT_TRUE(std::isinf(r.loop_distance[1]));
+  EXPECT_TRUE(std::isinf(r.loop_distance[2]));
+  EXPECT_TRUE(std::isinf(r.loop_distance[3]));
+  ASSERT_EQ(r.correspondences.size(), 1);
+  EXPECT_EQ(r.correspondences.source[0], 0);
+}
+
+TEST(ClosedLoop, RelativeThresholdAndTheNoSurvivorsMessage) {
+  const Mesh m = strip();  // area 1
+  const ClosedLoopParams params{.threshold = 0.5, .unit = LengthUnit::sqrt_area, .distance = LoopDistance::euclidean};
+  EXPECT_DOUBLE_EQ(params.on(m).threshold, 0.5);
+  const ClosedLoopParams diagonal{.threshold = 0.5, .unit = LengthUnit::bbox_diagonal};
+  EXPECT_DOUBLE_EQ(diagonal.on(m).threshold, 0.5 * std::sqrt(2.0));
+  const ClosedLoopResult r = closed_loop_check(m, m, {3, 3, 3, 3}, {1, 1, 1, 1}, params.on(m));
+  ASSERT_EQ(r.correspondences.size(), 1);  // only vertex 1 closes its loop
+  // identity there, then swapped in pairs back: every loop is one edge long.
+  const ClosedLoopResult none = closed_loop_check(m, m, {0, 1, 2, 3}, {1, 0, 3, 2}, params.on(m));
+  EXPECT_EQ(none.correspondences.size(), 0);
+  EXPECT_EQ(std::string(no_survivors_error("demo", params, none, " or set x: y").what()),
+            "demo: no correspondence survived the closed-loop check (δ = 0.5 × √area = 0.5; the smallest loop "
+            "distance is 1); loosen 'closed_loop_threshold' or set x: y");
 }

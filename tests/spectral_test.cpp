@@ -232,12 +232,11 @@ TEST_F(Spectral, LaplacianRejectsBadMeshesWithExactMessages) {
 }
 
 TEST_F(Spectral, MassTypeStrings) {
-  EXPECT_EQ(mass_type_from_string("lumped"), MassType::lumped);
-  EXPECT_EQ(mass_type_from_string("consistent"), MassType::consistent);
-  EXPECT_EQ(to_string(MassType::lumped), "lumped");
-  EXPECT_EQ(to_string(MassType::consistent), "consistent");
-  EXPECT_EQ(error_text<InputError>([] { mass_type_from_string("diagonal"); }),
-            "mass type 'diagonal' is not one of: lumped, consistent");
+  EXPECT_EQ(twosq::enum_from_string<MassType>("lumped"), MassType::lumped);
+  EXPECT_EQ(twosq::enum_from_string<MassType>("consistent"), MassType::consistent);
+  EXPECT_EQ(twosq::to_string(MassType::lumped), "lumped");
+  EXPECT_EQ(twosq::to_string(MassType::consistent), "consistent");
+  EXPECT_EQ(twosq::enum_from_string<MassType>("diagonal"), std::nullopt);
 }
 
 // ---- the eigenbasis: known answers ------------------------------------------------------------------------
@@ -249,7 +248,7 @@ TEST_F(Spectral, MassTypeStrings) {
 TEST_F(Spectral, UnitSphereEigenvaluesAreLTimesLPlusOneWithMultiplicity) {
   const Mesh sphere = icosphere(4);
   for (MassType mass : {MassType::lumped, MassType::consistent}) {
-    SCOPED_TRACE(to_string(mass));
+    SCOPED_TRACE(twosq::to_string(mass));
     BasisOptions o = options(25);  // bands l = 0..4: 1 + 3 + 5 + 7 + 9
     o.laplacian.mass = mass;
     const auto b = basis(sphere, o);

@@ -30,7 +30,7 @@ nodes:
     inputs: {source: source, target: target, source_features: features0, target_features: features1}
     params:
       metric: cosine
-      closed_loop_threshold: 0.02    # × bounding-box diagonal
+      closed_loop_threshold: 0.02    # × √area of the source (closed_loop_unit), loop measured along edges
   deform:
     stage: deformer
     plugin: ceres_arap

@@ -5,28 +5,9 @@
 #include <thread>
 
 #include "twosq/error.hpp"
+#include "twosq/options.hpp"
 
 namespace twosq::core {
-
-const std::vector<Port>& ports(StageKind kind) {
-  static const std::map<StageKind, std::vector<Port>> table = {
-      {StageKind::generator, {}},
-      {StageKind::descriptor, {{"mesh", StageKind::generator, true, "the mesh to describe"}}},
-      {StageKind::matcher,
-       {{"source", StageKind::generator, true, "source mesh"},
-        {"target", StageKind::generator, true, "target mesh"},
-        {"source_features", StageKind::descriptor, false, "features of the source mesh"},
-        {"target_features", StageKind::descriptor, false, "features of the target mesh"}}},
-      {StageKind::deformer,
-       {{"source", StageKind::generator, true, "source mesh S0"},
-        {"target", StageKind::generator, true, "target mesh S1"},
-        {"correspondences", StageKind::matcher, true, "matches from source to target"}}},
-      {StageKind::exporter,
-       {{"deformation", StageKind::deformer, true, "the deformation to export"},
-        {"mesh", StageKind::generator, false, "mesh to move (default: the deformer's source)"}}},
-  };
-  return table.at(kind);
-}
 
 const Node& Graph::node(std::string_view id) const {
   for (const auto& n : nodes)
@@ -80,11 +61,12 @@ bool valid_id(const std::string& id) {
                      [](char c) { return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_'; });
 }
 
-ParamSpecs run_specs() {
-  ParamSpecs specs;
-  specs.integer("seed", 0, "seed for every random choice of every stage").at_least(0);
-  specs.integer("threads", 0, "worker threads per stage (0: all cores)").at_least(0);
-  return specs;
+const BoundOptions<RunSettings>& run_options() {
+  static const BoundOptions<RunSettings> bound([](OptionSpecs<RunSettings>& s) {
+    s.integer("seed", &RunSettings::seed, "seed for every random choice of every stage").at_least(0);
+    s.integer("threads", &RunSettings::threads, "worker threads per stage (0: all cores)").at_least(0);
+  });
+  return bound;
 }
 
 // Raw node declarations before plugins are involved.
@@ -101,9 +83,7 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
   graph.config = config;
   check_keys(config, {"nodes", "run"}, "top-level key", "");
 
-  const Params run(run_specs(), config.find("run"), "run", "run settings");
-  graph.settings.seed = static_cast<std::uint64_t>(run.get_int("seed"));
-  graph.settings.threads = static_cast<int>(run.get_int("threads"));
+  graph.settings = run_options().read(Params(run_options().specs(), config.find("run"), "run", "run settings"));
   if (graph.settings.threads == 0) graph.settings.threads = std::max(1u, std::thread::hardware_concurrency());
 
   const ConfigNode* nodes = config.find("nodes");
@@ -145,7 +125,8 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
     decls.push_back(std::move(d));
   }
 
-  // 2. Cycles, and the execution order (Kahn's algorithm, ties in declaration order).
+  // 2. Cycles (depth-first search, reporting the first cycle found as a chain of ids), then the execution
+  // order: repeatedly the first node in declaration order whose inputs are all placed.
   std::map<std::string, std::size_t> index;
   for (std::size_t i = 0; i < decls.size(); ++i) index[decls[i].id] = i;
   {
@@ -194,7 +175,7 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
   std::vector<StageKind> kinds(decls.size());
   for (std::size_t i = 0; i < decls.size(); ++i) {
     const ConfigNode& stage = require_scalar(*decls[i].node, "stage", "a stage kind: " + join(kind_names));
-    auto kind = stage_kind_from_string(stage.scalar);
+    auto kind = enum_from_string<StageKind>(stage.scalar);
     if (!kind)
       throw ConfigError(stage.mark, stage.path,
                         "unknown stage '" + stage.scalar + "' (accepted: " + join(kind_names) + ")" +
@@ -222,14 +203,14 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
     }
     if (node.type->type.kind != node.kind)
       throw ConfigError(plugin.mark, plugin.path,
-                        "plugin '" + plugin.scalar + "' is " + a(to_string(node.type->type.kind)) + ", not " +
-                            a(kind_text) + " (" + kind_text +
+                        "plugin '" + plugin.scalar + "' is " + a(to_string(node.type->type.kind)) + ", not " + a(kind_text) +
+                            " (" + kind_text +
                             " plugins: " + (available.empty() ? std::string("none") : join(available)) + ")");
     node.plugin = plugin.scalar;
 
-    const std::vector<Port>& accepted = ports(node.kind);
+    const std::vector<Port>& accepted = input_ports(node.kind);
     std::vector<std::string> port_names;
-    for (const auto& p : accepted) port_names.push_back(p.name);
+    for (const auto& p : accepted) port_names.emplace_back(p.name);
     for (const auto& [port, ref] : d.inputs) {
       auto p = std::find_if(accepted.begin(), accepted.end(), [&](const Port& x) { return x.name == port; });
       if (p == accepted.end())
@@ -250,17 +231,21 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
     if (!node.stage || node.stage->kind() != node.kind)
       throw PluginError("plugin type '" + node.plugin + "' from " + node.type->library.string() +
                         " created no stage or one of the wrong kind");
+    node.params.emplace(node.stage->parameters(), cfg.find("params"), join_path(cfg.path, "params"), node.plugin);
+    node.stage->configure(*node.params);
+    // Inputs the configured stage needs (a matcher's features: as its options say).
     auto needs = [&](const Port& p) {
       if (p.required) return true;
       auto* matcher = dynamic_cast<const Matcher*>(node.stage.get());
-      return matcher && matcher->needs_features() && (p.name == "source_features" || p.name == "target_features");
+      return matcher && matcher->needs_features() &&
+             (p.name == port::source_features || p.name == port::target_features);
     };
     for (const auto& p : accepted)
-      if (needs(p) && !node.inputs.count(p.name)) {
+      if (needs(p) && !node.inputs.count(std::string(p.name))) {
         const ConfigNode* inputs = cfg.find("inputs");
-        throw ConfigError(
-            inputs ? missing_key_mark(*inputs) : missing_key_mark(cfg), join_path(cfg.path, "inputs"),
-            "missing input '" + p.name + "' (" + a(to_string(p.from)) + " node: " + p.doc + ") of " + node.plugin);
+        throw ConfigError(inputs ? missing_key_mark(*inputs) : missing_key_mark(cfg), join_path(cfg.path, "inputs"),
+                          "missing input '" + std::string(p.name) + "' (" + a(to_string(p.from)) +
+                              " node: " + std::string(p.doc) + ") of " + node.plugin);
       }
     // A matcher's features must describe the meshes it matches.
     for (const char* side : {"source", "target"}) {
@@ -276,8 +261,6 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
       }
     }
 
-    node.params.emplace(node.stage->parameters(), cfg.find("params"), join_path(cfg.path, "params"), node.plugin);
-    node.stage->configure(*node.params);
     graph.nodes.push_back(std::move(node));
   }
   return graph;

@@ -84,11 +84,10 @@ void load_plugin(const fs::path& library, Registry& registry) {
   } catch (const std::exception& e) {
     throw PluginError(library.string() + ": cannot load plugin: " + e.what());
   }
-  if (!lib.has("twosq_plugin"))
-    throw PluginError(
-        library.string() +
-        ": not a twosquared plugin: it exports no entry point 'twosq_plugin' (define one with TWOSQ_PLUGIN)");
-  const PluginInfo& info = lib.get_alias<const PluginInfo>("twosq_plugin");
+  if (!lib.has(TWOSQ_PLUGIN_SYMBOL))
+    throw PluginError(library.string() + ": not a twosquared plugin: it exports no entry point '" TWOSQ_PLUGIN_SYMBOL
+                                         "' (define one with TWOSQ_PLUGIN)");
+  const PluginInfo& info = lib.get<const PluginInfo>(TWOSQ_PLUGIN_SYMBOL);
   // abi_version first: nothing else of a foreign layout may be read.
   if (info.abi_version != TWOSQ_ABI_VERSION)
     throw PluginError(library.string() + ": plugin ABI version " + std::to_string(info.abi_version) +

@@ -8,7 +8,7 @@ set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 add_compile_options(-Wall -Wextra)
 
-find_package(twosquared 0.1 REQUIRED)
+find_package(twosquared 1.0 REQUIRED COMPONENTS testing)  # testing: the harness and conformance suite
 
 # One library, two stage types: a generator and a descriptor.
 twosq_add_plugin(hello_plugin SOURCES hello_plugin.cpp)

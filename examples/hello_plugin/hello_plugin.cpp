@@ -1,5 +1,6 @@
-// hello_plugin: what a third-party twosquared plugin looks like. It includes only SDK headers, declares
-// its parameters, and registers two stage types from one library.
+// hello_plugin: what a third-party twosquared plugin looks like. It includes only SDK headers, declares each
+// parameter once (an options struct holds the defaults, declare() the names, ranges and docs), and registers
+// two stage types from one library.
 #include <Eigen/Geometry>
 #include <cmath>
 #include <map>
@@ -8,20 +9,19 @@
 
 namespace hello {
 
-/// `hello_icosphere`: a subdivided icosahedron projected onto a sphere (10·4^s + 2 vertices).
-class Icosphere final : public twosq::Generator {
- public:
-  twosq::ParamSpecs parameters() const override {
-    twosq::ParamSpecs s;
-    s.integer("subdivisions", 2, "loop subdivisions of the icosahedron").at_least(0).at_most(7);
-    s.real("radius", 1.0, "sphere radius").greater_than(0);
-    return s;
-  }
+struct IcosphereOptions {
+  int subdivisions = 2;
+  double radius = 1.0;
+};
 
+/// `hello_icosphere`: a subdivided icosahedron projected onto a sphere (10·4^s + 2 vertices).
+class Icosphere final : public twosq::WithOptions<twosq::Generator, IcosphereOptions> {
  private:
-  void do_configure(const twosq::Params& p) override {
-    subdivisions_ = int(p.get_int("subdivisions"));
-    radius_ = p.get_real("radius");
+  void declare(twosq::OptionSpecs<IcosphereOptions>& s) const override {
+    s.integer("subdivisions", &IcosphereOptions::subdivisions, "loop subdivisions of the icosahedron")
+        .at_least(0)
+        .at_most(7);
+    s.real("radius", &IcosphereOptions::radius, "sphere radius").greater_than(0);
   }
 
   twosq::Mesh do_generate(twosq::Context& context) override {
@@ -33,7 +33,7 @@ class Icosphere final : public twosq::Generator {
                                       {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
                                       {4, 9, 5},  {2, 4, 11}, {6, 2, 10},  {8, 6, 7},  {9, 8, 1}};
     for (auto& x : v) x.normalize();
-    for (int s = 0; s < subdivisions_; ++s) {
+    for (int s = 0; s < options().subdivisions; ++s) {
       std::map<std::pair<int, int>, int> midpoint;
       auto mid = [&](int a, int b) {
         const auto key = std::minmax(a, b);
@@ -53,7 +53,7 @@ class Icosphere final : public twosq::Generator {
     m.normals.resize(twosq::Index(v.size()), 3);
     for (std::size_t i = 0; i < v.size(); ++i) {
       m.normals.row(twosq::Index(i)) = v[i].transpose();
-      m.vertices.row(twosq::Index(i)) = radius_ * v[i].transpose();
+      m.vertices.row(twosq::Index(i)) = options().radius * v[i].transpose();
     }
     m.triangles.resize(twosq::Index(f.size()), 3);
     for (std::size_t i = 0; i < f.size(); ++i) m.triangles.row(twosq::Index(i)) = f[i].transpose();
@@ -61,41 +61,34 @@ class Icosphere final : public twosq::Generator {
     context.log("icosphere with " + std::to_string(v.size()) + " vertices");
     return m;
   }
+};
 
-  int subdivisions_ = 2;
-  double radius_ = 1.0;
+TWOSQ_ENUM(Axis, x, y, z);  // the YAML choices are the enumerators' names
+
+struct HeightOptions {
+  Axis axis = Axis::z;
+  bool normalise = false;
 };
 
 /// `hello_height`: one feature per vertex, its coordinate along an axis (optionally rescaled to [0,1]).
-class Height final : public twosq::Descriptor {
- public:
-  twosq::ParamSpecs parameters() const override {
-    twosq::ParamSpecs s;
-    s.choice("axis", "z", {"x", "y", "z"}, "the axis to measure along");
-    s.boolean("normalise", false, "rescale to [0,1] over the mesh");
-    return s;
-  }
-
+class Height final : public twosq::WithOptions<twosq::Descriptor, HeightOptions> {
  private:
-  void do_configure(const twosq::Params& p) override {
-    axis_ = int(p.get_string("axis")[0] - 'x');
-    normalise_ = p.get_bool("normalise");
+  void declare(twosq::OptionSpecs<HeightOptions>& s) const override {
+    s.choice("axis", &HeightOptions::axis, "the axis to measure along");
+    s.boolean("normalise", &HeightOptions::normalise, "rescale to [0,1] over the mesh");
   }
 
   twosq::Features do_describe(const twosq::Mesh& mesh, twosq::Context&) override {
     twosq::Features f;
     f.descriptor = "hello_height";
-    f.values = mesh.vertices.col(axis_).cast<float>();
-    if (normalise_) {
+    f.values = mesh.vertices.col(int(options().axis)).cast<float>();
+    if (options().normalise) {
       const float lo = f.values.minCoeff(), hi = f.values.maxCoeff();
       if (!(hi > lo)) throw twosq::InputError("hello_height: the mesh is flat along the axis, cannot normalise");
       f.values = (f.values.array() - lo) / (hi - lo);
     }
     return f;
   }
-
-  int axis_ = 2;
-  bool normalise_ = false;
 };
 
 }  // namespace hello

@@ -4,12 +4,12 @@ find_library(CHOLMOD_LIB cholmod REQUIRED)  # Eigen::CholmodSimplicialLDLT (Suit
 find_path(CHOLMOD_INC cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
 find_package(OpenMP REQUIRED)     # the local step
 twosq_add_plugin(ceres_arap SOURCES ceres_arap.cpp arap_system.cpp ceres_refinement.cpp
-                 LINK Ceres::ceres ${CHOLMOD_LIB} twosq_spatial OpenMP::OpenMP_CXX)
+                 LINK Ceres::ceres ${CHOLMOD_LIB} twosquared::spatial OpenMP::OpenMP_CXX)
 target_include_directories(ceres_arap PRIVATE ${CHOLMOD_INC})
 
 if(TWOSQ_BUILD_TESTS)
   add_executable(ceres_arap_test tests/ceres_arap_test.cpp)
-  target_link_libraries(ceres_arap_test PRIVATE twosq_testing GTest::gtest_main)
+  target_link_libraries(ceres_arap_test PRIVATE twosquared::testing GTest::gtest_main)
   add_dependencies(ceres_arap_test ceres_arap)
   include(GoogleTest)
   gtest_discover_tests(ceres_arap_test DISCOVERY_TIMEOUT 60)

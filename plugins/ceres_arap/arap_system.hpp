@@ -30,11 +30,12 @@
 #include <string>
 #include <vector>
 
+#include "twosq/enum.hpp"
 #include "twosq/types.hpp"
 
 namespace twosq::plugins::arap {
 
-enum class Weighting { cotangent, uniform };
+TWOSQ_ENUM(Weighting, cotangent, uniform);
 
 /// How a target moves from its source vertex p_{s_k} (t = 0) to its matched target vertex q_{t_k} (t = 1).
 /// linear: y_k(t) = (1 − t) p + t q. rigid: the best rigid motion of all targets (weighted Procrustes: rotation Q
@@ -42,7 +43,7 @@ enum class Weighting { cotangent, uniform };
 /// (slerp of Q, straight line of the centroid), the remainder linearly:
 ///   y_k(t) = Q(t) ((1 − t)(p − a) + t (p' − a)) + a + t (b − a),   p' = Qᵀ (q − b) + a,
 /// so a rigidly moved target moves rigidly at every t (a straight-line blend of a turn shrinks the shape).
-enum class TargetPath { linear, rigid };
+TWOSQ_ENUM(TargetPath, linear, rigid);
 
 using Rotations = std::vector<Eigen::Matrix3d>;
 

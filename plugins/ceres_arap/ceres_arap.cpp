@@ -16,7 +16,6 @@
 #include <cmath>
 #include <map>
 #include <mutex>
-#include <sstream>
 
 #include "arap_system.hpp"
 #include "ceres_refinement.hpp"
@@ -137,108 +136,143 @@ class ArapDeformation final : public Deformation {
 
 }  // namespace
 
-class CeresArap final : public Deformer {
- public:
-  ParamSpecs parameters() const override {
-    ParamSpecs s;
-    s.integer("iterations", 10, "local/global iterations per frame (at most: see tolerance)")
+TWOSQ_ENUM(Refinement, none, ceres);
+TWOSQ_ENUM(Acceleration, anderson, none);
+
+struct CeresArapOptions {
+  int iterations = 10;
+  double constraint_weight = 1;
+  arap::Weighting weights = arap::Weighting::cotangent;
+  arap::TargetPath target_path = arap::TargetPath::linear;
+  Refinement refine = Refinement::none;
+  arap::RobustLoss robust_loss = arap::RobustLoss::cauchy;
+  double robust_scale = 1;
+  int ceres_iterations = 50;
+  arap::CeresLinearSolver ceres_linear_solver = arap::CeresLinearSolver::iterative_schur;
+  Acceleration acceleration = Acceleration::anderson;
+  double tolerance = 1e-6;
+  int neighbours = 4;
+  int frames = 10;
+};
+
+/// What deform() reports about the solve of its `frames` sequence.
+struct ArapSummary {
+  double factorisation_seconds = 0, factor_nonzeros = 0, lambda = 0, matched_vertices = 0, unpinned_vertices = 0;
+  double solve_seconds = 0, iterations = 0, mean_iterations_per_frame = 0;
+  double final_energy = 0, final_arap_energy = 0, final_constraint_energy = 0, final_relative_arap_energy = 0;
+  template <class F>
+  void visit(F&& f) const {
+    f("factorisation_seconds", factorisation_seconds), f("factor_nonzeros", factor_nonzeros), f("lambda", lambda);
+    f("matched_vertices", matched_vertices), f("unpinned_vertices", unpinned_vertices);
+    f("solve_seconds", solve_seconds), f("iterations", iterations);
+    f("mean_iterations_per_frame", mean_iterations_per_frame);
+    f("final_energy", final_energy), f("final_arap_energy", final_arap_energy);
+    f("final_constraint_energy", final_constraint_energy);
+    f("final_relative_arap_energy", final_relative_arap_energy);
+  }
+};
+
+class CeresArap final : public WithOptions<Deformer, CeresArapOptions> {
+ private:
+  using O = CeresArapOptions;
+  void declare(OptionSpecs<O>& s) const override {
+    s.integer("iterations", &O::iterations, "local/global iterations per frame (at most: see tolerance)")
         .at_least(1)
         .at_most(10000);
-    s.real("constraint_weight", 1,
+    s.real("constraint_weight", &O::constraint_weight,
            "λ relative to the Laplacian scale: λ = constraint_weight · mean(2 L_ii), so 1 makes a confidence-1 "
            "target as stiff as all ARAP springs of an average vertex together (>= 100: nearly hard handles; "
            "<= 1 for refine: ceres to reject outliers)")
         .greater_than(0)
         .at_most(1e9);
-    s.choice("weights", "cotangent", {"cotangent", "uniform"},
+    s.choice("weights", &O::weights,
              "ARAP edge weights: ½(cot α + cot β) with each cot clamped to [0, cot 1°] and the edge to >= 1e-3, or 1");
-    s.choice("target_path", "linear", {"linear", "rigid"},
+    s.choice("target_path", &O::target_path,
              "how a target moves in time: straight line (1-t) p + t q, or the best rigid motion of all targets "
              "interpolated rigidly (slerp) plus a straight line of the rest (a turned target stays unshrunk)");
-    s.choice("refine", "none", {"none", "ceres"},
+    s.choice("refine", &O::refine,
              "after each frame's local/global solve: nothing, or a Ceres (Levenberg-Marquardt) refinement with "
              "robust_loss on the targets (for correspondences with gross outliers)");
-    s.choice("robust_loss", "cauchy", {"none", "huber", "cauchy"},
-             "loss on the target residuals in the Ceres refinement (refine: ceres)");
-    s.real("robust_scale", 1.0, "threshold of robust_loss on a target's distance, in mean edge lengths of S0")
+    s.choice("robust_loss", &O::robust_loss, "loss on the target residuals in the Ceres refinement (refine: ceres)");
+    s.real("robust_scale", &O::robust_scale,
+           "threshold of robust_loss on a target's distance, in mean edge lengths of S0")
         .greater_than(0)
         .at_most(1e6);
-    s.integer("ceres_iterations", 50, "Levenberg-Marquardt iterations per frame of the Ceres refinement (at most)")
+    s.integer("ceres_iterations", &O::ceres_iterations,
+              "Levenberg-Marquardt iterations per frame of the Ceres refinement (at most)")
         .at_least(1)
         .at_most(10000);
-    s.choice("ceres_linear_solver", "iterative_schur", {"sparse_normal_cholesky", "sparse_schur", "iterative_schur"},
+    s.choice("ceres_linear_solver", &O::ceres_linear_solver,
              "Ceres linear solver (Schur variants eliminate the rotations first; iterative_schur was 10-15x faster "
              "than the direct ones at the same result)");
-    s.choice("acceleration", "anderson", {"anderson", "none"},
+    s.choice("acceleration", &O::acceleration,
              "Anderson acceleration of the local/global iterations (depth 5, kept only when it lowers the energy; "
              "Peng et al. 2018), or none (plain Sorkine & Alexa)");
-    s.real("tolerance", 1e-6,
+    s.real("tolerance", &O::tolerance,
            "stop a frame early when the energy decreases by less than this fraction in one iteration (0: never)")
         .at_least(0)
         .less_than(1);
-    s.integer("neighbours", 4, "source vertices whose displacements move a point that is not a source vertex")
+    s.integer("neighbours", &O::neighbours,
+              "source vertices whose displacements move a point that is not a source vertex")
         .at_least(1)
         .at_most(64);
-    s.integer("frames", 10,
+    s.integer("frames", &O::frames,
               "frames solved by deform() (metrics) and interpolated in time by positions(t); trajectory() solves "
               "and caches any other count on demand")
         .at_least(2)
         .at_most(100000);
-    return s;
   }
 
- private:
-  void do_configure(const Params& params) override {
-    settings_.solve.iterations = int(params.get_int("iterations"));
-    settings_.solve.tolerance = params.get_real("tolerance");
-    settings_.solve.anderson_depth = params.get_string("acceleration") == "anderson" ? anderson_depth : 0;
-    constraint_weight_ = params.get_real("constraint_weight");
-    weighting_ = params.get_string("weights") == "uniform" ? arap::Weighting::uniform : arap::Weighting::cotangent;
-    path_ = params.get_string("target_path") == "rigid" ? arap::TargetPath::rigid : arap::TargetPath::linear;
-    settings_.refine = params.get_string("refine") == "ceres";
+  void check_options(O& o, const Params& params) const override {
     for (const char* name : {"robust_loss", "robust_scale", "ceres_iterations", "ceres_linear_solver"})
-      if (!settings_.refine && params.is_set(name))
+      if (o.refine != Refinement::ceres && params.is_set(name))
         throw params.error(name, std::string(name) + " has no effect unless refine: ceres");
-    const std::string& loss = params.get_string("robust_loss");
-    settings_.refinement.loss = loss == "huber"    ? arap::RobustLoss::huber
-                                : loss == "cauchy" ? arap::RobustLoss::cauchy
-                                                   : arap::RobustLoss::none;
-    robust_scale_ = params.get_real("robust_scale");
-    settings_.refinement.max_iterations = int(params.get_int("ceres_iterations"));
-    settings_.refinement.function_tolerance = std::max(settings_.solve.tolerance, 1e-12);
-    const std::string& solver = params.get_string("ceres_linear_solver");
-    settings_.refinement.linear_solver = solver == "sparse_normal_cholesky"
-                                             ? arap::CeresLinearSolver::sparse_normal_cholesky
-                                         : solver == "sparse_schur" ? arap::CeresLinearSolver::sparse_schur
-                                                                    : arap::CeresLinearSolver::iterative_schur;
-    settings_.neighbours = int(params.get_int("neighbours"));
-    settings_.frames = int(params.get_int("frames"));
+  }
+
+  Settings settings(const Mesh& source, int threads) const {
+    const O& o = options();
+    Settings s;
+    s.solve.iterations = o.iterations;
+    s.solve.tolerance = o.tolerance;
+    s.solve.anderson_depth = o.acceleration == Acceleration::anderson ? anderson_depth : 0;
+    s.solve.threads = threads;
+    s.refine = o.refine == Refinement::ceres;
+    s.refinement.loss = o.robust_loss;
+    s.refinement.max_iterations = o.ceres_iterations;
+    s.refinement.function_tolerance = std::max(o.tolerance, 1e-12);
+    s.refinement.linear_solver = o.ceres_linear_solver;
+    s.refinement.threads = threads;
+    s.refinement.scale = o.robust_scale * mean_edge_length(source);
+    s.neighbours = o.neighbours;
+    s.frames = o.frames;
+    return s;
   }
 
   std::shared_ptr<const Deformation> do_deform(const Mesh& source, const Mesh& target, const Correspondences& c,
                                                Context& context) override {
-    auto system = std::make_shared<const ArapSystem>(source, target.vertices, c, weighting_, constraint_weight_, path_);
-    Settings settings = settings_;
-    settings.solve.threads = std::max(1, context.threads());
-    settings.refinement.threads = settings.solve.threads;
-    settings.refinement.scale = robust_scale_ * mean_edge_length(source);
+    const O& o = options();
+    auto system =
+        std::make_shared<const ArapSystem>(source, target.vertices, c, o.weights, o.constraint_weight, o.target_path);
+    const Settings settings = this->settings(source, std::max(1, context.threads()));
     auto deformation = std::make_shared<ArapDeformation>(system, settings);
 
     // Solve the `frames` sequence now: positions(t) interpolates it, and it gives the metrics.
     const auto trajectory = deformation->solved(settings.frames);
     const FrameResult& last = trajectory->results.back();
-    context.metric("factorisation_seconds", system->factorisation_seconds());
-    context.metric("factor_nonzeros", double(system->factor_nonzeros()));
-    context.metric("lambda", system->lambda());
-    context.metric("matched_vertices", double(system->matched_vertices()));
-    context.metric("unpinned_vertices", double(system->unpinned_vertices()));
-    context.metric("solve_seconds", trajectory->seconds);
-    context.metric("iterations", double(trajectory->iterations));
-    context.metric("mean_iterations_per_frame", double(trajectory->iterations) / double(settings.frames - 1));
-    context.metric("final_energy", last.energy);
-    context.metric("final_arap_energy", last.arap_energy);
-    context.metric("final_constraint_energy", last.constraint_energy);
-    context.metric("final_relative_arap_energy", last.arap_energy / std::max(system->energy_scale(), 1e-300));
+    ArapSummary summary;
+    summary.factorisation_seconds = system->factorisation_seconds();
+    summary.factor_nonzeros = double(system->factor_nonzeros());
+    summary.lambda = system->lambda();
+    summary.matched_vertices = double(system->matched_vertices());
+    summary.unpinned_vertices = double(system->unpinned_vertices());
+    summary.solve_seconds = trajectory->seconds;
+    summary.iterations = double(trajectory->iterations);
+    summary.mean_iterations_per_frame = double(trajectory->iterations) / double(settings.frames - 1);
+    summary.final_energy = last.energy;
+    summary.final_arap_energy = last.arap_energy;
+    summary.final_constraint_energy = last.constraint_energy;
+    summary.final_relative_arap_energy = last.arap_energy / std::max(system->energy_scale(), 1e-300);
+    context.report(summary);
     if (settings.refine) {
       double seconds = 0, iterations = 0;
       for (const auto& r : trajectory->refinements) seconds += r.seconds, iterations += r.iterations;
@@ -256,17 +290,11 @@ class CeresArap final : public Deformer {
                 " local/global iterations), final energy " + format_number(last.energy, 4));
     return deformation;
   }
-
-  arap::Weighting weighting_ = arap::Weighting::cotangent;
-  arap::TargetPath path_ = arap::TargetPath::linear;
-  double constraint_weight_ = 1;
-  double robust_scale_ = 1;
-  Settings settings_;
 };
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("ceres_arap", "0.1.0", [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("ceres_arap", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
   r.add<twosq::plugins::CeresArap>(
       "ceres_arap",
       "as-rigid-as-possible deformation towards soft, confidence-weighted targets (local/global, prefactored; "

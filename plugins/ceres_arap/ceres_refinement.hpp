@@ -14,8 +14,8 @@
 
 namespace twosq::plugins::arap {
 
-enum class RobustLoss { none, huber, cauchy };
-enum class CeresLinearSolver { sparse_normal_cholesky, sparse_schur, iterative_schur };
+TWOSQ_ENUM(RobustLoss, none, huber, cauchy);
+TWOSQ_ENUM(CeresLinearSolver, sparse_normal_cholesky, sparse_schur, iterative_schur);
 
 struct RefineOptions {
   RobustLoss loss = RobustLoss::cauchy;

@@ -1,14 +1,9 @@
 #include "fmap_solvers.hpp"
 
-#include <omp.h>
-
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdlib>
-#include <flann/flann.hpp>
-#include <limits>
 
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
@@ -53,45 +48,6 @@ MatrixXf concat(std::initializer_list<std::pair<const MatrixXd*, double>> blocks
 }
 
 }  // namespace
-
-Map nearest_rows(const MatrixXf& data, const MatrixXf& queries, const Search& search) {
-  if (data.rows() == 0) throw InputError("nearest_rows: no data rows");
-  Map out(std::size_t(queries.rows()));
-  if (search.kind == Search::Kind::kdtree) {
-    flann::Matrix<float> d(const_cast<float*>(data.data()), std::size_t(data.rows()), std::size_t(data.cols()));
-    std::srand(search.seed);  // FLANN's randomised trees draw from rand()
-    flann::Index<flann::L2<float>> index(d, flann::KDTreeIndexParams(search.trees));
-    index.buildIndex();
-    flann::Matrix<float> q(const_cast<float*>(queries.data()), std::size_t(queries.rows()),
-                           std::size_t(queries.cols()));
-    std::vector<float> d2(out.size());
-    flann::Matrix<int> ids_m(out.data(), out.size(), 1);
-    flann::Matrix<float> d2_m(d2.data(), d2.size(), 1);
-    flann::SearchParams params(search.checks);
-    params.cores = std::max(1, search.threads);
-    index.knnSearch(q, ids_m, d2_m, 1, params);
-    return out;
-  }
-  // Exact: ‖q − d‖² = ‖q‖² + ‖d‖² − 2 q·d, the cross terms by blocks of a float GEMM.
-  const Eigen::VectorXf norms = data.rowwise().squaredNorm();
-  constexpr Index block = 256;
-  const Index blocks = (queries.rows() + block - 1) / block;
-#pragma omp parallel for schedule(dynamic) num_threads(std::max(1, search.threads))
-  for (Index b = 0; b < blocks; ++b) {
-    const Index begin = b * block, rows = std::min(block, queries.rows() - begin);
-    Eigen::MatrixXf g = (queries.middleRows(begin, rows) * data.transpose());
-    for (Index r = 0; r < rows; ++r) {
-      Index best = 0;
-      float best_d = std::numeric_limits<float>::infinity();
-      for (Index j = 0; j < data.rows(); ++j) {
-        const float dj = norms[j] - 2 * g(r, j);
-        if (dj < best_d) best_d = dj, best = j;
-      }
-      out[std::size_t(begin + r)] = int(best);
-    }
-  }
-  return out;
-}
 
 Map local_descent(const MatrixXf& data, const MatrixXf& queries, const Map& start,
                   const std::vector<std::vector<int>>& data_neighbours, int threads) {
@@ -145,7 +101,7 @@ Map most_similar(const FeatureMatrix& a, const FeatureMatrix& b, bool cosine, in
       }
     return m;
   };
-  return nearest_rows(prepared(b), prepared(a), Search{.kind = Search::Kind::exact, .threads = threads});
+  return nearest_rows(prepared(b), prepared(a), NearestSearch{.index = SearchIndex::exact, .threads = threads});
 }
 
 MatrixXd descriptor_functional_map(const Shape& s1, const Shape& s2, const MatrixXd& f1, const MatrixXd& f2, int k,
@@ -235,7 +191,7 @@ MatrixXd descriptor_functional_map(const Shape& s1, const Shape& s2, const Matri
 Map point_map_21(const Shape& s1, const Shape& s2, const MatrixXd& c12, const Search& search) {
   const Index k1 = c12.cols(), k2 = c12.rows();
   const MatrixXd data = s1.phi(int(k1)) * c12.transpose();
-  return nearest_rows(to_float(data), to_float(s2.phi(int(k2))), search);
+  return nearest_rows(to_float(data), to_float(s2.phi(int(k2))), search.nearest);
 }
 
 MatrixXd functional_map_12(const Shape& s1, const Shape& s2, const Map& p21, int k) {
@@ -345,9 +301,10 @@ class HarmonicEmbedding {
 // by descent), descent from the previous map afterwards when search.local.
 Map point_step(const MatrixXf& data, const MatrixXf& queries, const Map& previous,
                const std::vector<std::vector<int>>& neighbours, int inner_iteration, const Search& search) {
-  if (search.local && inner_iteration > 0) return local_descent(data, queries, previous, neighbours, search.threads);
-  Map p = nearest_rows(data, queries, search);
-  if (search.kind == Search::Kind::kdtree) p = local_descent(data, queries, p, neighbours, search.threads);
+  const int threads = search.nearest.threads;
+  if (search.local && inner_iteration > 0) return local_descent(data, queries, previous, neighbours, threads);
+  Map p = nearest_rows(data, queries, search.nearest);
+  if (search.nearest.index != SearchIndex::exact) p = local_descent(data, queries, p, neighbours, threads);
   return p;
 }
 

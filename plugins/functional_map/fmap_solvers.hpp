@@ -9,6 +9,7 @@
 #include <memory>
 #include <vector>
 
+#include "twosq/nearest.hpp"
 #include "twosq/spectral.hpp"
 #include "twosq/types.hpp"
 
@@ -32,18 +33,13 @@ struct Shape {
 /// The shape of `mesh` with its (unit-area, lumped-mass) basis of `k` eigenpairs, from the spectral cache.
 Shape make_shape(const Mesh& mesh, int k, int max_iterations = 1000);
 
-/// Nearest-row search used by every point-map step: for each row of `queries`, the nearest row of `data`.
+/// The nearest-row search of every point-map step (twosq::nearest_rows), and whether refinements search
+/// locally: after the first iteration at a spectral size, by descent from the previous match (local_descent)
+/// instead of globally.
 struct Search {
-  enum class Kind { exact, kdtree } kind = Kind::exact;
-  int trees = 1;
-  int checks = 16;
-  int threads = 1;
-  unsigned seed = 0;
-  /// Refinements: after the first iteration at a spectral size, search by descent from the previous match
-  /// (local_descent) instead of globally.
+  NearestSearch nearest;
   bool local = false;
 };
-Map nearest_rows(const MatrixXf& data, const MatrixXf& queries, const Search& search);
 /// Descent over the data mesh's edges: from start[q], move to the neighbour nearest to query q while that
 /// brings it closer (a local minimum of the distance to q over the data vertices; exact whenever the
 /// distance has one basin around the start, e.g. when a map moves little between iterations).

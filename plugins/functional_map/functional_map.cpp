@@ -3,11 +3,10 @@
 // by smooth discrete optimisation (the reference `zoomout_rhm` recipe, the default), then the closed-loop
 // check and the paper's confidence. Bases come from twosquared::spectral (cached per mesh). Both meshes are
 // matched at unit area; vertices in no non-degenerate triangle are left out of the matching (they have no
-// surface) and never appear in the correspondences.
+// surface): they have no match in either direction and never appear in the correspondences.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <sstream>
 
 #include "fmap_solvers.hpp"
 #include "twosq/closed_loop.hpp"
@@ -16,6 +15,7 @@
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
 #include "twosq/plugin.hpp"
+#include "twosq/spectral.hpp"
 
 namespace twosq::plugins {
 
@@ -24,47 +24,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// A mesh restricted to the vertices of its non-degenerate triangles (the same rule as the spectral
-// library's "isolated" vertices), with the map back to the original ids.
-struct Compact {
-  Mesh mesh;
-  std::vector<int> original;  // compact id → original id
-  std::vector<int> compact;   // original id → compact id, or −1
-};
-
-Compact compacted(const Mesh& m) {
-  const Index nf = m.num_triangles();
-  Eigen::VectorXd area(nf);
-  for (Index f = 0; f < nf; ++f) {
-    const Eigen::RowVector3d a = m.vertices.row(m.triangles(f, 0)), b = m.vertices.row(m.triangles(f, 1)),
-                             c = m.vertices.row(m.triangles(f, 2));
-    area[f] = 0.5 * (b - a).cross(c - a).norm();
-  }
-  const double tiny = 1e-12 * (nf ? area.mean() : 0.0);
-  Compact out;
-  out.compact.assign(std::size_t(m.num_vertices()), -1);
-  std::vector<Eigen::Vector3i> faces;
-  for (Index f = 0; f < nf; ++f) {
-    if (!(area[f] > tiny)) continue;
-    for (int j = 0; j < 3; ++j) {
-      int& id = out.compact[std::size_t(m.triangles(f, j))];
-      if (id < 0) {
-        id = int(out.original.size());
-        out.original.push_back(m.triangles(f, j));
-      }
-    }
-    faces.emplace_back(out.compact[std::size_t(m.triangles(f, 0))], out.compact[std::size_t(m.triangles(f, 1))],
-                       out.compact[std::size_t(m.triangles(f, 2))]);
-  }
-  out.mesh.vertices.resize(Index(out.original.size()), 3);
-  for (std::size_t i = 0; i < out.original.size(); ++i)
-    out.mesh.vertices.row(Index(i)) = m.vertices.row(out.original[i]);
-  out.mesh.triangles.resize(Index(faces.size()), 3);
-  for (std::size_t f = 0; f < faces.size(); ++f) out.mesh.triangles.row(Index(f)) = faces[f].transpose();
-  return out;
-}
-
-FeatureMatrix compact_rows(const FeatureMatrix& f, const std::vector<int>& original) {
+FeatureMatrix part_rows(const FeatureMatrix& f, const std::vector<int>& original) {
   FeatureMatrix out(Index(original.size()), f.cols());
   for (std::size_t i = 0; i < original.size(); ++i) out.row(Index(i)) = f.row(original[i]);
   return out;
@@ -72,127 +32,164 @@ FeatureMatrix compact_rows(const FeatureMatrix& f, const std::vector<int>& origi
 
 }  // namespace
 
-class FunctionalMap final : public Matcher {
- public:
-  ParamSpecs parameters() const override {
-    ParamSpecs s;
+TWOSQ_ENUM(Initialization, similarity, functional_map);
+TWOSQ_ENUM(Similarity, cosine, l2);
+TWOSQ_ENUM(Refinement, none, zoomout, smooth_discrete);
+
+struct FunctionalMapOptions {
+  // Basis.
+  int num_eigenvectors = 0;
+  int eigen_max_iterations = 1000;
+  // Initial point maps.
+  Initialization initialization = Initialization::similarity;
+  Similarity similarity = Similarity::cosine;
+  int fmap_size = 35;
+  fmap::DescriptorEnergy energy;
+  int num_descriptors = 20;
+  std::filesystem::path landmarks;
+  // Refinement.
+  Refinement refinement = Refinement::smooth_discrete;
+  int spectral_start = 10, spectral_end = 60, spectral_step = 5, inner_iterations = 5;
+  fmap::SmoothDiscrete smooth;
+  std::vector<double> primal_reweight_range = {0.15, 1.5};
+  // Nearest-neighbour search in embedding spaces.
+  SearchIndex search = SearchIndex::exact;
+  bool local_search = true;
+  int trees = 1, checks = 16;
+  // Closed-loop check and confidence.
+  bool closed_loop_check = true;
+  ClosedLoopParams closed_loop;
+  int threads = 0;
+};
+
+/// Where a match spent its time.
+struct MatchTimes {
+  double basis_seconds = 0, initialization_seconds = 0, refinement_seconds = 0, closed_loop_seconds = 0;
+  double match_seconds = 0;
+  fmap::RefinementReport refinement;
+  template <class F>
+  void visit(F&& f) const {
+    f("basis_seconds", basis_seconds), f("initialization_seconds", initialization_seconds);
+    f("refinement_seconds", refinement_seconds), f("refinement_iterations", refinement.iterations);
+    f("refinement_functional_map_seconds", refinement.functional_map_seconds);
+    f("refinement_embedding_seconds", refinement.embedding_seconds);
+    f("refinement_search_seconds", refinement.search_seconds);
+    f("closed_loop_seconds", closed_loop_seconds), f("match_seconds", match_seconds);
+  }
+};
+
+class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
+ private:
+  using O = FunctionalMapOptions;
+  void declare(OptionSpecs<O>& s) const override {
     // Basis.
-    s.integer("num_eigenvectors", 0,
+    s.integer("num_eigenvectors", &O::num_eigenvectors,
               "Laplace–Beltrami eigenpairs per mesh (0: as many as the recipe uses, i.e. the largest of fmap_size "
               "and spectral_end)")
         .at_least(0);
-    s.integer("eigen_max_iterations", 1000, "bound on the eigensolver's Lanczos restarts").at_least(1);
+    s.integer("eigen_max_iterations", &O::eigen_max_iterations, "bound on the eigensolver's Lanczos restarts")
+        .at_least(1);
     // Initial point maps.
-    s.choice("initialization", "similarity", {"similarity", "functional_map"},
+    s.choice("initialization", &O::initialization,
              "initial point maps: nearest feature in both directions (the paper), or the point maps of a "
              "descriptor-based functional map");
-    s.choice("similarity", "cosine", {"cosine", "l2"}, "feature similarity for initialization: similarity");
-    s.integer("fmap_size", 35, "spectral size of the descriptor-based functional map").at_least(1);
-    s.real("descriptor_weight", 1.0, "descriptor preservation ‖C A − B‖²").at_least(0);
-    s.real("laplacian_weight", 1e-2, "Laplacian commutativity ‖C Λ1 − Λ2 C‖² (eigenvalue gaps normalised)").at_least(0);
-    s.real("descriptor_commutativity_weight", 1e-1, "descriptor commutativity Σ_f ‖C D1_f − D2_f C‖²").at_least(0);
-    s.integer("num_descriptors", 20,
+    s.choice("similarity", &O::similarity, "feature similarity for initialization: similarity");
+    s.integer("fmap_size", &O::fmap_size, "spectral size of the descriptor-based functional map").at_least(1);
+    OptionSpecs<fmap::DescriptorEnergy> energy = s.group(&O::energy);
+    energy.real("descriptor_weight", &fmap::DescriptorEnergy::descriptor_weight, "descriptor preservation ‖C A − B‖²")
+        .at_least(0);
+    energy
+        .real("laplacian_weight", &fmap::DescriptorEnergy::laplacian_weight,
+              "Laplacian commutativity ‖C Λ1 − Λ2 C‖² (eigenvalue gaps normalised)")
+        .at_least(0);
+    energy
+        .real("descriptor_commutativity_weight", &fmap::DescriptorEnergy::commutativity_weight,
+              "descriptor commutativity Σ_f ‖C D1_f − D2_f C‖²")
+        .at_least(0);
+    s.integer("num_descriptors", &O::num_descriptors,
               "feature columns used by the functional map, evenly spaced (0: all; pyFM subsamples WKS 100 → 20)")
         .at_least(0);
-    s.path("landmarks", "",
+    s.path("landmarks", &O::landmarks,
            "optional CSV (source,target[,confidence]) of landmark vertex pairs: their heat-kernel maps join the "
            "descriptors, and the point maps are pinned at them");
-    s.integer("fmap_max_iterations", 2000, "conjugate-gradient iterations for the functional map").at_least(1);
+    energy
+        .integer("fmap_max_iterations", &fmap::DescriptorEnergy::max_iterations,
+                 "conjugate-gradient iterations for the functional map")
+        .at_least(1);
     // Refinement.
-    s.choice("refinement", "smooth_discrete", {"none", "zoomout", "smooth_discrete"},
+    s.choice("refinement", &O::refinement,
              "none; ZoomOut (Melzi et al. 2019); smooth discrete optimisation with the RHM energy (Magnet et "
              "al. 2022, the reference zoomout_rhm recipe)");
-    s.integer("spectral_start", 10, "first spectral size of the refinement").at_least(1);
-    s.integer("spectral_end", 60, "last spectral size of the refinement").at_least(1);
-    s.integer("spectral_step", 5, "spectral size increment").at_least(1);
-    s.integer("inner_iterations", 5, "iterations at each spectral size").at_least(1);
-    s.real("spectral_bijectivity_weight", 1.0, "smooth_discrete: bijectivity of the functional maps").at_least(0);
-    s.real("spectral_reweight", 0.25, "smooth_discrete: scale of the spectral embedding").greater_than(0);
-    s.real("primal_coupling_weight", 1.0, "smooth_discrete: coupling of the smooth embedding to the point map")
+    s.integer("spectral_start", &O::spectral_start, "first spectral size of the refinement").at_least(1);
+    s.integer("spectral_end", &O::spectral_end, "last spectral size of the refinement").at_least(1);
+    s.integer("spectral_step", &O::spectral_step, "spectral size increment").at_least(1);
+    s.integer("inner_iterations", &O::inner_iterations, "iterations at each spectral size").at_least(1);
+    OptionSpecs<fmap::SmoothDiscrete> smooth = s.group(&O::smooth);
+    smooth
+        .real("spectral_bijectivity_weight", &fmap::SmoothDiscrete::spectral_bijectivity_weight,
+              "smooth_discrete: bijectivity of the functional maps")
+        .at_least(0);
+    smooth
+        .real("spectral_reweight", &fmap::SmoothDiscrete::spectral_reweight,
+              "smooth_discrete: scale of the spectral embedding")
         .greater_than(0);
-    s.real("primal_bijectivity_weight", 1e4, "smooth_discrete: bijectivity of the smooth embedding").at_least(0);
-    s.real_list("primal_reweight_range", {0.15, 1.5},
-                "smooth_discrete: the primal embedding's scale, geometric from the first to the last spectral size");
+    smooth
+        .real("primal_coupling_weight", &fmap::SmoothDiscrete::primal_coupling_weight,
+              "smooth_discrete: coupling of the smooth embedding to the point map")
+        .greater_than(0);
+    smooth
+        .real("primal_bijectivity_weight", &fmap::SmoothDiscrete::primal_bijectivity_weight,
+              "smooth_discrete: bijectivity of the smooth embedding")
+        .at_least(0);
+    s.real_list("primal_reweight_range", &O::primal_reweight_range,
+                "smooth_discrete: the primal embedding's scale, geometric from the first to the last spectral size")
+        .size(2)
+        .greater_than(0);
     // Nearest-neighbour search in embedding spaces.
-    s.choice("search", "exact", {"exact", "kdtree"},
-             "global nearest-neighbour search of the point-map steps: exact (blocked float GEMM), or FLANN "
-             "randomised k-d trees polished by descent over the target's edges (faster, but on TOSCA cat1<-cat0 "
-             "it sent the refinement into a flipped map: 0.21 vs 0.045 mean geodesic error)");
-    s.boolean("local_search", true,
+    s.choice("search", &O::search,
+             "global nearest-neighbour search of the point-map steps: exact (blocked float GEMM; reproducible), or "
+             "FLANN's approximate kdtree / hierarchical indices polished by descent over the target's edges (faster, "
+             "not reproducible from run to run, and on TOSCA cat1<-cat0 the kdtree sent the refinement into a "
+             "flipped map: 0.21 vs 0.045 mean geodesic error)");
+    s.boolean("local_search", &O::local_search,
               "after the first iteration at each spectral size, search by descent from the previous match over the "
               "target's edges instead of globally (the map moves little between inner iterations)");
-    s.integer("trees", 1, "randomised k-d trees (search: kdtree)").at_least(1).at_most(16);
-    s.integer("checks", 16, "leaves checked per query (search: kdtree)").at_least(1);
+    s.integer("trees", &O::trees, "randomised k-d trees (search: kdtree)").at_least(1).at_most(16);
+    s.integer("checks", &O::checks, "leaves checked per query (search: kdtree, hierarchical)").at_least(1);
     // Closed-loop check and confidence.
-    s.boolean("closed_loop_check", true,
+    s.boolean("closed_loop_check", &O::closed_loop_check,
               "keep only matches whose loop source → target → source closes within δ (false: every vertex, "
               "confidence 1)");
-    s.real("closed_loop_threshold", 0.05, "δ, in closed_loop_unit").greater_than(0);
-    s.choice("closed_loop_unit", "sqrt_area", {"sqrt_area", "bbox_diagonal", "mean_edge_length"},
-             "unit of closed_loop_threshold, measured on the source mesh");
-    s.choice("closed_loop_distance", "geodesic", {"geodesic", "euclidean"},
-             "loop distance: along mesh edges (≈ geodesic; ∞ across components) or a straight line");
-    s.integer("threads", 0, "threads (0: the run's thread count)").at_least(0);
-    return s;
+    declare_closed_loop(s, &O::closed_loop);
+    declare_threads(s, &O::threads, "threads");
   }
 
- private:
-  void do_configure(const Params& p) override {
-    num_eigenvectors_ = int(p.get_int("num_eigenvectors"));
-    eigen_max_iterations_ = int(p.get_int("eigen_max_iterations"));
-    fm_init_ = p.get_string("initialization") == "functional_map";
-    cosine_ = p.get_string("similarity") == "cosine";
-    fmap_size_ = int(p.get_int("fmap_size"));
-    energy_.descriptor_weight = p.get_real("descriptor_weight");
-    energy_.laplacian_weight = p.get_real("laplacian_weight");
-    energy_.commutativity_weight = p.get_real("descriptor_commutativity_weight");
-    energy_.max_iterations = int(p.get_int("fmap_max_iterations"));
-    num_descriptors_ = int(p.get_int("num_descriptors"));
-    landmarks_path_ = p.get_path("landmarks");  // empty when not given
-    refinement_ = p.get_string("refinement");
-    start_ = int(p.get_int("spectral_start"));
-    end_ = int(p.get_int("spectral_end"));
-    step_ = int(p.get_int("spectral_step"));
-    inner_ = int(p.get_int("inner_iterations"));
-    if (refinement_ != "none" && start_ > end_)
-      throw p.error("spectral_end", "spectral_end = " + std::to_string(end_) +
-                                        " is below spectral_start = " + std::to_string(start_) +
+  void check_options(O& o, const Params& p) const override {
+    if (o.refinement != Refinement::none && o.spectral_start > o.spectral_end)
+      throw p.error("spectral_end", "spectral_end = " + std::to_string(o.spectral_end) +
+                                        " is below spectral_start = " + std::to_string(o.spectral_start) +
                                         "; the refinement grows the spectral size from start to end");
-    sd_.spectral_bijectivity_weight = p.get_real("spectral_bijectivity_weight");
-    sd_.spectral_reweight = p.get_real("spectral_reweight");
-    sd_.primal_coupling_weight = p.get_real("primal_coupling_weight");
-    sd_.primal_bijectivity_weight = p.get_real("primal_bijectivity_weight");
-    const auto& range = p.get_real_list("primal_reweight_range");
-    if (range.size() != 2 || !(range[0] > 0) || !(range[1] > 0))
-      throw p.error("primal_reweight_range", "primal_reweight_range must be two positive numbers [first, last]");
-    sd_.primal_reweight_start = range[0];
-    sd_.primal_reweight_end = range[1];
-    search_.kind = p.get_string("search") == "kdtree" ? fmap::Search::Kind::kdtree : fmap::Search::Kind::exact;
-    search_.local = p.get_bool("local_search");
-    search_.trees = int(p.get_int("trees"));
-    search_.checks = int(p.get_int("checks"));
-    check_ = p.get_bool("closed_loop_check");
-    threshold_ = p.get_real("closed_loop_threshold");
-    unit_ = p.get_string("closed_loop_unit");
-    geodesic_ = p.get_string("closed_loop_distance") == "geodesic";
-    threads_ = int(p.get_int("threads"));
+    o.smooth.primal_reweight_start = o.primal_reweight_range[0];
+    o.smooth.primal_reweight_end = o.primal_reweight_range[1];
   }
 
   int basis_size() const {
-    if (num_eigenvectors_ > 0) return num_eigenvectors_;
-    int k = fm_init_ ? fmap_size_ : 1;
-    if (refinement_ != "none") k = std::max(k, fmap::spectral_sizes(start_, end_, step_).back());
+    const O& o = options();
+    if (o.num_eigenvectors > 0) return o.num_eigenvectors;
+    int k = o.initialization == Initialization::functional_map ? o.fmap_size : 1;
+    if (o.refinement != Refinement::none)
+      k = std::max(k, fmap::spectral_sizes(o.spectral_start, o.spectral_end, o.spectral_step).back());
     return k;
   }
 
   fmap::Shape prepare(const Mesh& mesh, const char* which, int k, Context& context) const {
     fmap::Shape s;
     try {
-      s = fmap::make_shape(mesh, k, eigen_max_iterations_);
+      s = fmap::make_shape(mesh, k, options().eigen_max_iterations);
     } catch (const InputError& e) {
       throw InputError(std::string("functional_map: the ") + which + " mesh's basis: " + e.what() +
                        " (num_eigenvectors = " + std::to_string(k) +
-                       (num_eigenvectors_ == 0 ? ", from fmap_size / spectral_end" : "") + ")");
+                       (options().num_eigenvectors == 0 ? ", from fmap_size / spectral_end" : "") + ")");
     }
     context.log(std::string("functional_map: ") + which + " basis " + std::to_string(k) + " eigenpairs, " +
                 std::to_string(mesh.num_vertices()) + " vertices, " + format_number(s.basis->seconds, 3) + " s" +
@@ -205,14 +202,17 @@ class FunctionalMap final : public Matcher {
   Eigen::MatrixXd descriptors(const FeatureMatrix& f, const fmap::Shape& s, const std::vector<int>& landmarks,
                               int k) const {
     const Index d = f.cols();
+    const int wanted = options().num_descriptors;
     std::vector<Index> cols;
-    if (num_descriptors_ == 0 || num_descriptors_ >= d) {
+    if (wanted == 0 || wanted >= d) {
       for (Index c = 0; c < d; ++c) cols.push_back(c);
     } else {
-      for (int i = 0; i < num_descriptors_; ++i)
-        cols.push_back(Index(std::llround(double(i) * double(d - 1) / double(std::max(1, num_descriptors_ - 1)))));
+      for (int i = 0; i < wanted; ++i)
+        cols.push_back(Index(std::llround(double(i) * double(d - 1) / double(std::max(1, wanted - 1)))));
     }
-    const std::vector<double> times = landmark_times(*s.basis, k);
+    // Heat-kernel maps of the landmarks at three times over HKS's range.
+    const spectral::HeatTimes range = spectral::heat_time_range(s.basis->eigenvalues, k);
+    const std::vector<double> times = {range.min, std::sqrt(range.min * range.max), range.max};
     Eigen::MatrixXd out(f.rows(), Index(cols.size() + landmarks.size() * times.size()));
     for (std::size_t c = 0; c < cols.size(); ++c) out.col(Index(c)) = f.col(cols[c]).cast<double>();
     // Heat-kernel map of landmark l at time t: Σ_j e^{−tλ_j} φ_j(l) φ_j.
@@ -227,23 +227,37 @@ class FunctionalMap final : public Matcher {
     return out;
   }
 
-  static std::vector<double> landmark_times(const spectral::Basis& b, int k) {
-    // HKS's time range 4 ln 10 / λ_max … 4 ln 10 / λ_min (first non-zero eigenvalue), three samples.
-    const double lmax = b.eigenvalues[k - 1];
-    double lmin = lmax;
-    for (int j = 0; j < k; ++j)
-      if (b.eigenvalues[j] > 1e-9 * lmax) {
-        lmin = b.eigenvalues[j];
-        break;
-      }
-    const double t0 = 4 * std::log(10.0) / lmax, t1 = 4 * std::log(10.0) / lmin;
-    return {t0, std::sqrt(t0 * t1), t1};
+  /// The landmark pairs of the options' CSV in part ids (both vertices must lie on a surface triangle).
+  std::pair<std::vector<int>, std::vector<int>> landmarks(const Mesh& source, const Mesh& target,
+                                                          const spectral::SurfacePart& ps,
+                                                          const spectral::SurfacePart& pt) const {
+    std::vector<int> lm_s, lm_t;
+    const std::filesystem::path& path = options().landmarks;
+    if (path.empty()) return {lm_s, lm_t};
+    const Correspondences lm = read_correspondences_csv(path);
+    for (Index i = 0; i < lm.size(); ++i) {
+      const int a = lm.source[i], b = lm.target[i];
+      auto bad = [&](const char* side, int id, Index n) {
+        return InputError("functional_map: landmark " + std::to_string(i + 1) + " in " + path.string() + ": " + side +
+                          " vertex " + std::to_string(id) + " is not a vertex of a surface triangle " +
+                          "(the mesh has " + std::to_string(n) + " vertices)");
+      };
+      if (a < 0 || a >= source.num_vertices() || ps.part[std::size_t(a)] < 0)
+        throw bad("source", a, source.num_vertices());
+      if (b < 0 || b >= target.num_vertices() || pt.part[std::size_t(b)] < 0)
+        throw bad("target", b, target.num_vertices());
+      lm_s.push_back(ps.part[std::size_t(a)]);
+      lm_t.push_back(pt.part[std::size_t(b)]);
+    }
+    return {lm_s, lm_t};
   }
 
   Correspondences do_match(const Mesh& source, const Mesh& target, const Features* fs, const Features* ft,
                            Context& context) override {
+    const O& o = options();
     const auto t_total = Clock::now();
-    const int threads = threads_ > 0 ? threads_ : std::max(1, context.threads());
+    MatchTimes times;
+    const int threads = resolve_threads(o.threads, context);
     // Eigen's own GEMM threading is off while matching: parallelism comes from the explicit loops (searches)
     // with `threads`; Eigen's OpenMP team on top of those oversubscribes the cores (6x slower measured on the
     // bull pair with other work on the machine).
@@ -252,40 +266,26 @@ class FunctionalMap final : public Matcher {
       EigenThreads() { Eigen::setNbThreads(1); }
       ~EigenThreads() { Eigen::setNbThreads(saved); }
     } eigen_threads;
-    fmap::Search search = search_;
-    search.threads = threads;
-    search.seed = static_cast<unsigned>(context.seed());
+    fmap::Search search;
+    search.nearest.index = o.search;
+    search.nearest.trees = o.trees;
+    search.nearest.checks = o.checks;
+    search.nearest.threads = threads;
+    search.local = o.local_search;
 
-    const Compact cs = compacted(source), ct = compacted(target);
-    const Index dropped =
-        (source.num_vertices() - Index(cs.original.size())) + (target.num_vertices() - Index(ct.original.size()));
-    if (cs.original.empty() || ct.original.empty())
-      throw InputError(std::string("functional_map: the ") + (cs.original.empty() ? "source" : "target") +
+    // Matching happens on the surface parts; isolated vertices (in no non-degenerate triangle) have no
+    // basis and get no correspondence.
+    const spectral::SurfacePart ps = spectral::surface_part(source), pt = spectral::surface_part(target);
+    if (ps.original.empty() || pt.original.empty())
+      throw InputError(std::string("functional_map: the ") + (ps.original.empty() ? "source" : "target") +
                        " mesh has no triangle of non-zero area");
-    if (dropped)
-      context.log("functional_map: " + std::to_string(dropped) +
+    const Index isolated = ps.isolated() + pt.isolated();
+    if (isolated)
+      context.log("functional_map: " + std::to_string(isolated) +
                   " vertices in no non-degenerate triangle are left out of the matching");
-    context.metric("unmatched_isolated_vertices", double(dropped));
+    context.metric("unmatched_isolated_vertices", double(isolated));
 
-    // Landmarks (original ids → compact ids).
-    std::vector<int> lm_s, lm_t;
-    if (!landmarks_path_.empty()) {
-      const Correspondences lm = read_correspondences_csv(landmarks_path_);
-      for (Index i = 0; i < lm.size(); ++i) {
-        const int a = lm.source[i], b = lm.target[i];
-        auto bad = [&](const char* side, int id, Index n) {
-          return InputError("functional_map: landmark " + std::to_string(i + 1) + " in " + landmarks_path_.string() +
-                            ": " + side + " vertex " + std::to_string(id) + " is not a vertex of a surface triangle " +
-                            "(the mesh has " + std::to_string(n) + " vertices)");
-        };
-        if (a < 0 || a >= source.num_vertices() || cs.compact[std::size_t(a)] < 0)
-          throw bad("source", a, source.num_vertices());
-        if (b < 0 || b >= target.num_vertices() || ct.compact[std::size_t(b)] < 0)
-          throw bad("target", b, target.num_vertices());
-        lm_s.push_back(cs.compact[std::size_t(a)]);
-        lm_t.push_back(ct.compact[std::size_t(b)]);
-      }
-    }
+    const auto [lm_s, lm_t] = landmarks(source, target, ps, pt);
     auto pin = [&](fmap::Map& p12, fmap::Map& p21) {
       for (std::size_t i = 0; i < lm_s.size(); ++i) {
         p12[std::size_t(lm_s[i])] = lm_t[i];
@@ -295,22 +295,23 @@ class FunctionalMap final : public Matcher {
 
     const int k = basis_size();
     auto t0 = Clock::now();
-    const fmap::Shape s1 = prepare(cs.mesh, "source", k, context);
-    const fmap::Shape s2 = prepare(ct.mesh, "target", k, context);
-    context.metric("basis_seconds", since(t0));
+    const fmap::Shape s1 = prepare(ps.mesh, "source", k, context);
+    const fmap::Shape s2 = prepare(pt.mesh, "target", k, context);
+    times.basis_seconds = since(t0);
 
-    const FeatureMatrix f1 = compact_rows(fs->values, cs.original), f2 = compact_rows(ft->values, ct.original);
+    const FeatureMatrix f1 = part_rows(fs->values, ps.original), f2 = part_rows(ft->values, pt.original);
     t0 = Clock::now();
     fmap::Map p12, p21;
-    if (!fm_init_) {
-      p12 = fmap::most_similar(f1, f2, cosine_, threads);
-      p21 = fmap::most_similar(f2, f1, cosine_, threads);
+    if (o.initialization == Initialization::similarity) {
+      const bool cosine = o.similarity == Similarity::cosine;
+      p12 = fmap::most_similar(f1, f2, cosine, threads);
+      p21 = fmap::most_similar(f2, f1, cosine, threads);
     } else {
-      const int kf = std::min(fmap_size_, k);
+      const int kf = std::min(o.fmap_size, k);
       const Eigen::MatrixXd d1 = descriptors(f1, s1, lm_s, k), d2 = descriptors(f2, s2, lm_t, k);
       fmap::SolveReport r12, r21;
-      const Eigen::MatrixXd c12 = fmap::descriptor_functional_map(s1, s2, d1, d2, kf, energy_, &r12);
-      const Eigen::MatrixXd c21 = fmap::descriptor_functional_map(s2, s1, d2, d1, kf, energy_, &r21);
+      const Eigen::MatrixXd c12 = fmap::descriptor_functional_map(s1, s2, d1, d2, kf, o.energy, &r12);
+      const Eigen::MatrixXd c21 = fmap::descriptor_functional_map(s2, s1, d2, d1, kf, o.energy, &r21);
       for (const auto* r : {&r12, &r21})
         if (!r->converged)
           context.log("functional_map: the functional-map solve stopped after " + std::to_string(r->iterations) +
@@ -321,103 +322,62 @@ class FunctionalMap final : public Matcher {
       p12 = fmap::point_map_21(s2, s1, c21, search);
     }
     pin(p12, p21);
-    context.metric("initialization_seconds", since(t0));
+    times.initialization_seconds = since(t0);
 
     t0 = Clock::now();
-    fmap::RefinementReport refinement;
-    if (refinement_ != "none") {
-      const std::vector<int> sizes = fmap::spectral_sizes(start_, end_, step_);
-      if (refinement_ == "zoomout") {
+    if (o.refinement != Refinement::none) {
+      const std::vector<int> sizes = fmap::spectral_sizes(o.spectral_start, o.spectral_end, o.spectral_step);
+      if (o.refinement == Refinement::zoomout) {
         // ZoomOut refines each direction on its own; the landmarks are pinned after every size.
         for (int size : sizes) {
-          fmap::zoomout(s1, s2, p12, p21, {size}, inner_, search, &refinement);
+          fmap::zoomout(s1, s2, p12, p21, {size}, o.inner_iterations, search, &times.refinement);
           pin(p12, p21);
         }
       } else {
-        fmap::smooth_discrete(s1, s2, p12, p21, sizes, inner_, sd_, search, &refinement);
+        fmap::smooth_discrete(s1, s2, p12, p21, sizes, o.inner_iterations, o.smooth, search, &times.refinement);
         pin(p12, p21);
       }
     }
-    context.metric("refinement_seconds", since(t0));
-    context.metric("refinement_iterations", refinement.iterations);
-    context.metric("refinement_functional_map_seconds", refinement.functional_map_seconds);
-    context.metric("refinement_embedding_seconds", refinement.embedding_seconds);
-    context.metric("refinement_search_seconds", refinement.search_seconds);
+    times.refinement_seconds = since(t0);
 
-    // Back to original ids; isolated source vertices get no correspondence.
-    std::vector<int> forward(std::size_t(source.num_vertices())), backward(std::size_t(target.num_vertices()));
+    // Back to original ids; isolated vertices have no match (−1).
+    std::vector<int> forward(std::size_t(source.num_vertices()), -1), backward(std::size_t(target.num_vertices()), -1);
     for (std::size_t i = 0; i < forward.size(); ++i)
-      forward[i] = cs.compact[i] >= 0 ? ct.original[std::size_t(p12[std::size_t(cs.compact[i])])] : -1;
+      if (ps.part[i] >= 0) forward[i] = pt.original[std::size_t(p12[std::size_t(ps.part[i])])];
     for (std::size_t j = 0; j < backward.size(); ++j)
-      backward[j] = ct.compact[j] >= 0 ? cs.original[std::size_t(p21[std::size_t(ct.compact[j])])] : -1;
+      if (pt.part[j] >= 0) backward[j] = ps.original[std::size_t(p21[std::size_t(pt.part[j])])];
 
     t0 = Clock::now();
     Correspondences result;
-    if (!check_) {
+    if (!o.closed_loop_check) {
       std::vector<int> src, dst;
       for (std::size_t i = 0; i < forward.size(); ++i)
         if (forward[i] >= 0) src.push_back(int(i)), dst.push_back(forward[i]);
       result.source = Eigen::Map<Eigen::VectorXi>(src.data(), Index(src.size()));
       result.target = Eigen::Map<Eigen::VectorXi>(dst.data(), Index(dst.size()));
       result.confidence = Eigen::VectorXf::Ones(Index(src.size()));
+      context.metric("survivors", double(result.size()));
+      context.metric("survivor_fraction", double(result.size()) / double(source.num_vertices()));
     } else {
-      const double unit = unit_ == "sqrt_area"       ? std::sqrt(surface_area(source))
-                          : unit_ == "bbox_diagonal" ? bounding_box_diagonal(source.vertices)
-                                                     : mean_edge_length(source);
-      const double delta = threshold_ * unit;
-      // Isolated vertices map to themselves so the check sees a loop of 0 there; they are removed below.
-      std::vector<int> fwd = forward, bwd = backward;
-      for (auto& v : fwd) v = std::max(v, 0);
-      for (std::size_t j = 0; j < bwd.size(); ++j)
-        if (bwd[j] < 0) bwd[j] = 0;
-      const ClosedLoopResult loop = closed_loop_check(
-          source, target, fwd, bwd,
-          {.threshold = delta, .distance = geodesic_ ? LoopDistance::geodesic : LoopDistance::euclidean});
-      std::vector<int> src, dst;
-      std::vector<float> conf;
-      for (Index i = 0; i < loop.correspondences.size(); ++i) {
-        const int x = loop.correspondences.source[i];
-        if (forward[std::size_t(x)] < 0) continue;
-        src.push_back(x);
-        dst.push_back(loop.correspondences.target[i]);
-        conf.push_back(loop.correspondences.confidence[i]);
-      }
-      result.source = Eigen::Map<Eigen::VectorXi>(src.data(), Index(src.size()));
-      result.target = Eigen::Map<Eigen::VectorXi>(dst.data(), Index(dst.size()));
-      result.confidence = Eigen::Map<Eigen::VectorXf>(conf.data(), Index(conf.size()));
-      context.metric("closed_loop_delta", delta);
-      context.metric("max_loop_distance", loop.max_loop_distance);
-      if (result.size() == 0)
-        throw InputError(
-            "functional_map: no correspondence survived the closed-loop check (δ = " + format_number(threshold_, 4) +
-            " × " + unit_ + " = " + format_number(delta, 4) + "; the smallest loop distance is " +
-            (std::isfinite(loop.min_loop_distance) ? format_number(loop.min_loop_distance, 4)
-                                                   : std::string("beyond δ")) +
-            "); loosen 'closed_loop_threshold' or set closed_loop_check: false");
+      const ClosedLoopResult loop = closed_loop_check(source, target, forward, backward, o.closed_loop.on(source));
+      context.report(loop);
+      if (loop.correspondences.size() == 0)
+        throw no_survivors_error("functional_map", o.closed_loop, loop, " or set closed_loop_check: false");
+      result = loop.correspondences;
     }
-    context.metric("closed_loop_seconds", since(t0));
-    context.metric("survivors", double(result.size()));
-    context.metric("survivor_fraction", double(result.size()) / double(source.num_vertices()));
-    context.metric("match_seconds", since(t_total));
+    times.closed_loop_seconds = since(t0);
+    times.match_seconds = since(t_total);
+    context.report(times);
     context.log("functional_map: " + std::to_string(result.size()) + " of " + std::to_string(source.num_vertices()) +
-                " source vertices matched (" + refinement_ + ", " + format_number(since(t_total), 3) + " s)");
+                " source vertices matched (" + to_string(o.refinement) + ", " + format_number(times.match_seconds, 3) +
+                " s)");
     return result;
   }
-
-  int num_eigenvectors_ = 0, eigen_max_iterations_ = 1000, fmap_size_ = 35, num_descriptors_ = 20;
-  int start_ = 10, end_ = 60, step_ = 5, inner_ = 5, threads_ = 0;
-  bool fm_init_ = false, cosine_ = true, check_ = true, geodesic_ = true;
-  std::string refinement_ = "smooth_discrete", unit_ = "sqrt_area";
-  std::filesystem::path landmarks_path_;
-  fmap::DescriptorEnergy energy_;
-  fmap::SmoothDiscrete sd_;
-  fmap::Search search_;
-  double threshold_ = 0.05;
 };
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("functional_map", "0.1.0", [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("functional_map", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
   r.add<twosq::plugins::FunctionalMap>("functional_map",
                                        "functional maps with ZoomOut / smooth discrete refinement, both directions, "
                                        "closed-loop check and confidence");

@@ -1,1 +1,1 @@
-twosq_add_plugin(linear_interpolation SOURCES linear_interpolation.cpp LINK twosq_spatial)
+twosq_add_plugin(linear_interpolation SOURCES linear_interpolation.cpp LINK twosquared::spatial)

@@ -4,7 +4,6 @@
 // in S0's frame) take the inverse-distance-weighted displacement of their k nearest source vertices.
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
-#include <flann/flann.hpp>
 
 #include "twosq/error.hpp"
 #include "twosq/plugin.hpp"
@@ -31,18 +30,18 @@ class LinearDeformation final : public Deformation {
 
 }  // namespace
 
-class LinearInterpolation final : public Deformer {
- public:
-  ParamSpecs parameters() const override {
-    ParamSpecs s;
-    s.integer("neighbours", 4, "source vertices whose displacements move a point that is not a source vertex")
+struct LinearInterpolationOptions {
+  int neighbours = 4;
+};
+
+class LinearInterpolation final : public WithOptions<Deformer, LinearInterpolationOptions> {
+ private:
+  void declare(OptionSpecs<LinearInterpolationOptions>& s) const override {
+    s.integer("neighbours", &LinearInterpolationOptions::neighbours,
+              "source vertices whose displacements move a point that is not a source vertex")
         .at_least(1)
         .at_most(64);
-    return s;
   }
-
- private:
-  void do_configure(const Params& params) override { neighbours_ = int(params.get_int("neighbours")); }
 
   std::shared_ptr<const Deformation> do_deform(const Mesh& source, const Mesh& target, const Correspondences& c,
                                                Context& context) override {
@@ -61,7 +60,7 @@ class LinearInterpolation final : public Deformer {
     if (!free.empty()) extend_harmonically(source, free, displacement);
     context.metric("matched_vertices", double(fixed.size()));
     context.metric("extended_vertices", double(free.size()));
-    return std::make_shared<LinearDeformation>(source.vertices, std::move(displacement), neighbours_);
+    return std::make_shared<LinearDeformation>(source.vertices, std::move(displacement), options().neighbours);
   }
 
   // Minimises the graph Dirichlet energy of the displacement with matched vertices fixed:
@@ -94,13 +93,11 @@ class LinearInterpolation final : public Deformer {
     const Eigen::MatrixXd solution = solver.solve(Eigen::MatrixXd(rhs));
     for (std::size_t k = 0; k < free.size(); ++k) displacement.row(free[k]) = solution.row(Index(k));
   }
-
-  int neighbours_ = 4;
 };
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("linear_interpolation", "0.1.0", [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("linear_interpolation", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
   r.add<twosq::plugins::LinearInterpolation>(
       "linear_interpolation", "straight-line motion of matched vertices (baseline), harmonic fill-in elsewhere");
 })

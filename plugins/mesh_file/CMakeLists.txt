@@ -1,1 +1,1 @@
-twosq_add_plugin(mesh_file SOURCES mesh_file.cpp LINK twosq_meshio)
+twosq_add_plugin(mesh_file SOURCES mesh_file.cpp LINK twosquared::meshio)

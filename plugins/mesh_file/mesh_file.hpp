@@ -3,22 +3,26 @@
 #pragma once
 #include <filesystem>
 
-#include "twosq/stage.hpp"
+#include "twosq/plugin.hpp"
 
 namespace twosq::plugins {
 
-class MeshFile final : public Generator {
- public:
-  ParamSpecs parameters() const override;
+TWOSQ_ENUM(Centre, none, bounding_box, area_centroid);
+TWOSQ_ENUM(ScaleNormalisation, none, unit_area, unit_diagonal);
+TWOSQ_ENUM(NormalsPolicy, if_missing, always, never);
 
+struct MeshFileOptions {
+  std::filesystem::path path;
+  Centre centre = Centre::none;
+  ScaleNormalisation normalise_scale = ScaleNormalisation::none;
+  NormalsPolicy normals = NormalsPolicy::if_missing;
+};
+
+class MeshFile final : public WithOptions<Generator, MeshFileOptions> {
  private:
-  void do_configure(const Params& params) override;
+  void declare(OptionSpecs<MeshFileOptions>& s) const override;
+  void check_options(MeshFileOptions& options, const Params& params) const override;
   Mesh do_generate(Context& context) override;
-
-  std::filesystem::path path_;
-  std::string centre_ = "none";           ///< none | bounding_box | area_centroid
-  std::string normalise_scale_ = "none";  ///< none | unit_area | unit_diagonal
-  std::string normals_ = "if_missing";    ///< if_missing | always | never
 };
 
 }  // namespace twosq::plugins

@@ -1,5 +1,6 @@
 // The PCL side of pcl_descriptors: the one TU that includes PCL (a PCL features TU costs ~10 s to compile).
-// No -march flags may reach this file (Debian's PCL uses 16-byte Eigen alignment; see DEPENDENCIES.md).
+// No -march flags may reach this file: Debian's PCL uses 16-byte Eigen alignment, and AVX code would free
+// PCL's objects with Eigen's 32/64-byte aligned allocator (a crash in ~FPFHEstimation).
 #include "pcl_compute.hpp"
 
 #include <pcl/features/fpfh_omp.h>

@@ -26,12 +26,6 @@ namespace twosq::plugins::pcl_descriptors {
 
 namespace {
 
-/// "5 mean edge lengths", "1 mean edge length", "0.05 bounding-box diagonals".
-std::string relative_text(double value, const std::string& unit) {
-  const char* noun = unit == "bbox_diagonal" ? "bounding-box diagonal" : "mean edge length";
-  return format_number(value, 6) + " " + noun + (value == 1.0 ? "" : "s");
-}
-
 /// One-ring neighbours of every vertex (sorted, unique).
 std::vector<std::vector<Index>> one_rings(const Mesh& mesh) {
   std::vector<std::vector<Index>> ring(std::size_t(mesh.num_vertices()));
@@ -90,52 +84,43 @@ FillSummary fill_undefined(const Mesh& mesh, std::vector<char> defined, FeatureM
   return summary;
 }
 
-/// What both descriptors share: units, threads, undefined rows, normalisation.
-class PclDescriptor : public Descriptor {
+/// What both descriptors share: radius and unit, normalisation, threads, the undefined-row limit.
+struct PclOptions {
+  double radius = 0;
+  LengthUnit radius_unit = LengthUnit::mean_edge_length;
+  bool normalise = true;
+  int threads = 0;
+  double max_undefined_fraction = 0.5;
+};
+
+template <class O>
+void declare_common(OptionSpecs<O>& specs, PclOptions O::*member, const std::string& radius_doc) {
+  OptionSpecs<PclOptions> s = specs.group(member);
+  s.real("radius", &PclOptions::radius, radius_doc).greater_than(0);
+  s.choice("radius_unit", &PclOptions::radius_unit, "unit of the radii, measured on the mesh described");
+  s.boolean("normalise", &PclOptions::normalise, "L2-normalise each descriptor row (all-zero rows stay zero)");
+  declare_threads(s, &PclOptions::threads, "OpenMP threads for PCL");
+  s.real("max_undefined_fraction", &PclOptions::max_undefined_fraction,
+         "largest fraction of vertices PCL may leave undefined (filled from their mesh neighbours); more is an "
+         "error: the radius is too small for the mesh")
+      .at_least(0)
+      .at_most(1);
+}
+
+/// The descriptor over options O (which hold the common PclOptions in `common`): undefined rows,
+/// normalisation, logging.
+template <class O>
+class PclDescriptor : public WithOptions<Descriptor, O> {
  protected:
-  PclDescriptor(std::string type, double default_radius) : type_(std::move(type)), default_radius_(default_radius) {}
-
-  void declare_common(ParamSpecs& s, const std::string& radius_doc) const {
-    s.real("radius", default_radius_, radius_doc).greater_than(0);
-    s.choice("radius_unit", "mean_edge_length", {"mean_edge_length", "bbox_diagonal"},
-             "unit of the radii: the mesh's mean edge length (a neighbour count independent of resolution) or its "
-             "bounding-box diagonal (a fixed fraction of the shape)");
-    s.boolean("normalise", true, "L2-normalise each descriptor row (all-zero rows stay zero)");
-    s.integer("threads", 0, "OpenMP threads for PCL (0: the run's thread count)").at_least(0);
-    s.real("max_undefined_fraction", 0.5,
-           "largest fraction of vertices PCL may leave undefined (filled from their mesh neighbours); more is an "
-           "error: the radius is too small for the mesh")
-        .at_least(0)
-        .at_most(1);
-  }
-
-  void configure_common(const Params& p) {
-    radius_ = p.get_real("radius");
-    unit_ = p.get_string("radius_unit");
-    normalise_ = p.get_bool("normalise");
-    threads_ = int(p.get_int("threads"));
-    max_undefined_fraction_ = p.get_real("max_undefined_fraction");
-  }
-
-  /// Absolute length of one radius unit on this mesh.
-  double unit_length(const Mesh& mesh) const {
-    const double unit = unit_ == "bbox_diagonal" ? bounding_box_diagonal(mesh.vertices) : mean_edge_length(mesh);
-    if (!(unit > 0) || !std::isfinite(unit))
-      throw InputError(type_ + ": cannot scale the radius: the mesh's " +
-                       (unit_ == "bbox_diagonal" ? "bounding-box diagonal" : "mean edge length") + " is " +
-                       format_number(unit, 6));
-    return unit;
-  }
+  explicit PclDescriptor(std::string type) : type_(std::move(type)) {}
 
   /// "radius 0.0123 (1 mean edge length)".
   std::string radius_text(const char* name, double relative, double unit) const {
-    return std::string(name) + " " + format_number(relative * unit, 3) + " (" + relative_text(relative, unit_) + ")";
+    return std::string(name) + " " + format_number(relative * unit, 3) + " (" +
+           length_text(relative, this->options().common.radius_unit) + ")";
   }
 
   const std::string type_;
-  const double default_radius_;
-  double radius_ = 0;
-  std::string unit_;
 
  private:
   /// Raw PCL rows for `mesh` at the configured radii (unit: the length of one radius unit).
@@ -145,8 +130,9 @@ class PclDescriptor : public Descriptor {
                                      double unit) const = 0;
 
   Features do_describe(const Mesh& mesh, Context& context) final {
-    const double unit = unit_length(mesh);
-    const int threads = std::max(1, threads_ > 0 ? threads_ : context.threads());
+    const PclOptions& o = this->options().common;
+    const double unit = unit_length(mesh, o.radius_unit, type_);
+    const int threads = resolve_threads(o.threads, context);
     const Points normals = mesh.has_normals() ? mesh.normals : vertex_normals(mesh);
     RawDescriptors raw = compute(mesh.vertices, normals, unit, threads);
     FeatureMatrix& values = raw.values;
@@ -163,12 +149,12 @@ class PclDescriptor : public Descriptor {
         double(std::accumulate(raw.neighbours.begin(), raw.neighbours.end(), std::int64_t(0))) / double(n);
     context.metric("undefined_vertices", double(undefined));
     context.metric("mean_neighbours", mean_neighbours);
-    if (double(undefined) > max_undefined_fraction_ * double(n))
+    if (double(undefined) > o.max_undefined_fraction * double(n))
       throw InputError(type_ + ": " + std::to_string(std::lround(100.0 * double(undefined) / double(n))) +
                        "% of vertices (" + std::to_string(undefined) + " of " + std::to_string(n) + ") " +
                        too_small_text(raw, defined, unit));
 
-    std::string line = type_ + ": " + radius_text("radius", radius_, unit) + ", " + format_number(mean_neighbours, 3) +
+    std::string line = type_ + ": " + radius_text("radius", o.radius, unit) + ", " + format_number(mean_neighbours, 3) +
                        " neighbours on average; " + std::to_string(undefined) + " of " + std::to_string(n) +
                        " vertices undefined";
     if (undefined > 0) {
@@ -178,17 +164,13 @@ class PclDescriptor : public Descriptor {
     }
     context.log(line);
 
-    if (normalise_)
+    if (o.normalise)
       for (Index i = 0; i < n; ++i) {
         const float norm = values.row(i).norm();
         if (norm > 0) values.row(i) /= norm;
       }
     return Features{type_, std::move(values)};
   }
-
-  bool normalise_ = true;
-  int threads_ = 0;
-  double max_undefined_fraction_ = 0.5;
 };
 
 // Defaults. On an even triangulation a vertex owns √3/2·e² of area (e: edge length), so a ball of radius
@@ -200,55 +182,53 @@ class PclDescriptor : public Descriptor {
 constexpr double kFpfhRadius = 3.0;
 constexpr double kShotRadius = 5.0;
 
-class Fpfh final : public PclDescriptor {
- public:
-  Fpfh() : PclDescriptor("fpfh", kFpfhRadius) {}
+struct FpfhOptions {
+  PclOptions common{.radius = kFpfhRadius};
+};
 
-  ParamSpecs parameters() const override {
-    ParamSpecs s;
-    declare_common(s,
+class Fpfh final : public PclDescriptor<FpfhOptions> {
+ public:
+  Fpfh() : PclDescriptor("fpfh") {}
+
+ private:
+  void declare(OptionSpecs<FpfhOptions>& s) const override {
+    declare_common(s, &FpfhOptions::common,
                    "support radius in radius_unit (default 3 mean edge lengths: ~30 neighbours on an even "
                    "triangulation, more in the dense parts of an uneven one; FPFH also reads each neighbour's "
                    "own radius-r neighbourhood, so it sees up to 2 radii)");
-    return s;
   }
 
- private:
-  void do_configure(const Params& p) override { configure_common(p); }
-
   RawDescriptors compute(const Points& vertices, const Points& normals, double unit, int threads) const override {
-    return compute_fpfh(vertices, normals, radius_ * unit, threads);
+    return compute_fpfh(vertices, normals, options().common.radius * unit, threads);
   }
 
   std::string too_small_text(const RawDescriptors&, const std::vector<char>&, double unit) const override {
-    return "have no neighbour within " + radius_text("radius", radius_, unit) + "; increase 'radius'";
+    return "have no neighbour within " + radius_text("radius", options().common.radius, unit) + "; increase 'radius'";
   }
 };
 
-class Shot final : public PclDescriptor {
- public:
-  Shot() : PclDescriptor("shot", kShotRadius) {}
+struct ShotOptions {
+  PclOptions common{.radius = kShotRadius};
+  double lrf_radius = kShotRadius;
+};
 
-  ParamSpecs parameters() const override {
-    ParamSpecs s;
-    declare_common(s,
+class Shot final : public PclDescriptor<ShotOptions> {
+ public:
+  Shot() : PclDescriptor("shot") {}
+
+ private:
+  void declare(OptionSpecs<ShotOptions>& s) const override {
+    declare_common(s, &ShotOptions::common,
                    "support radius in radius_unit (default 5 mean edge lengths: ~90 neighbours on an even "
                    "triangulation, enough to populate SHOT's 32 spatial × 11 angular bins)");
-    s.real("lrf_radius", kShotRadius,
+    s.real("lrf_radius", &ShotOptions::lrf_radius,
            "radius of the local reference frame, in radius_unit (default 5, the support radius's default; set both "
            "when changing scale)")
         .greater_than(0);
-    return s;
-  }
-
- private:
-  void do_configure(const Params& p) override {
-    configure_common(p);
-    lrf_radius_ = p.get_real("lrf_radius");
   }
 
   RawDescriptors compute(const Points& vertices, const Points& normals, double unit, int threads) const override {
-    return compute_shot(vertices, normals, radius_ * unit, lrf_radius_ * unit, threads);
+    return compute_shot(vertices, normals, options().common.radius * unit, options().lrf_radius * unit, threads);
   }
 
   // Names whichever radius leaves more of the undefined vertices short of neighbours.
@@ -261,12 +241,10 @@ class Shot final : public PclDescriptor {
     }
     if (short_lrf > short_support)
       return "have fewer than " + std::to_string(kShotMinimumNeighbours) + " neighbours within " +
-             radius_text("lrf_radius", lrf_radius_, unit) + "; increase 'lrf_radius'";
+             radius_text("lrf_radius", options().lrf_radius, unit) + "; increase 'lrf_radius'";
     return "have fewer than " + std::to_string(kShotMinimumNeighbours - 1) + " neighbours within " +
-           radius_text("radius", radius_, unit) + "; increase 'radius'";
+           radius_text("radius", options().common.radius, unit) + "; increase 'radius'";
   }
-
-  double lrf_radius_ = kShotRadius;
 };
 
 const char* const kUndefinedDoc =
@@ -280,7 +258,7 @@ const char* const kUndefinedDoc =
 
 }  // namespace twosq::plugins::pcl_descriptors
 
-TWOSQ_PLUGIN("pcl_descriptors", "0.1.0", [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("pcl_descriptors", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
   using namespace twosq::plugins::pcl_descriptors;
   r.add<Fpfh>("fpfh", std::string("Fast Point Feature Histograms (PCL FPFHEstimationOMP, 33-D; 3×11 angle bins, "
                                   "each block summing to 100 before normalisation). Default radius 3 mean edge "

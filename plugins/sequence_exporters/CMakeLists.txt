@@ -1,1 +1,1 @@
-twosq_add_plugin(sequence_exporters SOURCES sequence_exporters.cpp LINK twosq_meshio)
+twosq_add_plugin(sequence_exporters SOURCES sequence_exporters.cpp LINK twosquared::meshio)

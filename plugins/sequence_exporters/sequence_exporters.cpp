@@ -11,36 +11,39 @@ namespace fs = std::filesystem;
 
 namespace twosq::plugins {
 
-class SequenceExporter : public Exporter {
+struct SequenceOptions {
+  int frames = 10;
+  bool normals = true;
+  bool binary = true;  ///< PLY only
+};
+
+class SequenceExporter : public WithOptions<Exporter, SequenceOptions> {
  public:
   explicit SequenceExporter(std::string extension) : extension_(std::move(extension)) {}
 
-  ParamSpecs parameters() const override {
-    ParamSpecs s;
-    s.integer("frames", 10, "number of frames, t = 0 … 1 inclusive").at_least(2).at_most(100000);
-    s.boolean("normals", true, "write per-frame area-weighted vertex normals");
-    if (extension_ == "ply") s.boolean("binary", true, "binary little-endian PLY (false: ascii)");
-    return s;
-  }
-
  private:
-  void do_configure(const Params& params) override {
-    frames_ = static_cast<int>(params.get_int("frames"));
-    options_.normals = params.get_bool("normals");
-    if (extension_ == "ply") options_.binary = params.get_bool("binary");
+  using O = SequenceOptions;
+  void declare(OptionSpecs<O>& s) const override {
+    s.integer("frames", &O::frames, "number of frames, t = 0 … 1 inclusive").at_least(2).at_most(100000);
+    s.boolean("normals", &O::normals, "write per-frame area-weighted vertex normals");
+    if (extension_ == "ply") s.boolean("binary", &O::binary, "binary little-endian PLY (false: ascii)");
   }
 
   std::vector<fs::path> do_write(const Deformation& deformation, const Mesh& mesh, Context& context) override {
-    const Sequence sequence = deformation.sequence(mesh, frames_);
+    const O& o = options();
+    MeshWriteOptions write_options;
+    write_options.normals = o.normals;
+    write_options.binary = o.binary;
+    const Sequence sequence = deformation.sequence(mesh, o.frames);
     std::vector<fs::path> files;
     std::string index = "{\n  \"frames\": [\n";
     for (Index k = 0; k < sequence.size(); ++k) {
       char name[64];
       std::snprintf(name, sizeof name, "frame_%04d.%s", int(k), extension_.c_str());
       Mesh frame = sequence.frame(k);
-      if (options_.normals) frame.normals = vertex_normals(frame);
+      if (o.normals) frame.normals = vertex_normals(frame);
       files.push_back(context.output_dir() / name);
-      write_mesh(files.back(), frame, options_);
+      write_mesh(files.back(), frame, write_options);
       index += "    {\"file\": \"" + std::string(name) +
                "\", \"t\": " + std::to_string(sequence.times[std::size_t(k)]) + "}" +
                (k + 1 < sequence.size() ? ",\n" : "\n");
@@ -48,13 +51,11 @@ class SequenceExporter : public Exporter {
     index += "  ]\n}\n";
     files.push_back(context.output_dir() / "sequence.json");
     write_file_atomically(files.back(), index);
-    context.metric("frames", double(frames_));
+    context.metric("frames", double(o.frames));
     return files;
   }
 
   std::string extension_;
-  int frames_ = 10;
-  MeshWriteOptions options_;
 };
 
 class PlySequence final : public SequenceExporter {
@@ -68,7 +69,7 @@ class ObjSequence final : public SequenceExporter {
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("sequence_exporters", "0.1.0", [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("sequence_exporters", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
   r.add<twosq::plugins::PlySequence>("ply_sequence", "writes the sequence as frame_0000.ply …");
   r.add<twosq::plugins::ObjSequence>("obj_sequence",
                                      "writes the sequence as frame_0000.obj … (UVs and texture carried through)");

@@ -13,7 +13,6 @@
 // Isolated vertices (in no non-degenerate triangle) have zero eigenvector rows, hence zero rows here.
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
@@ -24,73 +23,81 @@ namespace twosq::plugins::spectral_descriptors {
 
 namespace {
 
-/// Eigenvalues at or below this, relative to the largest requested one (and at least this absolute value on
-/// the unit-area mesh), are the zero eigenvalues of the locally constant functions, one per connected
-/// component. Solved to ~1e-12; the first non-zero one of a unit-area surface is far larger (8π on a sphere,
-/// 6.4 on TOSCA's cat): only an aspect ratio of ~10⁶ would bring it near 1e-6.
-constexpr double kZeroEigenvalue = 1e-6;
-
 /// n points from a to b, evenly spaced (numpy.linspace; n = 1 gives a).
 Eigen::VectorXd linspace(double a, double b, Index n) {
   if (n == 1) return Eigen::VectorXd::Constant(1, a);
   return Eigen::VectorXd::LinSpaced(n, a, b);
 }
 
-/// What both descriptors share: the basis, its zero eigenvalues, logging, errors.
-class SpectralDescriptor : public Descriptor {
+/// What both descriptors share: the basis and how it is solved.
+struct BasisParams {
+  int num_eigenvectors = 100;
+  spectral::MassType mass = spectral::MassType::lumped;
+  int max_iterations = 1000;
+  bool scaled = true;
+};
+
+template <class O>
+void declare_basis(OptionSpecs<O>& specs, BasisParams O::*member) {
+  OptionSpecs<BasisParams> s = specs.group(member);
+  s.integer("num_eigenvectors", &BasisParams::num_eigenvectors,
+            "Laplace-Beltrami eigenpairs used, the smallest first (the zero eigenvalue of each connected "
+            "component included; at most the number of non-isolated vertices)")
+      .at_least(1);
+  s.choice("mass", &BasisParams::mass,
+           "mass matrix of the Laplacian: lumped (a third of the incident areas per vertex, the usual choice) or "
+           "consistent (linear FEM)");
+  s.integer("max_iterations", &BasisParams::max_iterations,
+            "bound on the eigensolver's Lanczos restarts (not converging within it is an error saying how many "
+            "eigenpairs did)")
+      .at_least(1);
+  s.boolean("scaled", &BasisParams::scaled,
+            "divide each column by the sum of its weights over the eigenpairs (pyFM's scaled=True): a weighted "
+            "mean of the squared eigenvectors");
+}
+
+/// The descriptor over options O (holding BasisParams in `basis`): the basis, its zero eigenvalues, logging,
+/// errors.
+template <class O>
+class SpectralDescriptor : public WithOptions<Descriptor, O> {
  protected:
   /// minimum_nonzero: non-zero eigenvalues the signature needs (WKS: 2, for an energy range; HKS: 1).
   SpectralDescriptor(std::string type, Index minimum_nonzero)
       : type_(std::move(type)), minimum_nonzero_(minimum_nonzero) {}
 
-  void declare_common(ParamSpecs& s) const {
-    s.integer("num_eigenvectors", 100,
-              "Laplace-Beltrami eigenpairs used, the smallest first (the zero eigenvalue of each connected "
-              "component included; at most the number of non-isolated vertices)")
-        .at_least(1);
-    s.choice("mass", "lumped", {"lumped", "consistent"},
-             "mass matrix of the Laplacian: lumped (a third of the incident areas per vertex, the usual choice) or "
-             "consistent (linear FEM)");
-    s.integer("max_iterations", 1000,
-              "bound on the eigensolver's Lanczos restarts (not converging within it is an error saying how many "
-              "eigenpairs did)")
-        .at_least(1);
-    s.boolean("scaled", true,
-              "divide each column by the sum of its weights over the eigenpairs (pyFM's scaled=True): a weighted "
-              "mean of the squared eigenvectors");
-  }
-
-  void configure_common(const Params& p) {
-    options_.num_eigenpairs = int(p.get_int("num_eigenvectors"));
-    options_.unit_area = true;
-    options_.laplacian.mass = spectral::mass_type_from_string(p.get_string("mass"));
-    options_.max_iterations = int(p.get_int("max_iterations"));
-    scaled_ = p.get_bool("scaled");
-  }
-
   const std::string type_;
-  bool scaled_ = true;
 
  private:
+  spectral::BasisOptions basis_options() const {
+    const BasisParams& b = this->options().basis;
+    spectral::BasisOptions o;
+    o.num_eigenpairs = b.num_eigenvectors;
+    o.unit_area = true;
+    o.laplacian.mass = b.mass;
+    o.max_iterations = b.max_iterations;
+    return o;
+  }
+
   /// The n×d signature from the eigenvalues (ascending; the first `zeros` are zero) and the squared eigenvectors
   /// (n×k), plus a log fragment describing its sampling ("100 energies, log λ 2.1 to 7.0, sigma 0.3").
   virtual Eigen::MatrixXd signature(const Eigen::VectorXd& eigenvalues, const Eigen::MatrixXd& squared, Index zeros,
                                     std::string& summary) const = 0;
 
   std::shared_ptr<const spectral::Basis> solve(const Mesh& mesh) const {
+    const spectral::BasisOptions options = basis_options();
     try {
-      return spectral::laplace_beltrami_basis(mesh.vertices, mesh.triangles, options_);
+      return spectral::laplace_beltrami_basis(mesh.vertices, mesh.triangles, options);
     } catch (const InputError& e) {
       // Name the parameter when the mesh is too small for it (the count of non-isolated vertices is only
       // known after assembly, so it is recounted here, on the error path only).
       Index usable = -1;
       try {
-        const spectral::Laplacian l = spectral::cotangent_laplacian(mesh.vertices, mesh.triangles, options_.laplacian);
+        const spectral::Laplacian l = spectral::cotangent_laplacian(mesh.vertices, mesh.triangles, options.laplacian);
         usable = Index((l.mass.diagonal().array() > 0).count());
       } catch (const InputError&) {
       }
-      if (usable >= 0 && options_.num_eigenpairs > usable)
-        throw InputError(type_ + ": num_eigenvectors = " + std::to_string(options_.num_eigenpairs) + " exceeds the " +
+      if (usable >= 0 && options.num_eigenpairs > usable)
+        throw InputError(type_ + ": num_eigenvectors = " + std::to_string(options.num_eigenpairs) + " exceeds the " +
                          std::to_string(usable) + " non-isolated vertices of the mesh; lower num_eigenvectors");
       throw InputError(type_ + ": " + e.what());
     } catch (const RunError& e) {
@@ -102,9 +109,7 @@ class SpectralDescriptor : public Descriptor {
     const std::shared_ptr<const spectral::Basis> basis = solve(mesh);
     const Eigen::VectorXd& eigenvalues = basis->eigenvalues;
     const Index k = eigenvalues.size();
-    const double zero = kZeroEigenvalue * std::max(1.0, eigenvalues[k - 1]);
-    Index zeros = 0;
-    while (zeros < k && eigenvalues[zeros] <= zero) ++zeros;
+    const Index zeros = spectral::zero_eigenvalue_count(eigenvalues);
     if (k - zeros < minimum_nonzero_)
       throw InputError(type_ + ": num_eigenvectors = " + std::to_string(k) + " leaves " +
                        plural(k - zeros, "non-zero eigenvalue") + " after the " + plural(zeros, "zero eigenvalue") +
@@ -113,7 +118,7 @@ class SpectralDescriptor : public Descriptor {
 
     std::string summary;
     const Eigen::MatrixXd squared = basis->eigenvectors.array().square().matrix();
-    FeatureMatrix values = signature(eigenvalues, squared, zeros, summary).cast<float>();
+    FeatureMatrix values = signature(eigenvalues, squared, zeros, summary).template cast<float>();
 
     const spectral::LaplacianReport& report = basis->report;
     context.metric("basis_seconds", basis->seconds);
@@ -136,33 +141,34 @@ class SpectralDescriptor : public Descriptor {
     return Features{type_, std::move(values)};
   }
 
-  spectral::BasisOptions options_;
   const Index minimum_nonzero_;
 };
 
-class Wks final : public SpectralDescriptor {
+struct WksOptions {
+  BasisParams basis;
+  int num_energies = 100;
+  double variance = 6.0;
+};
+
+class Wks final : public SpectralDescriptor<WksOptions> {
  public:
   Wks() : SpectralDescriptor("wks", 2) {}
 
-  ParamSpecs parameters() const override {
-    ParamSpecs s;
-    declare_common(s);
-    s.integer("num_energies", 100, "log-energies sampled (the descriptor's dimension)").at_least(1);
-    s.real("variance", 6.0,
+ private:
+  using O = WksOptions;
+  void declare(OptionSpecs<O>& s) const override {
+    declare_basis(s, &O::basis);
+    s.integer("num_energies", &O::num_energies, "log-energies sampled (the descriptor's dimension)").at_least(1);
+    s.real("variance", &O::variance,
            "width of the energy band-pass filters: sigma = variance · (log λ_max − log λ_min) / num_energies; the "
            "energies are inset by 2 sigma at both ends, so num_energies must exceed 4 · variance")
         .greater_than(0);
-    return s;
   }
 
- private:
-  void do_configure(const Params& p) override {
-    configure_common(p);
-    num_energies_ = p.get_int("num_energies");
-    variance_ = p.get_real("variance");
-    if (!(double(num_energies_) > 4 * variance_))
-      throw p.error("num_energies", "num_energies = " + std::to_string(num_energies_) +
-                                        " must exceed 4 · variance = " + format_number(4 * variance_, 6) +
+  void check_options(O& o, const Params& p) const override {
+    if (!(double(o.num_energies) > 4 * o.variance))
+      throw p.error("num_energies", "num_energies = " + std::to_string(o.num_energies) +
+                                        " must exceed 4 · variance = " + format_number(4 * o.variance, 6) +
                                         " (the energies are inset by 2 sigma = 2 · variance / num_energies of the "
                                         "log-eigenvalue range at each end)");
   }
@@ -176,71 +182,68 @@ class Wks final : public SpectralDescriptor {
       throw InputError("wks: the " + plural(k, "non-zero eigenvalue") + " span no energy range (log λ from " +
                        format_number(log_lambda[0], 6) + " to " + format_number(log_lambda[k - 1], 6) +
                        "); raise num_eigenvectors");
-    const double sigma = variance_ * range / double(num_energies_);
-    const Eigen::VectorXd energies = linspace(log_lambda[0] + 2 * sigma, log_lambda[k - 1] - 2 * sigma, num_energies_);
+    const Index num_energies = options().num_energies;
+    const bool scaled = options().basis.scaled;
+    const double sigma = options().variance * range / double(num_energies);
+    const Eigen::VectorXd energies = linspace(log_lambda[0] + 2 * sigma, log_lambda[k - 1] - 2 * sigma, num_energies);
     // weights(e, j) = exp(−(e − log λ_j)² / 2σ²). For the scaled signature each row is shifted by its largest
     // exponent first (the ratio is unchanged, and a far-off energy cannot underflow to 0/0).
-    Eigen::MatrixXd weights(num_energies_, k);
-    for (Index e = 0; e < num_energies_; ++e) {
+    Eigen::MatrixXd weights(num_energies, k);
+    for (Index e = 0; e < num_energies; ++e) {
       const Eigen::ArrayXd exponent = -(energies[e] - log_lambda).square() / (2 * sigma * sigma);
-      weights.row(e) = (scaled_ ? exponent - exponent.maxCoeff() : exponent).exp().matrix().transpose();
+      weights.row(e) = (scaled ? exponent - exponent.maxCoeff() : exponent).exp().matrix().transpose();
     }
     Eigen::MatrixXd out = squared.rightCols(k) * weights.transpose();
-    if (scaled_) out *= weights.rowwise().sum().cwiseInverse().asDiagonal();
-    summary = std::to_string(num_energies_) + (num_energies_ == 1 ? " energy" : " energies") + ", log λ " +
+    if (scaled) out *= weights.rowwise().sum().cwiseInverse().asDiagonal();
+    summary = std::to_string(num_energies) + (num_energies == 1 ? " energy" : " energies") + ", log λ " +
               format_number(log_lambda[0], 3) + " to " + format_number(log_lambda[k - 1], 3) + ", sigma " +
               format_number(sigma, 3);
     return out;
   }
-
-  Index num_energies_ = 100;
-  double variance_ = 6;
 };
 
-class Hks final : public SpectralDescriptor {
+struct HksOptions {
+  BasisParams basis;
+  int num_times = 100;
+};
+
+class Hks final : public SpectralDescriptor<HksOptions> {
  public:
   Hks() : SpectralDescriptor("hks", 1) {}
 
-  ParamSpecs parameters() const override {
-    ParamSpecs s;
-    declare_common(s);
-    s.integer("num_times", 100,
+ private:
+  using O = HksOptions;
+  void declare(OptionSpecs<O>& s) const override {
+    declare_basis(s, &O::basis);
+    s.integer("num_times", &O::num_times,
               "diffusion times sampled, geometrically from 4 ln 10 / λ_max to 4 ln 10 / λ_min (the descriptor's "
               "dimension)")
         .at_least(1);
-    return s;
   }
 
- private:
-  void do_configure(const Params& p) override {
-    configure_common(p);
-    num_times_ = p.get_int("num_times");
-  }
-
-  Eigen::MatrixXd signature(const Eigen::VectorXd& eigenvalues, const Eigen::MatrixXd& squared, Index zeros,
-                            std::string& summary) const override {
-    const Index k = eigenvalues.size();
-    const double t_min = 4 * std::log(10.0) / eigenvalues[k - 1], t_max = 4 * std::log(10.0) / eigenvalues[zeros];
-    const Eigen::VectorXd log_times = linspace(std::log(t_min), std::log(t_max), num_times_);  // geomspace
+  Eigen::MatrixXd signature(const Eigen::VectorXd& eigenvalues, const Eigen::MatrixXd& squared,
+                            Index /*zeros: heat_time_range finds them*/, std::string& summary) const override {
+    const Index k = eigenvalues.size(), num_times = options().num_times;
+    const bool scaled = options().basis.scaled;
+    const spectral::HeatTimes times = spectral::heat_time_range(eigenvalues, k);
+    const Eigen::VectorXd log_times = linspace(std::log(times.min), std::log(times.max), num_times);  // geomspace
     // weights(t, j) = exp(−t λ_j); scaled: exp(−t (λ_j − λ_0)), the same ratio without underflow.
-    const Eigen::ArrayXd lambda = eigenvalues.array() - (scaled_ ? eigenvalues[0] : 0.0);
-    Eigen::MatrixXd weights(num_times_, k);
-    for (Index t = 0; t < num_times_; ++t)
+    const Eigen::ArrayXd lambda = eigenvalues.array() - (scaled ? eigenvalues[0] : 0.0);
+    Eigen::MatrixXd weights(num_times, k);
+    for (Index t = 0; t < num_times; ++t)
       weights.row(t) = (-std::exp(log_times[t]) * lambda).exp().matrix().transpose();
     Eigen::MatrixXd out = squared * weights.transpose();
-    if (scaled_) out *= weights.rowwise().sum().cwiseInverse().asDiagonal();
-    summary = plural(num_times_, "time") + " from " + format_number(t_min, 3) + " to " + format_number(t_max, 3);
+    if (scaled) out *= weights.rowwise().sum().cwiseInverse().asDiagonal();
+    summary = plural(num_times, "time") + " from " + format_number(times.min, 3) + " to " + format_number(times.max, 3);
     return out;
   }
-
-  Index num_times_ = 100;
 };
 
 }  // namespace
 
 }  // namespace twosq::plugins::spectral_descriptors
 
-TWOSQ_PLUGIN("spectral_descriptors", "0.1.0", [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("spectral_descriptors", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
   using namespace twosq::plugins::spectral_descriptors;
   r.add<Wks>("wks",
              "Wave Kernel Signature (Aubry et al. 2011; pyFM's formula): per-vertex energy distribution of the "

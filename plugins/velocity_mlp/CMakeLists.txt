@@ -7,7 +7,7 @@ twosq_add_plugin(velocity_mlp SOURCES velocity_mlp.cpp LINK twosq_velocity_core 
 
 if(TWOSQ_BUILD_TESTS)
   add_executable(velocity_mlp_test tests/velocity_mlp_test.cpp)
-  target_link_libraries(velocity_mlp_test PRIVATE twosq_testing GTest::gtest_main)
+  target_link_libraries(velocity_mlp_test PRIVATE twosquared::testing GTest::gtest_main)
   add_dependencies(velocity_mlp_test velocity_mlp)
   include(GoogleTest)
   gtest_discover_tests(velocity_mlp_test DISCOVERY_TIMEOUT 120 TEST_PREFIX "velocity_mlp.")

@@ -381,20 +381,27 @@ VelocityField train(const TrainingData& data, const TrainOptions& o, TrainReport
   return field;
 }
 
-std::vector<RowPoints> integrate(VelocityField& field, const RowPoints& points, int frames, int threads) {
-  if (frames < 1) throw std::invalid_argument("integrate: frames must be >= 1");
+std::vector<RowPoints> integrate(VelocityField& field, const RowPoints& points, double t_end, int steps, int every,
+                                 int threads) {
+  if (steps < 1) throw std::invalid_argument("integrate: steps must be >= 1");
+  if (every < 1) throw std::invalid_argument("integrate: every must be >= 1");
   if (threads > 0) torch::set_num_threads(threads);
   torch::NoGradGuard no_grad;
-  const double dt = 1.0 / frames;
+  const double dt = t_end / steps;
   std::vector<RowPoints> out;
-  out.reserve(frames + 1);
+  out.reserve(std::size_t(steps / every) + 1);
   out.push_back(points);
   torch::Tensor x = to_tensor(points);
-  for (int k = 0; k < frames; ++k) {
+  for (int k = 0; k < steps; ++k) {
     x = x + dt * field->forward(x, torch::full({1}, k * dt));
-    out.push_back(to_points(x));
+    if ((k + 1) % every == 0) out.push_back(to_points(x));
   }
   return out;
+}
+
+std::vector<RowPoints> integrate(VelocityField& field, const RowPoints& points, int frames, int threads) {
+  if (frames < 1) throw std::invalid_argument("integrate: frames must be >= 1");
+  return integrate(field, points, 1.0, frames, 1, threads);
 }
 
 }  // namespace twosq::velocity

@@ -1,6 +1,6 @@
-// The numerical core of the `velocity_mlp` deformer (TwoSquared §3.3–3.4; unstated details from the authors'
-// 4Deform code, see shared/paper/implementation-notes.md §1): a velocity MLP V(x, t) integrated by forward
-// Euler, its six losses, and the training loop. Free of plugin plumbing (no SDK types beyond Eigen), so the
+// The numerical core of the `velocity_mlp` deformer (TwoSquared §3.3–3.4, with the details the paper leaves
+// open as the authors' 4Deform code has them): a velocity MLP V(x, t) integrated by forward Euler, its six
+// losses, and the training loop. Free of plugin plumbing (no SDK types beyond Eigen and the enum names), so the
 // losses can be tested against analytic fields. All geometry here is in the normalised training frame.
 #pragma once
 #include <torch/torch.h>
@@ -11,11 +11,13 @@
 #include <string>
 #include <vector>
 
+#include "twosq/enum.hpp"
+
 namespace twosq::velocity {
 
 using RowPoints = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
-enum class Activation { relu, softplus };
+TWOSQ_ENUM(Activation, relu, softplus);
 
 struct NetworkOptions {
   int width = 256;
@@ -48,7 +50,7 @@ TORCH_MODULE(VelocityField);
 torch::Tensor jacobian(const torch::Tensor& v, const torch::Tensor& x);
 /// Per-point Laplacian ΔV (N×3): exact (trace of each component's Hessian by autograd, 9 extra backward
 /// passes) or Hutchinson's unbiased estimate zᵀ∇(∇V_c·z) with one Rademacher z per point (3 passes).
-enum class LaplacianMode { exact, hutchinson };
+TWOSQ_ENUM(LaplacianMode, exact, hutchinson);
 torch::Tensor laplacian(const torch::Tensor& jacobian, const torch::Tensor& x, LaplacianMode mode,
                         torch::Generator* generator = nullptr);
 
@@ -130,5 +132,9 @@ VelocityField train(const TrainingData& data, const TrainOptions& options, Train
 /// Δt = 1/frames on the trained field (no gradient). Returns frames + 1 arrays. `threads` > 0 calls
 /// torch::set_num_threads first (0 leaves the current setting).
 std::vector<RowPoints> integrate(VelocityField& field, const RowPoints& points, int frames, int threads = 0);
+/// The same integration from t = 0 to t_end in `steps` steps of Δt = t_end / steps, recording the positions
+/// every `every` steps: 1 + steps / every arrays, the start first.
+std::vector<RowPoints> integrate(VelocityField& field, const RowPoints& points, double t_end, int steps, int every,
+                                 int threads = 0);
 
 }  // namespace twosq::velocity

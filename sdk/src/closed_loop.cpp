@@ -6,6 +6,7 @@
 #include <string>
 
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 
 namespace twosq {
 
@@ -61,9 +62,9 @@ void check_map(const std::vector<int>& map, Index size, Index range, const char*
     throw InputError(std::string("closed-loop check: the ") + name + " map has " + std::to_string(map.size()) +
                      " entries, expected " + std::to_string(size));
   for (std::size_t i = 0; i < map.size(); ++i)
-    if (map[i] < 0 || map[i] >= range)
+    if (map[i] < -1 || map[i] >= range)
       throw InputError(std::string("closed-loop check: the ") + name + " map sends vertex " + std::to_string(i) +
-                       " to " + std::to_string(map[i]) + ", outside [0, " + std::to_string(range) + ")");
+                       " to " + std::to_string(map[i]) + ", outside [0, " + std::to_string(range) + ") (−1: no match)");
 }
 
 }  // namespace
@@ -83,14 +84,19 @@ ClosedLoopResult closed_loop_check(const Mesh& source, const Mesh& target, const
   }
   ClosedLoopResult r;
   r.loop_distance.resize(n);
+  r.delta = delta;
   for (Index x = 0; x < n; ++x) {
-    const int back = backward[std::size_t(forward[std::size_t(x)])];
-    r.loop_distance[x] = edges ? edge_distance(graph, dist, int(x), back, delta)
-                               : (source.vertices.row(x) - source.vertices.row(back)).norm();
+    const int there = forward[std::size_t(x)];
+    const int back = there < 0 ? -1 : backward[std::size_t(there)];
+    if (back < 0)
+      r.loop_distance[x] = INFINITY;  // no match, or its target has none: no loop
+    else
+      r.loop_distance[x] = edges ? edge_distance(graph, dist, int(x), back, delta)
+                                 : (source.vertices.row(x) - source.vertices.row(back)).norm();
   }
   // max D over the vertices whose loop distance is known (the edge search stops at δ, so there it is the
   // worst loop within δ).
-  r.min_loop_distance = n ? r.loop_distance.minCoeff() : 0;
+  r.min_loop_distance = n ? r.loop_distance.minCoeff() : INFINITY;
   for (Index x = 0; x < n; ++x)
     if (std::isfinite(r.loop_distance[x])) r.max_loop_distance = std::max(r.max_loop_distance, r.loop_distance[x]);
 
@@ -108,6 +114,20 @@ ClosedLoopResult closed_loop_check(const Mesh& source, const Mesh& target, const
   r.correspondences.target = Eigen::Map<Eigen::VectorXi>(dst.data(), Index(dst.size()));
   r.correspondences.confidence = Eigen::Map<Eigen::VectorXf>(conf.data(), Index(conf.size()));
   return r;
+}
+
+ClosedLoopOptions ClosedLoopParams::on(const Mesh& source, bool mutual) const {
+  return {threshold * unit_length(source, unit, "closed-loop check"), distance, mutual};
+}
+
+InputError no_survivors_error(std::string_view who, const ClosedLoopParams& params, const ClosedLoopResult& result,
+                              std::string_view hint) {
+  return InputError(
+      std::string(who) +
+      ": no correspondence survived the closed-loop check (δ = " + length_text(params.threshold, params.unit) + " = " +
+      format_number(result.delta, 4) + "; the smallest loop distance is " +
+      (std::isfinite(result.min_loop_distance) ? format_number(result.min_loop_distance, 4) : std::string("beyond δ")) +
+      "); loosen 'closed_loop_threshold'" + std::string(hint));
 }
 
 }  // namespace twosq

@@ -1,6 +1,11 @@
 #include "twosq/geometry.hpp"
 
 #include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+
+#include "twosq/error.hpp"
+#include "twosq/format.hpp"
 
 namespace twosq {
 
@@ -58,6 +63,56 @@ Eigen::RowVector3d area_centroid(const Mesh& mesh) {
     area += w;
   });
   return area > 0 ? Eigen::RowVector3d(sum / area) : Eigen::RowVector3d(mesh.vertices.colwise().mean());
+}
+
+}  // namespace twosq
+
+namespace twosq {
+
+double unit_length(const Mesh& mesh, LengthUnit unit, std::string_view who) {
+  double length = 0;
+  switch (unit) {
+    case LengthUnit::mean_edge_length:
+      length = mean_edge_length(mesh);
+      break;
+    case LengthUnit::bbox_diagonal:
+      length = bounding_box_diagonal(mesh.vertices);
+      break;
+    case LengthUnit::sqrt_area:
+      length = std::sqrt(surface_area(mesh));
+      break;
+  }
+  if (!(length > 0) || !std::isfinite(length))
+    throw InputError(std::string(who) + ": cannot scale lengths by the mesh: its " + unit_noun(unit) + " is " +
+                     format_number(length, 6));
+  return length;
+}
+
+std::string unit_noun(LengthUnit unit) {
+  switch (unit) {
+    case LengthUnit::mean_edge_length:
+      return "mean edge length";
+    case LengthUnit::bbox_diagonal:
+      return "bounding-box diagonal";
+    case LengthUnit::sqrt_area:
+      return "square root of the surface area";
+  }
+  return to_string(unit);
+}
+
+std::string length_text(double value, LengthUnit unit) {
+  if (unit == LengthUnit::sqrt_area) return format_number(value, 6) + " × √area";
+  return format_number(value, 6) + " " + unit_noun(unit) + (value == 1.0 ? "" : "s");
+}
+
+void ScaleGuard::check(const Mesh& source, const Mesh& target, std::string_view who) const {
+  const double ds = bounding_box_diagonal(source.vertices), dt = bounding_box_diagonal(target.vertices);
+  const double ratio = std::max(ds, dt) / std::min(ds, dt);
+  if (!(ratio <= max_scale_ratio))
+    throw InputError(std::string(who) + ": source and target differ in scale (bounding-box diagonals " +
+                     format_number(ds, 4) + " and " + format_number(dt, 4) + ", ratio " + format_number(ratio, 3) +
+                     " > max_scale_ratio " + format_number(max_scale_ratio, 3) +
+                     "); normalise both meshes (mesh_file: normalise_scale) or raise max_scale_ratio");
 }
 
 }  // namespace twosq

@@ -1,12 +1,14 @@
 #include "twosq/params.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <sstream>
 
 #include "twosq/format.hpp"
+#include "twosq/options.hpp"
 
 namespace twosq {
 
@@ -67,12 +69,18 @@ std::optional<bool> parse_bool(const std::string& s) {
   return std::nullopt;
 }
 
-std::optional<std::int64_t> parse_int(const std::string& s) {
-  std::int64_t v = 0;
+struct ParsedInt {
+  bool valid = false;     // the text is an integer
+  bool overflow = false;  // … beyond 64 bits
+  std::int64_t value = 0;
+};
+ParsedInt parse_int(const std::string& s) {
+  ParsedInt out;
   const char* end = s.data() + s.size();
-  auto [ptr, ec] = std::from_chars(s.data(), end, v);
-  if (ec != std::errc() || ptr != end || s.empty()) return std::nullopt;
-  return v;
+  auto [ptr, ec] = std::from_chars(s.data(), end, out.value);
+  out.valid = !s.empty() && ptr == end && (ec == std::errc() || ec == std::errc::result_out_of_range);
+  out.overflow = ec == std::errc::result_out_of_range;
+  return out;
 }
 
 std::optional<double> parse_real(const std::string& s) {
@@ -104,79 +112,22 @@ std::string format_value(const ParamValue& value) {
 
 std::string ParamSpec::constraint() const {
   if (type == ParamType::choice) return "one of: " + join(choices, ", ");
-  std::string lower, upper;
-  if (min) lower = format_number(*min, 12) + (min_exclusive ? " < " : " <= ");
-  if (max) upper = std::string(max_exclusive ? " < " : " <= ") + format_number(*max, 12);
-  if (min && !max) return name + (min_exclusive ? " > " : " >= ") + format_number(*min, 12);
-  if (!min && !max) return {};
-  return lower + name + upper;
+  std::string bounds;
+  if (min && !max) {
+    bounds = name + (min_exclusive ? " > " : " >= ") + format_number(*min, 12);
+  } else if (min || max) {
+    if (min) bounds = format_number(*min, 12) + (min_exclusive ? " < " : " <= ");
+    bounds += name;
+    if (max) bounds += std::string(max_exclusive ? " < " : " <= ") + format_number(*max, 12);
+  }
+  if (!list_size) return bounds;
+  const std::string count = std::to_string(*list_size) + (*list_size == 1 ? " value" : " values");
+  return bounds.empty() ? count : count + ", " + bounds;
 }
 
-ParamSpecs::Builder& ParamSpecs::Builder::at_least(double v) {
-  spec_.min = v, spec_.min_exclusive = false;
-  return *this;
-}
-ParamSpecs::Builder& ParamSpecs::Builder::greater_than(double v) {
-  spec_.min = v, spec_.min_exclusive = true;
-  return *this;
-}
-ParamSpecs::Builder& ParamSpecs::Builder::at_most(double v) {
-  spec_.max = v, spec_.max_exclusive = false;
-  return *this;
-}
-ParamSpecs::Builder& ParamSpecs::Builder::less_than(double v) {
-  spec_.max = v, spec_.max_exclusive = true;
-  return *this;
-}
-ParamSpecs::Builder& ParamSpecs::Builder::required() {
-  spec_.default_value.reset();
-  return *this;
-}
-
-ParamSpecs::Builder ParamSpecs::add(ParamSpec spec) {
+void ParamSpecs::add(ParamSpec spec) {
   if (find(spec.name)) throw Error("parameter '" + spec.name + "' declared twice");
   specs_.push_back(std::move(spec));
-  return Builder(specs_.back());
-}
-namespace {
-ParamSpec make_spec(std::string name, ParamType type, std::optional<ParamValue> d, std::string doc) {
-  ParamSpec spec;
-  spec.name = std::move(name);
-  spec.type = type;
-  spec.default_value = std::move(d);
-  spec.doc = std::move(doc);
-  return spec;
-}
-}  // namespace
-
-ParamSpecs::Builder ParamSpecs::boolean(std::string name, bool d, std::string doc) {
-  return add(make_spec(std::move(name), ParamType::boolean, d, std::move(doc)));
-}
-ParamSpecs::Builder ParamSpecs::integer(std::string name, std::int64_t d, std::string doc) {
-  return add(make_spec(std::move(name), ParamType::integer, d, std::move(doc)));
-}
-ParamSpecs::Builder ParamSpecs::real(std::string name, double d, std::string doc) {
-  return add(make_spec(std::move(name), ParamType::real, d, std::move(doc)));
-}
-ParamSpecs::Builder ParamSpecs::string(std::string name, std::string d, std::string doc) {
-  return add(make_spec(std::move(name), ParamType::string, std::move(d), std::move(doc)));
-}
-ParamSpecs::Builder ParamSpecs::choice(std::string name, std::string d, std::vector<std::string> choices,
-                                       std::string doc) {
-  if (std::find(choices.begin(), choices.end(), d) == choices.end())
-    throw Error("default '" + d + "' of parameter '" + name + "' is not one of its choices");
-  ParamSpec spec = make_spec(std::move(name), ParamType::choice, std::move(d), std::move(doc));
-  spec.choices = std::move(choices);
-  return add(std::move(spec));
-}
-ParamSpecs::Builder ParamSpecs::real_list(std::string name, std::vector<double> d, std::string doc) {
-  return add(make_spec(std::move(name), ParamType::real_list, std::move(d), std::move(doc)));
-}
-ParamSpecs::Builder ParamSpecs::path(std::string name, std::string doc) {
-  return add(make_spec(std::move(name), ParamType::path, std::nullopt, std::move(doc)));
-}
-ParamSpecs::Builder ParamSpecs::path(std::string name, std::string d, std::string doc) {
-  return add(make_spec(std::move(name), ParamType::path, std::move(d), std::move(doc)));
 }
 
 const ParamSpec* ParamSpecs::find(std::string_view name) const {
@@ -205,6 +156,10 @@ ParamValue convert(const ParamSpec& spec, const ConfigNode& node, const std::str
   };
   if (spec.type == ParamType::real_list) {
     if (!node.is_sequence()) throw bad(node.describe());
+    if (spec.list_size && node.items.size() != *spec.list_size)
+      throw ConfigError(node.mark, path,
+                        "expected a list of " + std::to_string(*spec.list_size) + " numbers, got " +
+                            std::to_string(node.items.size()));
     std::vector<double> values;
     for (const auto& item : node.items) {
       const std::string item_path = path + "[" + std::to_string(values.size()) + "]";
@@ -225,10 +180,15 @@ ParamValue convert(const ParamSpec& spec, const ConfigNode& node, const std::str
       throw bad("'" + text + "'");
     }
     case ParamType::integer: {
-      auto v = parse_int(text);
-      if (!v) throw bad("'" + text + "'");
-      check_range(static_cast<double>(*v), text);
-      return *v;
+      const ParsedInt v = parse_int(text);
+      if (!v.valid) throw bad("'" + text + "'");
+      // Beyond what the option's C++ type holds (or beyond 64 bits): never wrapped or truncated.
+      if (v.overflow || v.value < spec.integer_min || v.value > spec.integer_max)
+        throw ConfigError(node.mark, path,
+                          spec.name + " = " + text + " is outside the range of its integer type (" +
+                              std::to_string(spec.integer_min) + " to " + std::to_string(spec.integer_max) + ")");
+      check_range(static_cast<double>(v.value), text);
+      return v.value;
     }
     case ParamType::real: {
       auto v = parse_real(text);
@@ -263,29 +223,28 @@ ParamValue convert(const ParamSpec& spec, const ConfigNode& node, const std::str
 }  // namespace
 
 Params::Params(const ParamSpecs& specs, const ConfigNode* node, std::string path, std::string owner)
-    : specs_(specs.specs()), path_(std::move(path)), owner_(std::move(owner)) {
+    : path_(std::move(path)), owner_(std::move(owner)) {
   if (node) mark_ = node->mark;
   if (node && !node->is_null() && !node->is_map())
     throw ConfigError(node->mark, path_, "expected a map of parameters, got " + node->describe());
-  std::vector<std::string> names;
-  for (const auto& s : specs_) names.push_back(s.name);
+  for (const auto& s : specs.specs()) names_.push_back(s.name);
   if (node) {
     for (const auto& [key, value] : node->entries) {
       const ParamSpec* spec = specs.find(key);
       if (!spec) {
         std::string msg = "unknown parameter '" + key + "' of " + owner_ +
-                          (names.empty() ? " (it takes no parameters)" : " (accepted: " + join(names, ", ") + ")");
-        if (auto guess = closest_match(key, names); !guess.empty()) msg += "; did you mean '" + guess + "'?";
+                          (names_.empty() ? " (it takes no parameters)" : " (accepted: " + join(names_, ", ") + ")");
+        if (auto guess = closest_match(key, names_); !guess.empty()) msg += "; did you mean '" + guess + "'?";
         throw ConfigError(value.key_mark.known() ? value.key_mark : value.mark, join_path(path_, key), msg);
       }
     }
   }
-  for (const auto& spec : specs_) {
+  for (const auto& spec : specs.specs()) {
     const ConfigNode* value = node ? node->find(spec.name) : nullptr;
     if (value) {
-      entries_.emplace(spec.name, Entry{spec, convert(spec, *value, join_path(path_, spec.name)), true, value->mark});
+      entries_.emplace(spec.name, Entry{convert(spec, *value, join_path(path_, spec.name)), true, value->mark});
     } else if (spec.default_value) {
-      entries_.emplace(spec.name, Entry{spec, *spec.default_value, false, mark_});
+      entries_.emplace(spec.name, Entry{*spec.default_value, false, mark_});
     } else {
       throw ConfigError(mark_, path_,
                         "missing required parameter '" + spec.name + "' of " + owner_ + " (" +
@@ -294,32 +253,10 @@ Params::Params(const ParamSpecs& specs, const ConfigNode* node, std::string path
   }
 }
 
-const Params::Entry& Params::entry(std::string_view name, ParamType expected) const {
+const ParamValue& Params::value(std::string_view name) const {
   auto it = entries_.find(name);
-  if (it == entries_.end())
-    throw ConfigError(mark_, path_, owner_ + " read undeclared parameter '" + std::string(name) + "'");
-  const ParamType actual = it->second.spec.type;
-  const bool ok = actual == expected || (expected == ParamType::string && actual == ParamType::choice);
-  if (!ok)
-    throw ConfigError(mark_, path_,
-                      owner_ + " read parameter '" + std::string(name) + "' as " + std::string(to_string(expected)) +
-                          " but declared it as " + std::string(to_string(actual)));
-  return it->second;
-}
-
-bool Params::get_bool(std::string_view name) const { return std::get<bool>(entry(name, ParamType::boolean).value); }
-std::int64_t Params::get_int(std::string_view name) const {
-  return std::get<std::int64_t>(entry(name, ParamType::integer).value);
-}
-double Params::get_real(std::string_view name) const { return std::get<double>(entry(name, ParamType::real).value); }
-const std::string& Params::get_string(std::string_view name) const {
-  return std::get<std::string>(entry(name, ParamType::string).value);
-}
-std::filesystem::path Params::get_path(std::string_view name) const {
-  return std::get<std::string>(entry(name, ParamType::path).value);
-}
-const std::vector<double>& Params::get_real_list(std::string_view name) const {
-  return std::get<std::vector<double>>(entry(name, ParamType::real_list).value);
+  if (it == entries_.end()) throw Error(owner_ + ": no parameter '" + std::string(name) + "' is declared");
+  return it->second.value;
 }
 
 bool Params::is_set(std::string_view name) const {
@@ -335,8 +272,67 @@ ConfigError Params::error(std::string_view name, const std::string& message) con
 
 std::vector<std::pair<std::string, ParamValue>> Params::values() const {
   std::vector<std::pair<std::string, ParamValue>> out;
-  for (const auto& spec : specs_) out.emplace_back(spec.name, entries_.at(spec.name).value);
+  for (const auto& name : names_) out.emplace_back(name, entries_.at(name).value);
   return out;
 }
+
+// ---- options (twosq/options.hpp) ------------------------------------------------------------------------
+
+ParamBuilder& ParamBuilder::required() {
+  spec().default_value.reset();
+  return *this;
+}
+
+void ParamBuilder::check_default() const {
+  const ParamSpec& s = spec();
+  if (!s.default_value) return;
+  auto check = [&](double v, const std::string& text) {
+    if (!in_range(s, v))
+      throw Error("the default " + text + " of parameter '" + s.name + "' violates its constraint " + s.constraint());
+  };
+  if (const auto* i = std::get_if<std::int64_t>(&*s.default_value)) check(double(*i), std::to_string(*i));
+  if (const auto* d = std::get_if<double>(&*s.default_value)) check(*d, format_number(*d, 12));
+  if (const auto* l = std::get_if<std::vector<double>>(&*s.default_value)) {
+    for (double d : *l) check(d, format_number(d, 12));
+    if (s.list_size && l->size() != *s.list_size)
+      throw Error("the default of parameter '" + s.name + "' has " + std::to_string(l->size()) +
+                  " values, its declared size is " + std::to_string(*s.list_size));
+  }
+}
+
+void ParamBuilder::bound(bool lower, double v, bool exclusive) {
+  ParamSpec& s = spec();
+  (lower ? s.min : s.max) = v;
+  (lower ? s.min_exclusive : s.max_exclusive) = exclusive;
+  check_default();
+}
+
+ListBuilder& ListBuilder::size(std::size_t n) {
+  spec().list_size = n;
+  check_default();
+  return *this;
+}
+
+int resolve_threads(int requested, const Context& context) {
+  return requested > 0 ? requested : std::max(1, context.threads());
+}
+
+namespace detail {
+std::vector<std::string> split_enumerators(const char* text) {
+  std::vector<std::string> names;
+  std::string current;
+  for (const char* c = text;; ++c) {
+    if (*c == ',' || *c == '\0') {
+      if (!current.empty() && current.back() == '_') current.pop_back();  // auto_ → "auto"
+      names.push_back(current);
+      current.clear();
+      if (*c == '\0') break;
+    } else if (!std::isspace(static_cast<unsigned char>(*c))) {
+      current.push_back(*c);
+    }
+  }
+  return names;
+}
+}  // namespace detail
 
 }  // namespace twosq

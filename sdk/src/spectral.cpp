@@ -13,13 +13,12 @@
 #include <Spectra/SymGEigsShiftSolver.h>
 
 #include <Eigen/CholmodSupport>
-#include <Eigen/Geometry>        // cross(): without it the failure shows at link time (DEPENDENCIES.md §4)
+#include <Eigen/Geometry>        // cross(): without it the failure shows at link time, not compile time
 #include <Eigen/SparseCholesky>  // SimplicialLDLT: the inertia check
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
-#include <cstdio>
 #include <cstring>
 #include <future>
 #include <list>
@@ -392,15 +391,76 @@ BasisCache& cache() {
   return instance;
 }
 
-}  // namespace
-
-MassType mass_type_from_string(const std::string& s) {
-  if (s == "lumped") return MassType::lumped;
-  if (s == "consistent") return MassType::consistent;
-  throw InputError("mass type '" + s + "' is not one of: lumped, consistent");
+std::vector<double> triangle_areas(const Points& vertices, const Triangles& triangles) {
+  std::vector<double> area(static_cast<std::size_t>(triangles.rows()));
+  for (Index t = 0; t < triangles.rows(); ++t) {
+    const Eigen::Vector3d a = vertices.row(triangles(t, 0)), b = vertices.row(triangles(t, 1)),
+                          c = vertices.row(triangles(t, 2));
+    area[std::size_t(t)] = 0.5 * (b - a).cross(c - a).norm();
+  }
+  return area;
 }
 
-std::string to_string(MassType type) { return type == MassType::lumped ? "lumped" : "consistent"; }
+// The rule: a triangle is degenerate when its area is at most 1e-12 of the mean.
+std::vector<char> non_degenerate(const std::vector<double>& area) {
+  double total = 0;
+  for (double a : area) total += a;
+  const double threshold = area.empty() ? 0 : 1e-12 * total / double(area.size());
+  std::vector<char> out(area.size());
+  for (std::size_t t = 0; t < area.size(); ++t) out[t] = area[t] > threshold;
+  return out;
+}
+
+}  // namespace
+
+std::vector<char> non_degenerate_triangles(const Points& vertices, const Triangles& triangles) {
+  return non_degenerate(triangle_areas(vertices, triangles));
+}
+
+SurfacePart surface_part(const Mesh& mesh) {
+  const std::vector<char> surface = non_degenerate_triangles(mesh.vertices, mesh.triangles);
+  SurfacePart out;
+  out.part.assign(std::size_t(mesh.num_vertices()), -1);
+  std::vector<Eigen::Vector3i> faces;
+  for (Index f = 0; f < mesh.num_triangles(); ++f) {
+    if (!surface[std::size_t(f)]) continue;
+    Eigen::Vector3i face;
+    for (int j = 0; j < 3; ++j) {
+      int& id = out.part[std::size_t(mesh.triangles(f, j))];
+      if (id < 0) {
+        id = int(out.original.size());
+        out.original.push_back(mesh.triangles(f, j));
+      }
+      face[j] = id;
+    }
+    faces.push_back(face);
+  }
+  out.mesh.vertices.resize(Index(out.original.size()), 3);
+  for (std::size_t i = 0; i < out.original.size(); ++i)
+    out.mesh.vertices.row(Index(i)) = mesh.vertices.row(out.original[i]);
+  out.mesh.triangles.resize(Index(faces.size()), 3);
+  for (std::size_t f = 0; f < faces.size(); ++f) out.mesh.triangles.row(Index(f)) = faces[f].transpose();
+  return out;
+}
+
+Index zero_eigenvalue_count(const Eigen::VectorXd& eigenvalues) {
+  const Index k = eigenvalues.size();
+  if (k == 0) return 0;
+  const double zero = 1e-6 * std::max(1.0, eigenvalues[k - 1]);
+  Index zeros = 0;
+  while (zeros < k && eigenvalues[zeros] <= zero) ++zeros;
+  return zeros;
+}
+
+HeatTimes heat_time_range(const Eigen::VectorXd& eigenvalues, Index k) {
+  if (k < 1 || k > eigenvalues.size())
+    throw InputError("heat_time_range: k = " + std::to_string(k) + " is not in [1, " +
+                     std::to_string(eigenvalues.size()) + "]");
+  const Eigen::VectorXd head = eigenvalues.head(k);
+  const Index zeros = zero_eigenvalue_count(head);
+  const double largest = head[k - 1], first = zeros < k ? head[zeros] : largest;
+  return {4 * std::log(10.0) / largest, 4 * std::log(10.0) / first};
+}
 
 Laplacian cotangent_laplacian(const Points& vertices, const Triangles& triangles, const LaplacianOptions& options) {
   if (!(options.max_cotangent > 0))
@@ -422,15 +482,8 @@ Laplacian cotangent_laplacian(const Points& vertices, const Triangles& triangles
                          std::to_string(triangles(t, j)) + ", out of range for " + std::to_string(n) +
                          (n == 1 ? " vertex" : " vertices") + " (ids 0 to " + std::to_string(n - 1) + ")");
 
-  std::vector<double> area(static_cast<std::size_t>(num_triangles));
-  double total_area = 0;
-  for (Index t = 0; t < num_triangles; ++t) {
-    const Eigen::Vector3d a = vertices.row(triangles(t, 0)), b = vertices.row(triangles(t, 1)),
-                          c = vertices.row(triangles(t, 2));
-    area[std::size_t(t)] = 0.5 * (b - a).cross(c - a).norm();
-    total_area += area[std::size_t(t)];
-  }
-  const double threshold = num_triangles > 0 ? 1e-12 * total_area / double(num_triangles) : 0;
+  const std::vector<double> area = triangle_areas(vertices, triangles);
+  const std::vector<char> surface = non_degenerate(area);
 
   Laplacian out;
   LaplacianReport& report = out.report;
@@ -444,7 +497,7 @@ Laplacian cotangent_laplacian(const Points& vertices, const Triangles& triangles
   DisjointSets sets(n);
   for (Index t = 0; t < num_triangles; ++t) {
     const double A = area[std::size_t(t)];
-    if (!(A > threshold)) {
+    if (!surface[std::size_t(t)]) {
       ++report.degenerate_triangles;
       continue;
     }

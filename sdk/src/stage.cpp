@@ -5,32 +5,40 @@
 
 namespace twosq {
 
-std::string_view to_string(StageKind kind) {
-  switch (kind) {
-    case StageKind::generator:
-      return "generator";
-    case StageKind::descriptor:
-      return "descriptor";
-    case StageKind::matcher:
-      return "matcher";
-    case StageKind::deformer:
-      return "deformer";
-    case StageKind::exporter:
-      return "exporter";
-  }
-  return "?";
-}
-
 const std::vector<StageKind>& all_stage_kinds() {
   static const std::vector<StageKind> kinds = {StageKind::generator, StageKind::descriptor, StageKind::matcher,
                                                StageKind::deformer, StageKind::exporter};
   return kinds;
 }
 
-std::optional<StageKind> stage_kind_from_string(std::string_view text) {
-  for (StageKind k : all_stage_kinds())
-    if (to_string(k) == text) return k;
-  return std::nullopt;
+const std::vector<Port>& input_ports(StageKind kind) {
+  static const std::vector<Port> none;
+  static const std::vector<Port> descriptor = {{port::mesh, StageKind::generator, true, "the mesh to describe"}};
+  static const std::vector<Port> matcher = {
+      {port::source, StageKind::generator, true, "source mesh"},
+      {port::target, StageKind::generator, true, "target mesh"},
+      {port::source_features, StageKind::descriptor, false, "features of the source mesh"},
+      {port::target_features, StageKind::descriptor, false, "features of the target mesh"}};
+  static const std::vector<Port> deformer = {
+      {port::source, StageKind::generator, true, "source mesh S0"},
+      {port::target, StageKind::generator, true, "target mesh S1"},
+      {port::correspondences, StageKind::matcher, true, "matches from source to target"}};
+  static const std::vector<Port> exporter = {
+      {port::deformation, StageKind::deformer, true, "the deformation to export"},
+      {port::mesh, StageKind::generator, false, "mesh to move (default: the deformer's source)"}};
+  switch (kind) {
+    case StageKind::generator:
+      return none;
+    case StageKind::descriptor:
+      return descriptor;
+    case StageKind::matcher:
+      return matcher;
+    case StageKind::deformer:
+      return deformer;
+    case StageKind::exporter:
+      return exporter;
+  }
+  return none;
 }
 
 Context::~Context() = default;
@@ -42,6 +50,11 @@ void BasicContext::log(const std::string& line) { lines_.push_back(line); }
 void BasicContext::metric(const std::string& name, double value) { metrics_[name] = value; }
 
 Stage::~Stage() = default;
+Generator::~Generator() = default;
+Descriptor::~Descriptor() = default;
+Matcher::~Matcher() = default;
+Deformer::~Deformer() = default;
+Exporter::~Exporter() = default;
 
 void Stage::configure(const Params& params) {
   if (configured_) throw Error(params.owner() + ": configure() called twice");

@@ -89,24 +89,6 @@ TEST(FmapSolvers, DescriptorFunctionalMapOfAShapeWithItselfIsTheIdentity) {
   EXPECT_LT((c - Eigen::MatrixXd::Identity(20, 20)).norm(), 1e-4);
 }
 
-TEST(FmapSolvers, ExactSearchIsExactAndTheKdTreeAgreesOnLowDimensions) {
-  std::mt19937 rng(3);
-  std::uniform_real_distribution<float> u(-1, 1);
-  fmap::MatrixXf data(500, 6), queries(300, 6);
-  for (Index i = 0; i < data.size(); ++i) data.data()[i] = u(rng);
-  for (Index i = 0; i < queries.size(); ++i) queries.data()[i] = u(rng);
-  const fmap::Map exact = fmap::nearest_rows(data, queries, {.threads = 2});
-  int agree = 0;
-  const fmap::Map tree = fmap::nearest_rows(data, queries, {.kind = fmap::Search::Kind::kdtree, .checks = 512});
-  for (Index q = 0; q < queries.rows(); ++q) {
-    Index best = 0;
-    (data.rowwise() - queries.row(q)).rowwise().squaredNorm().minCoeff(&best);
-    EXPECT_EQ(exact[std::size_t(q)], int(best));
-    agree += tree[std::size_t(q)] == int(best);
-  }
-  EXPECT_GE(agree, 290);  // 6-D, 512 checks of 500 points: approximate search misses at most a few
-}
-
 TEST(FmapSolvers, SpectralSizesFollowTheReferenceRecipe) {
   EXPECT_EQ(fmap::spectral_sizes(10, 60, 5), (std::vector<int>{10, 15, 20, 25, 30, 35, 40, 45, 50, 55, 60}));
   EXPECT_EQ(fmap::spectral_sizes(35, 50, 1).size(), 16u);
@@ -216,9 +198,11 @@ TEST(FunctionalMap, ParamsThatContradictEachOtherAreRejected) {
       error_text<ConfigError>([] { create<Matcher>("functional_map", "{spectral_start: 30, spectral_end: 20}"); }),
       "<test>:1:36: params.spectral_end: spectral_end = 20 is below spectral_start = 30; the refinement grows the "
       "spectral size from start to end");
-  EXPECT_EQ(
-      error_text<ConfigError>([] { create<Matcher>("functional_map", "{primal_reweight_range: [1]}"); }),
-      "<test>:1:25: params.primal_reweight_range: primal_reweight_range must be two positive numbers [first, last]");
+  EXPECT_EQ(error_text<ConfigError>([] { create<Matcher>("functional_map", "{primal_reweight_range: [1]}"); }),
+            "<test>:1:25: params.primal_reweight_range: expected a list of 2 numbers, got 1");
+  EXPECT_EQ(error_text<ConfigError>([] { create<Matcher>("functional_map", "{primal_reweight_range: [1, 0]}"); }),
+            "<test>:1:29: params.primal_reweight_range[1]: primal_reweight_range element 0 violates the constraint "
+            "2 values, primal_reweight_range > 0");
 }
 
 TEST(FunctionalMap, BadLandmarksNameTheFileAndTheVertex) {

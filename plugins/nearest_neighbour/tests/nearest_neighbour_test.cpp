@@ -33,7 +33,7 @@ TEST(NearestNeighbour, RecoversAPermutationFromDistinctFeatures) {
   for (Index f = 0; f < source.num_triangles(); ++f)
     for (int j = 0; j < 3; ++j) target.triangles(f, j) = int(n - 1) - source.triangles(f, j);
   target.normals.resize(0, 3);
-  for (const char* index : {"linear", "kdtree", "hierarchical"}) {
+  for (const char* index : {"exact", "kdtree", "hierarchical"}) {
     auto m = create<Matcher>("nearest_neighbour", std::string("{index: ") + index + ", metric: l2}");
     BasicContext context;
     const Features fs = coordinates(source), ft = coordinates(target);
@@ -57,7 +57,9 @@ TEST(NearestNeighbour, ClosedLoopRejectsAnInconsistentMatchAndSetsThePaperConfid
   set_row(fs.values, a, 5.002f, 5, 5);
   set_row(fs.values, c, 5.001f, 5, 5);
   const double loop = (mesh.vertices.row(a) - mesh.vertices.row(c)).norm();
-  auto m = create<Matcher>("nearest_neighbour", "{metric: l2, closed_loop_threshold: 0.2}");
+  auto m = create<Matcher>(
+      "nearest_neighbour",
+      "{metric: l2, closed_loop_threshold: 0.2, closed_loop_unit: bbox_diagonal, closed_loop_distance: euclidean}");
   BasicContext context;
   const Correspondences corr = m->match(mesh, mesh, &fs, &ft, context);
   const double delta = 0.2 * bounding_box_diagonal(mesh.vertices);
@@ -75,14 +77,22 @@ TEST(NearestNeighbour, ClosedLoopRejectsAnInconsistentMatchAndSetsThePaperConfid
   }
 }
 
-TEST(NearestNeighbour, EmptyAfterTheClosedLoopCheckSuggestsLoosening) {
-  const Mesh mesh = icosphere(1);
-  const Features f = coordinates(mesh);
-  auto m = create<Matcher>("nearest_neighbour", "{metric: l2, closed_loop_threshold: 0}");
-  BasicContext context;
-  EXPECT_EQ(error_text([&] { m->match(mesh, mesh, &f, &f, context); }),
-            "nearest_neighbour: no correspondence survived the closed-loop check (δ = 0 × bbox_diagonal = 0; the "
-            "smallest loop distance is 0); loosen 'closed_loop_threshold'");
+TEST(NearestNeighbour, ATinyThresholdKeepsOnlyTheClosedLoops) {
+  // Exact search always finds a closed loop (the globally nearest feature pair), so a tiny δ keeps exactly
+  // the mutual nearest neighbours.
+  const Mesh mesh = icosphere(2);
+  Features fs = coordinates(mesh), ft = coordinates(mesh);
+  set_row(ft.values, 5, 5, 5, 5);  // source 0 and 7 both map to target 5, which maps back to 7
+  set_row(fs.values, 0, 5.002f, 5, 5);
+  set_row(fs.values, 7, 5.001f, 5, 5);
+  BasicContext c1, c2;
+  const Correspondences tiny = create<Matcher>("nearest_neighbour", "{metric: l2, closed_loop_threshold: 1e-9}")
+                                   ->match(mesh, mesh, &fs, &ft, c1);
+  const Correspondences mutual =
+      create<Matcher>("nearest_neighbour", "{metric: l2, mutual: true}")->match(mesh, mesh, &fs, &ft, c2);
+  EXPECT_EQ(tiny.size(), mesh.num_vertices() - 2);  // 0 (loop 0 → 5 → 7) and 5 (→ another target) lose theirs
+  EXPECT_EQ(tiny.source, mutual.source);
+  EXPECT_EQ(tiny.target, mutual.target);
 }
 
 TEST(NearestNeighbour, RejectsMeshesOfDifferentScale) {
@@ -102,9 +112,9 @@ TEST(NearestNeighbour, EdgeLoopDistanceIsAtLeastTheEuclidean) {
   set_row(ft.values, 5, 5, 5, 5);  // source 0 and 7 both map to target 5, which maps back to 7
   set_row(fs.values, 0, 5.002f, 5, 5);
   set_row(fs.values, 7, 5.001f, 5, 5);
-  auto euclid = create<Matcher>("nearest_neighbour", "{metric: l2, closed_loop_threshold: 1}");
-  auto edges =
-      create<Matcher>("nearest_neighbour", "{metric: l2, closed_loop_threshold: 1, closed_loop_distance: geodesic}");
+  const std::string common = "metric: l2, closed_loop_threshold: 1, closed_loop_unit: bbox_diagonal";
+  auto euclid = create<Matcher>("nearest_neighbour", "{" + common + ", closed_loop_distance: euclidean}");
+  auto edges = create<Matcher>("nearest_neighbour", "{" + common + ", closed_loop_distance: geodesic}");
   BasicContext c1, c2;
   euclid->match(mesh, mesh, &fs, &ft, c1);
   edges->match(mesh, mesh, &fs, &ft, c2);
@@ -128,8 +138,10 @@ TWOSQ_CONFORMANCE(NearestNeighbour,
                       .type = "nearest_neighbour",
                       .params = "{closed_loop_threshold: 0.5}",
                       .bad_params = {{"{closed_loop_threshold: -1}",
-                                      "closed_loop_threshold = -1 violates the constraint closed_loop_threshold >= 0"},
-                                     {"{index: kd}", "'kd' is not one of: auto, linear, kdtree, hierarchical"}}});
+                                      "closed_loop_threshold = -1 violates the constraint closed_loop_threshold > 0"},
+                                     {"{index: kd}", "'kd' is not one of: exact, kdtree, hierarchical"},
+                                     {"{closed_loop_unit: metres}",
+                                      "'metres' is not one of: mean_edge_length, bbox_diagonal, sqrt_area"}}});
 
 TEST(NearestNeighbour, RejectsFeaturesOfDifferentDimensionOrDescriptor) {
   const Mesh mesh = icosphere(1);

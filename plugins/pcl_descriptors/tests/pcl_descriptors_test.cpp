@@ -294,9 +294,9 @@ TEST(PclDescriptors, RejectsAMeshWithoutExtent) {
   point.triangles = Triangles(1, 3);
   point.triangles << 0, 1, 2;
   EXPECT_EQ(error_text<InputError>([&] { describe("shot", "{}", point); }),
-            "shot: cannot scale the radius: the mesh's mean edge length is 0");
+            "shot: cannot scale lengths by the mesh: its mean edge length is 0");
   EXPECT_EQ(error_text<InputError>([&] { describe("fpfh", "{radius_unit: bbox_diagonal}", point); }),
-            "fpfh: cannot scale the radius: the mesh's bounding-box diagonal is 0");
+            "fpfh: cannot scale lengths by the mesh: its bounding-box diagonal is 0");
 }
 
 TEST(PclDescriptors, AllUndefinedIsZerosWhenAllowed) {
@@ -311,7 +311,7 @@ TEST(PclDescriptors, RejectsBadParametersWithExactMessages) {
   EXPECT_EQ(error_text<ConfigError>([] { create<Descriptor>("shot", "{lrf_radius: -2}"); }),
             "<test>:1:14: params.lrf_radius: lrf_radius = -2 violates the constraint lrf_radius > 0");
   EXPECT_EQ(error_text<ConfigError>([] { create<Descriptor>("shot", "{radius_unit: metres}"); }),
-            "<test>:1:15: params.radius_unit: 'metres' is not one of: mean_edge_length, bbox_diagonal");
+            "<test>:1:15: params.radius_unit: 'metres' is not one of: mean_edge_length, bbox_diagonal, sqrt_area");
   EXPECT_EQ(error_text<ConfigError>([] { create<Descriptor>("fpfh", "{lrf_radius: 5}"); }),
             "<test>:1:2: params.lrf_radius: unknown parameter 'lrf_radius' of fpfh (accepted: radius, radius_unit, "
             "normalise, threads, max_undefined_fraction)");
@@ -325,7 +325,7 @@ TWOSQ_CONFORMANCE(
         .type = "fpfh",
         .bad_params = {{"{radius: 0}", "radius = 0 violates the constraint radius > 0"},
                        {"{radius: -1}", "radius = -1 violates the constraint radius > 0"},
-                       {"{radius_unit: metres}", "'metres' is not one of: mean_edge_length, bbox_diagonal"},
+                       {"{radius_unit: metres}", "'metres' is not one of: mean_edge_length, bbox_diagonal, sqrt_area"},
                        {"{threads: -1}", "threads = -1 violates the constraint threads >= 0"},
                        {"{normalise: 2}", "expected a boolean (true or false), got '2'"},
                        {"{max_undefined_fraction: 1.5}",

@@ -107,7 +107,7 @@ TEST(VelocityMlp, RefusesAPairOfVeryDifferentScales) {
   const std::string e = error_text<InputError>(
       [&] { m->deform(s0, s1, twosq::testing::identity_correspondences(s0.num_vertices()), context); });
   EXPECT_NE(e.find("velocity_mlp: source and target differ in scale"), std::string::npos) << e;
-  EXPECT_NE(e.find("ratio 10 > max_scale_ratio 3"), std::string::npos) << e;
+  EXPECT_NE(e.find("ratio 10 > max_scale_ratio 2"), std::string::npos) << e;
 }
 
 TEST(VelocityMlp, FewCorrespondencesTrainFiniteAndSaySo) {

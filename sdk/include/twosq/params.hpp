@@ -1,5 +1,6 @@
-// Plugin parameters: each plugin declares its parameters (name, type, default, range or choices, doc);
-// Params validates one node's YAML against them before anything runs and is then a read-only view.
+// Plugin parameters, type-erased: what a plugin type accepts (ParamSpecs: name, type, default, range or
+// choices, doc) and one node's YAML validated against it (Params). Core and `twosq plugins` work on these;
+// plugins declare them through an options struct (twosq/options.hpp), one declaration per parameter.
 #pragma once
 #include <cstdint>
 #include <filesystem>
@@ -14,6 +15,7 @@
 namespace twosq {
 
 enum class ParamType { boolean, integer, real, string, path, choice, real_list };
+/// "bool", "int", "float", "string", "path", "choice", "float list".
 std::string_view to_string(ParamType type);
 
 using ParamValue = std::variant<bool, std::int64_t, double, std::string, std::vector<double>>;
@@ -24,9 +26,12 @@ struct ParamSpec {
   std::string name;
   ParamType type = ParamType::real;
   std::optional<ParamValue> default_value;  ///< empty: the parameter is required
-  std::optional<double> min, max;           ///< numeric bounds (also for each list element)
+  std::optional<double> min, max;           ///< declared numeric bounds (also for each list element)
   bool min_exclusive = false, max_exclusive = false;
-  std::vector<std::string> choices;  ///< for ParamType::choice
+  /// integer: the values the option's C++ type holds (an int option rejects 4294967295 instead of wrapping).
+  std::int64_t integer_min = INT64_MIN, integer_max = INT64_MAX;
+  std::optional<std::size_t> list_size;  ///< real_list: the exact number of elements, when fixed
+  std::vector<std::string> choices;      ///< for ParamType::choice
   std::string doc;
 
   bool required() const { return !default_value.has_value(); }
@@ -34,39 +39,17 @@ struct ParamSpec {
   std::string constraint() const;
 };
 
-/// The declared parameters of one plugin type, in declaration order. Builder style:
-///   specs.real("radius", 5.0, "radius in mean edge lengths").greater_than(0);
+/// The declared parameters of one plugin type, in declaration order.
 class ParamSpecs {
  public:
-  class Builder {
-   public:
-    explicit Builder(ParamSpec& spec) : spec_(spec) {}
-    Builder& at_least(double v);
-    Builder& greater_than(double v);
-    Builder& at_most(double v);
-    Builder& less_than(double v);
-    /// No default: the YAML must give the parameter.
-    Builder& required();
-
-   private:
-    ParamSpec& spec_;
-  };
-
-  Builder boolean(std::string name, bool default_value, std::string doc);
-  Builder integer(std::string name, std::int64_t default_value, std::string doc);
-  Builder real(std::string name, double default_value, std::string doc);
-  Builder string(std::string name, std::string default_value, std::string doc);
-  Builder choice(std::string name, std::string default_value, std::vector<std::string> choices, std::string doc);
-  Builder real_list(std::string name, std::vector<double> default_value, std::string doc);
-  /// A filesystem path; relative values are resolved against the directory of the file they were written in.
-  Builder path(std::string name, std::string doc);  ///< required
-  Builder path(std::string name, std::string default_value, std::string doc);
-
+  /// Appends a spec; throws Error if the name is declared already.
+  void add(ParamSpec spec);
   const std::vector<ParamSpec>& specs() const { return specs_; }
   const ParamSpec* find(std::string_view name) const;
+  ParamSpec& at(std::size_t index) { return specs_.at(index); }
+  std::size_t size() const { return specs_.size(); }
 
  private:
-  Builder add(ParamSpec spec);
   std::vector<ParamSpec> specs_;
 };
 
@@ -78,13 +61,9 @@ class Params {
   /// ("nodes.load.params"), `owner` the plugin type name used in messages.
   Params(const ParamSpecs& specs, const ConfigNode* node, std::string path, std::string owner);
 
-  bool get_bool(std::string_view name) const;
-  std::int64_t get_int(std::string_view name) const;
-  double get_real(std::string_view name) const;
-  const std::string& get_string(std::string_view name) const;  ///< string and choice
-  std::filesystem::path get_path(std::string_view name) const;
-  const std::vector<double>& get_real_list(std::string_view name) const;
-
+  /// The value of a declared parameter (its default when the YAML did not give it). Throws Error for a
+  /// name that was not declared.
+  const ParamValue& value(std::string_view name) const;
   /// True if the YAML gave the parameter explicitly (false when the default applies).
   bool is_set(std::string_view name) const;
   /// A ConfigError located at the parameter (or at the params map when it was not given),
@@ -98,14 +77,12 @@ class Params {
 
  private:
   struct Entry {
-    ParamSpec spec;
     ParamValue value;
     bool set;
     Mark mark;
   };
-  const Entry& entry(std::string_view name, ParamType expected) const;
 
-  std::vector<ParamSpec> specs_;
+  std::vector<std::string> names_;  // declaration order
   std::map<std::string, Entry, std::less<>> entries_;
   std::string path_, owner_;
   Mark mark_;

@@ -1,14 +1,15 @@
-// The plugin handshake (after LLVM's PassPlugin): every plugin library exports one PluginInfo through
-// TWOSQ_PLUGIN. The loader reads abi_version first and rejects a mismatch before touching anything else;
-// then it calls register_types, which may register several stage types.
+// The plugin handshake (after LLVM's PassPlugin): every plugin library exports one PluginInfo, the C symbol
+// `twosq_plugin_info`, through TWOSQ_PLUGIN. The loader reads abi_version first and rejects a mismatch before
+// touching anything else; then it calls register_types, which may register several stage types. This is the
+// one header a plugin includes (it brings the stage interfaces and the options API).
 #pragma once
-#include <boost/dll/alias.hpp>
 #include <cstdint>
 #include <functional>
 #include <memory>
 #include <string>
 #include <type_traits>
 
+#include "twosq/options.hpp"
 #include "twosq/stage.hpp"
 #include "twosq/version.hpp"
 
@@ -62,10 +63,11 @@ struct PluginInfo {
 
 }  // namespace twosq
 
+/// The name of the exported PluginInfo.
+#define TWOSQ_PLUGIN_SYMBOL "twosq_plugin_info"
+
 /// Exports the plugin entry point. Use once per library, at namespace scope:
 ///   TWOSQ_PLUGIN("my_plugins", "1.0.0", [](twosq::Registrar& r) { r.add<MyDescriptor>("my_desc", "..."); })
-#define TWOSQ_PLUGIN(NAME, VERSION, REGISTER)                                                                     \
-  namespace {                                                                                                     \
-  const ::twosq::PluginInfo twosq_plugin_info_ = {TWOSQ_ABI_VERSION, TWOSQ_SDK_VERSION, NAME, VERSION, REGISTER}; \
-  }                                                                                                               \
-  BOOST_DLL_ALIAS(twosq_plugin_info_, twosq_plugin)
+#define TWOSQ_PLUGIN(NAME, VERSION, REGISTER)       \
+  extern "C" __attribute__((visibility("default"))) \
+  const ::twosq::PluginInfo twosq_plugin_info = {TWOSQ_ABI_VERSION, TWOSQ_SDK_VERSION, NAME, VERSION, REGISTER};

@@ -7,20 +7,19 @@
 #include <Eigen/Sparse>
 #include <memory>
 #include <string>
+#include <vector>
 
+#include "twosq/enum.hpp"
 #include "twosq/types.hpp"
 
 namespace twosq::spectral {
 
 using SparseMatrix = Eigen::SparseMatrix<double>;
 
-enum class MassType {
-  lumped,      ///< diagonal: a third of the incident triangle areas per vertex (the usual choice)
-  consistent,  ///< the linear-FEM mass matrix (area/6 on the diagonal, area/12 off it, per triangle)
-};
-/// "lumped" | "consistent"; anything else throws InputError naming the value and the accepted ones.
-MassType mass_type_from_string(const std::string& s);
-std::string to_string(MassType type);
+TWOSQ_ENUM(MassType,
+           lumped,     ///< diagonal: a third of the incident triangle areas per vertex (the usual choice)
+           consistent  ///< the linear-FEM mass matrix (area/6 on the diagonal, area/12 off it, per triangle)
+);
 
 struct LaplacianOptions {
   MassType mass = MassType::lumped;
@@ -101,5 +100,30 @@ std::shared_ptr<const Basis> laplace_beltrami_basis(const Points& vertices, cons
                                                     const BasisOptions& options);
 /// Drops every cached basis (tests; memory).
 void clear_basis_cache();
+
+/// Triangles of non-zero area (above 1e-12 of the mean triangle area; the Laplacian skips the others).
+std::vector<char> non_degenerate_triangles(const Points& vertices, const Triangles& triangles);
+
+/// The part of a mesh the Laplacian sees: the vertices of its non-degenerate triangles and those triangles,
+/// renumbered. The other ("isolated") vertices have no stiffness and no mass, so zero eigenvector rows.
+struct SurfacePart {
+  Mesh mesh;                  ///< vertices and triangles only
+  std::vector<int> original;  ///< part id → original id
+  std::vector<int> part;      ///< original id → part id, or −1 for an isolated vertex
+  Index isolated() const { return Index(part.size() - original.size()); }
+};
+SurfacePart surface_part(const Mesh& mesh);
+
+/// How many of the ascending eigenvalues are the zero eigenvalues of the locally constant functions (one per
+/// connected component): those at or below 1e-6 × max(1, the largest). On a unit-area surface they come out
+/// at ~1e-12 and the first non-zero one is far larger (8π on a sphere, 6.4 on TOSCA's cat).
+Index zero_eigenvalue_count(const Eigen::VectorXd& eigenvalues);
+
+/// The heat kernel signature's diffusion times over the first k eigenpairs: from 4 ln 10 / λ_k to
+/// 4 ln 10 / λ_first, λ_first the first non-zero eigenvalue (λ_k when none is).
+struct HeatTimes {
+  double min = 0, max = 0;
+};
+HeatTimes heat_time_range(const Eigen::VectorXd& eigenvalues, Index k);
 
 }  // namespace twosq::spectral

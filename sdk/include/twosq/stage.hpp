@@ -1,25 +1,51 @@
 // The five stage interfaces. Each stage is default-constructed, configured once from validated Params,
 // then called through a public non-virtual entry that validates inputs (and outputs) around the private
 // virtual that a plugin implements (PCL's compute() pattern: no subclass can skip the checks).
+// Plugins usually derive from WithOptions<Interface, Options> (twosq/options.hpp), which implements
+// parameters() and configure from one declaration per parameter.
+//
+// Every polymorphic type here has an out-of-line virtual destructor defined in libtwosq_sdk (its key
+// function), so its vtable and type_info live in the SDK alone and dynamic_cast and exceptions work across
+// plugin libraries built with hidden visibility.
 #pragma once
 #include <cstdint>
 #include <filesystem>
 #include <map>
 #include <memory>
-#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include "twosq/enum.hpp"
 #include "twosq/params.hpp"
 #include "twosq/types.hpp"
 
 namespace twosq {
 
-enum class StageKind { generator, descriptor, matcher, deformer, exporter };
-std::string_view to_string(StageKind kind);
-std::optional<StageKind> stage_kind_from_string(std::string_view text);
+TWOSQ_ENUM(StageKind, generator, descriptor, matcher, deformer, exporter);
+/// Every stage kind, in pipeline order.
 const std::vector<StageKind>& all_stage_kinds();
+
+/// One named input of a stage kind: which kind of node feeds it and whether the graph must connect it.
+struct Port {
+  std::string_view name;
+  StageKind from;
+  bool required;
+  std::string_view doc;
+};
+/// The port names (YAML `inputs:` keys) of the stage kinds.
+namespace port {
+inline constexpr std::string_view mesh = "mesh";
+inline constexpr std::string_view source = "source";
+inline constexpr std::string_view target = "target";
+inline constexpr std::string_view source_features = "source_features";
+inline constexpr std::string_view target_features = "target_features";
+inline constexpr std::string_view correspondences = "correspondences";
+inline constexpr std::string_view deformation = "deformation";
+}  // namespace port
+/// The inputs a stage kind accepts, in the order its entry takes them. Matcher features are required when
+/// the configured matcher's needs_features() says so.
+const std::vector<Port>& input_ports(StageKind kind);
 
 /// What a running stage may use: a log, metrics for metrics.json, the run's seed and thread count, and
 /// its own output directory (for files it writes and caches it keeps).
@@ -28,6 +54,11 @@ class Context {
   virtual ~Context();
   virtual void log(const std::string& line) = 0;
   virtual void metric(const std::string& name, double value) = 0;
+  /// Reports a diagnostics struct: each (name, value) its `visit(f)` passes to f becomes a metric.
+  template <class Summary>
+  void report(const Summary& summary) {
+    summary.visit([this](std::string_view name, double value) { metric(std::string(name), value); });
+  }
   virtual std::uint64_t seed() const = 0;
   virtual int threads() const = 0;
   virtual const std::filesystem::path& output_dir() const = 0;
@@ -75,6 +106,7 @@ class Stage {
 
 class Generator : public Stage {
  public:
+  ~Generator() override;
   StageKind kind() const final { return StageKind::generator; }
   /// Makes a keyframe mesh; the result is validated (finite, non-empty, ids in range).
   Mesh generate(Context& context);
@@ -85,6 +117,7 @@ class Generator : public Stage {
 
 class Descriptor : public Stage {
  public:
+  ~Descriptor() override;
   StageKind kind() const final { return StageKind::descriptor; }
   /// Per-vertex features of `mesh` (N rows, finite).
   Features describe(const Mesh& mesh, Context& context);
@@ -95,8 +128,10 @@ class Descriptor : public Stage {
 
 class Matcher : public Stage {
  public:
+  ~Matcher() override;
   StageKind kind() const final { return StageKind::matcher; }
-  /// Whether match() needs features (graph validation requires the feature inputs when true).
+  /// Whether match() needs features; asked after configure(), so it may depend on the options (graph
+  /// validation then requires the feature inputs).
   virtual bool needs_features() const { return true; }
   /// Correspondences source → target. Features, when given, must have one row per vertex, the same
   /// dimension and the same descriptor name on both sides.
@@ -110,6 +145,7 @@ class Matcher : public Stage {
 
 class Deformer : public Stage {
  public:
+  ~Deformer() override;
   StageKind kind() const final { return StageKind::deformer; }
   /// A continuous deformation taking `source` onto `target`, driven by the correspondences.
   std::shared_ptr<const Deformation> deform(const Mesh& source, const Mesh& target,
@@ -122,6 +158,7 @@ class Deformer : public Stage {
 
 class Exporter : public Stage {
  public:
+  ~Exporter() override;
   StageKind kind() const final { return StageKind::exporter; }
   /// Writes `mesh` moved by `deformation` into context.output_dir(); returns the files written.
   std::vector<std::filesystem::path> write(const Deformation& deformation, const Mesh& mesh, Context& context);

@@ -14,16 +14,6 @@
 
 namespace twosq::core {
 
-/// One named input of a stage kind: which kind of node it takes and whether it is required.
-struct Port {
-  std::string name;
-  StageKind from;
-  bool required;
-  std::string doc;
-};
-/// The inputs a stage kind accepts.
-const std::vector<Port>& ports(StageKind kind);
-
 struct Node {
   std::string id;
   StageKind kind;
@@ -35,9 +25,10 @@ struct Node {
   Mark mark;
 };
 
+/// The `run:` settings of a graph.
 struct RunSettings {
   std::uint64_t seed = 0;
-  int threads = 0;  ///< resolved: ≥ 1
+  int threads = 0;  ///< 0 in the YAML means all cores; resolved to ≥ 1 by build_graph
 };
 
 struct Graph {

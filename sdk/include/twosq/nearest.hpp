@@ -1,0 +1,38 @@
+// Library twosquared::spatial. Nearest-row search, the one implementation every stage uses: feature rows
+// (matchers, spectral embeddings) and 3-D points (carrying displacements to other points).
+#pragma once
+#include <vector>
+
+#include "twosq/enum.hpp"
+#include "twosq/types.hpp"
+
+namespace twosq {
+
+/// exact: every pair, by blocked float GEMM (‖q‖² + ‖d‖² − 2 q·d); kdtree: FLANN randomised k-d trees
+/// (approximate, for low dimensions); hierarchical: FLANN hierarchical k-means clustering (approximate, for
+/// high dimensions). FLANN 1.9 draws the approximate indices' random choices from std::random_device (tree
+/// shuffles, cluster centres), which no seed controls: their results can differ between runs. Only exact is
+/// reproducible.
+TWOSQ_ENUM(SearchIndex, exact, kdtree, hierarchical);
+
+struct NearestSearch {
+  SearchIndex index = SearchIndex::exact;
+  int trees = 4;       ///< kdtree: randomised trees
+  int branching = 32;  ///< hierarchical: branching factor
+  int checks = 256;    ///< approximate indices: leaves checked per query
+  int threads = 1;     ///< ≥ 1
+};
+
+/// For every row of `queries`, the index of the nearest row of `data` (squared L2; both N×D, same D). Exact
+/// ties go to the lowest index.
+std::vector<int> nearest_rows(const FeatureMatrix& data, const FeatureMatrix& queries, const NearestSearch& search);
+
+/// The k nearest sites of every point, exactly (FLANN's single k-d tree), nearest first.
+struct NearestPoints {
+  int k = 0;
+  std::vector<Index> ids;                 ///< point i's j-th nearest site: ids[i·k + j]
+  std::vector<double> squared_distances;  ///< likewise
+};
+NearestPoints nearest_points(const Points& sites, const Points& points, int k, int threads = 1);
+
+}  // namespace twosq

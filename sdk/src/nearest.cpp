@@ -1,0 +1,91 @@
+#include "twosq/nearest.hpp"
+
+#include <algorithm>
+#include <flann/flann.hpp>
+#include <limits>
+#include <memory>
+#include <string>
+
+#include "twosq/error.hpp"
+
+namespace twosq {
+
+namespace {
+
+std::vector<int> exact_rows(const FeatureMatrix& data, const FeatureMatrix& queries, int threads) {
+  std::vector<int> out(std::size_t(queries.rows()));
+  const Eigen::VectorXf norms = data.rowwise().squaredNorm();
+  constexpr Index block = 256;
+  const Index blocks = (queries.rows() + block - 1) / block;
+#pragma omp parallel for schedule(dynamic) num_threads(threads)
+  for (Index b = 0; b < blocks; ++b) {
+    const Index begin = b * block, rows = std::min(block, queries.rows() - begin);
+    const Eigen::MatrixXf g = queries.middleRows(begin, rows) * data.transpose();
+    for (Index r = 0; r < rows; ++r) {
+      Index best = 0;
+      float best_d = std::numeric_limits<float>::infinity();
+      for (Index j = 0; j < data.rows(); ++j) {
+        const float dj = norms[j] - 2 * g(r, j);  // ‖q‖² is the same for every j
+        if (dj < best_d) best_d = dj, best = j;
+      }
+      out[std::size_t(begin + r)] = int(best);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<int> nearest_rows(const FeatureMatrix& data, const FeatureMatrix& queries, const NearestSearch& search) {
+  if (data.rows() == 0) throw InputError("nearest-row search: no data rows");
+  if (data.cols() != queries.cols())
+    throw InputError("nearest-row search: data rows have " + std::to_string(data.cols()) + " columns, queries " +
+                     std::to_string(queries.cols()));
+  const int threads = std::max(1, search.threads);
+  if (search.index == SearchIndex::exact) return exact_rows(data, queries, threads);
+  std::unique_ptr<flann::IndexParams> params;
+  if (search.index == SearchIndex::kdtree)
+    params = std::make_unique<flann::KDTreeIndexParams>(search.trees);
+  else
+    params = std::make_unique<flann::HierarchicalClusteringIndexParams>(search.branching, flann::FLANN_CENTERS_RANDOM,
+                                                                        4, 100);
+  flann::Matrix<float> d(const_cast<float*>(data.data()), std::size_t(data.rows()), std::size_t(data.cols()));
+  flann::Index<flann::L2<float>> index(d, *params);
+  index.buildIndex();
+  std::vector<int> out(std::size_t(queries.rows()));
+  std::vector<float> d2(out.size());
+  flann::Matrix<float> q(const_cast<float*>(queries.data()), std::size_t(queries.rows()), std::size_t(queries.cols()));
+  flann::Matrix<int> ids_m(out.data(), out.size(), 1);
+  flann::Matrix<float> d2_m(d2.data(), d2.size(), 1);
+  flann::SearchParams sp(search.checks);
+  sp.cores = threads;  // FLANN: 0 would mean omp num_threads(0), not "all"
+  index.knnSearch(q, ids_m, d2_m, 1, sp);
+  return out;
+}
+
+NearestPoints nearest_points(const Points& sites, const Points& points, int k, int threads) {
+  if (sites.rows() == 0) throw InputError("nearest-point search: no sites");
+  NearestPoints out;
+  out.k = int(std::min<Index>(std::max(1, k), sites.rows()));
+  Points site_copy = sites, query = points;  // FLANN wants non-const storage
+  flann::Matrix<double> data(site_copy.data(), std::size_t(site_copy.rows()), 3);
+  flann::Index<flann::L2_Simple<double>> index(data, flann::KDTreeSingleIndexParams(10));
+  index.buildIndex();
+  flann::Matrix<double> q(query.data(), std::size_t(query.rows()), 3);
+  std::vector<std::vector<std::size_t>> ids;
+  std::vector<std::vector<double>> d2;
+  flann::SearchParams search(flann::FLANN_CHECKS_UNLIMITED);
+  search.cores = std::max(1, threads);
+  index.knnSearch(q, ids, d2, std::size_t(out.k), search);
+  const std::size_t kk = std::size_t(out.k);
+  out.ids.resize(std::size_t(points.rows()) * kk);
+  out.squared_distances.resize(out.ids.size());
+  for (std::size_t i = 0; i < std::size_t(points.rows()); ++i)
+    for (std::size_t j = 0; j < kk; ++j) {
+      out.ids[i * kk + j] = Index(ids[i][j]);
+      out.squared_distances[i * kk + j] = d2[i][j];
+    }
+  return out;
+}
+
+}  // namespace twosq
