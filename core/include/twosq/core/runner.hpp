@@ -39,11 +39,13 @@ struct RunReport {
   double wall_seconds = 0;
 };
 
-/// Runs every node. Resuming reloads the stored outputs of completed descriptor and matcher nodes and
-/// skips completed exporters; generators (cheap, and their meshes carry more than mesh.ply keeps) and
-/// deformers (a Deformation has no file form yet) are recomputed — deterministically, under the same seed.
-/// Runs every node. A stage failure is rethrown as RunError ("node 'x' (descriptor fpfh): ...") unless it
-/// is an InputError or ConfigError, which keep their type (bad input, exit code 2) with the node prefixed.
+/// Runs every node in order: prepares the run directory (refuse / resume / overwrite), then per node either
+/// reuses what a previous run stored (resuming: descriptor and matcher outputs are read back, completed
+/// exporters skipped; generators, cheap and carrying more than mesh.ply keeps, and deformers, which have no
+/// file form yet, are recomputed — deterministically, under the same seed) or runs its stage and stores the
+/// output, then records its figures in metrics.json. A stage failure is rethrown as RunError ("node 'x'
+/// (descriptor fpfh): ...") unless it is an InputError or ConfigError, which keep their type (bad input, exit
+/// code 2) with the node prefixed.
 RunReport run_graph(Graph& graph, const RunOptions& options);
 
 }  // namespace twosq::core
