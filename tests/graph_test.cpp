@@ -46,7 +46,9 @@ class OptionalFeatures final : public WithOptions<Matcher, OptionalFeaturesOptio
   void declare(OptionSpecs<OptionalFeaturesOptions>& s) const override {
     s.boolean("use_features", &OptionalFeaturesOptions::use_features, "match by features (else i ↔ i)");
   }
-  Correspondences do_match(const Mesh&, const Mesh&, const Features*, const Features*, Context&) override { return {}; }
+  Correspondences do_match(const Mesh&, const Mesh&, const Features*, const Features*, Context&) override {
+    return {};
+  }
 };
 
 /// The built-in plugins (TWOSQ_PLUGIN_PATH ignored, so messages list exactly these), `coordinates` and
@@ -56,13 +58,12 @@ const core::Registry& registry() {
     ::unsetenv("TWOSQ_PLUGIN_PATH");
     auto* reg = new core::Registry();
     core::load_plugins(core::plugin_search_path(), *reg);
-    reg->add(core::RegisteredType{StageType{StageKind::descriptor, "coordinates", "vertex positions (graph_test)",
-                                            [] { return std::unique_ptr<Stage>(new Coordinates()); }},
-                                  "graph_test", "graph_test", "0"});
-    reg->add(core::RegisteredType{
-        StageType{StageKind::matcher, "optional_features", "features as its options say (graph_test)",
-                  [] { return std::unique_ptr<Stage>(new OptionalFeatures()); }},
-        "graph_test", "graph_test", "0"});
+    reg->add_in_process(StageType{StageKind::descriptor, "coordinates", "vertex positions (graph_test)",
+                                  [] { return std::unique_ptr<Stage>(new Coordinates()); }},
+                        "graph_test");
+    reg->add_in_process(StageType{StageKind::matcher, "optional_features", "features as its options say (graph_test)",
+                                  [] { return std::unique_ptr<Stage>(new OptionalFeatures()); }},
+                        "graph_test");
     return reg;
   }();
   return *r;

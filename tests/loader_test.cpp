@@ -1,6 +1,7 @@
 // Golden tests of plugin loading with deliberately broken libraries (tests/plugins/*.cpp, each built into
-// its own directory): wrong ABI, no entry point, a missing file, two libraries registering one name;
-// plus TWOSQ_PLUGIN_PATH parsing and the search-path rules.
+// its own directory): wrong ABI, no entry point, a missing file, two libraries registering one name; the
+// TWOSQ_PLUGIN_PATH parsing and the search-path rules; and the registry cache (lazy loading). ctest runs every
+// case in a process of its own, so "loaded" means loaded by that case.
 #include "twosq/core/loader.hpp"
 
 #include <gtest/gtest.h>
@@ -8,6 +9,8 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <optional>
 #include <string>
 
@@ -58,9 +61,10 @@ TEST(Loader, WrongAbiVersion) {
 
 TEST(Loader, NoEntryPoint) {
   core::Registry registry;
-  EXPECT_EQ(plugin_error([&] { core::load_plugin(TWOSQ_NO_ENTRY_LIB, registry); }),
-            std::string(TWOSQ_NO_ENTRY_LIB) +
-                ": not a twosquared plugin: it exports no entry point 'twosq_plugin_info' (define one with TWOSQ_PLUGIN)");
+  EXPECT_EQ(
+      plugin_error([&] { core::load_plugin(TWOSQ_NO_ENTRY_LIB, registry); }),
+      std::string(TWOSQ_NO_ENTRY_LIB) +
+          ": not a twosquared plugin: it exports no entry point 'twosq_plugin_info' (define one with TWOSQ_PLUGIN)");
 }
 
 TEST(Loader, NonexistentFile) {
@@ -84,11 +88,11 @@ TEST(Loader, LoadsEveryLibraryOfADirectoryAndTagsItsTypes) {
   core::load_plugins({TWOSQ_DUP_A_DIR}, registry);
   const core::RegisteredType* t = registry.find("duplicate_type");
   ASSERT_NE(t, nullptr);
-  EXPECT_EQ(t->type.kind, StageKind::generator);
+  EXPECT_EQ(t->kind, StageKind::generator);
   EXPECT_EQ(t->plugin, "dup_a");
   EXPECT_EQ(t->plugin_version, "0.0.1");
   EXPECT_EQ(t->library, fs::path(TWOSQ_DUP_A_LIB));
-  EXPECT_EQ(t->type.create()->kind(), StageKind::generator);
+  EXPECT_EQ(t->create()->kind(), StageKind::generator);
 }
 
 TEST(Loader, SkipsMissingSearchPathEntries) {
@@ -135,6 +139,100 @@ TEST(Loader, PluginPathEnvironmentIsColonSeparatedAndSkipsEmptyEntries) {
   ASSERT_EQ(path.size(), 3u);
   EXPECT_EQ(path[1], fs::path("/a/b"));
   EXPECT_EQ(path[2], fs::path("/c"));
+}
+
+// ---- the registry cache ---------------------------------------------------------------------------------
+
+/// A scratch folder with a cache file path and a plugin folder.
+struct CacheDir {
+  fs::path dir = twosq::test::scratch_dir("loader");
+  fs::path cache = dir / "registry.json";
+  fs::path plugins = dir / "plugins";
+  CacheDir() { fs::create_directories(plugins); }
+  ~CacheDir() { fs::remove_all(dir); }
+  /// Runs `twosq plugins` in another process with this cache and plugin path (it writes the cache).
+  void describe_in_another_process(const std::string& plugin_path) const {
+    const std::string command = "TWOSQ_REGISTRY_CACHE='" + cache.string() + "' TWOSQ_PLUGIN_PATH='" + plugin_path +
+                                "' '" TWOSQ_EXE "' plugins > /dev/null";
+    ASSERT_EQ(std::system(command.c_str()), 0) << command;
+  }
+};
+
+TEST(RegistryCache, TypesComeFromTheCacheWithoutLoadingTheirLibraries) {
+  const CacheDir d;
+  const fs::path library = d.plugins / "a.so";
+  fs::copy_file(TWOSQ_DUP_A_LIB, library);
+  d.describe_in_another_process(d.plugins.string());
+  ASSERT_TRUE(fs::exists(d.cache));
+  core::Registry registry;
+  core::load_plugins({d.plugins}, registry, d.cache);
+  const core::RegisteredType* t = registry.find("duplicate_type");
+  ASSERT_NE(t, nullptr);
+  EXPECT_EQ(t->doc, "a triangle (from dup_a)");
+  EXPECT_EQ(t->plugin, "dup_a");
+  EXPECT_FALSE(core::is_loaded(library)) << "described from the cache";
+  EXPECT_EQ(t->create()->kind(), StageKind::generator);
+  EXPECT_TRUE(core::is_loaded(library)) << "loaded once a stage of it was created";
+}
+
+TEST(RegistryCache, AChangedLibraryIsDescribedAnew) {
+  const CacheDir d;
+  const fs::path library = d.plugins / "a.so";
+  fs::copy_file(TWOSQ_DUP_A_LIB, library);
+  d.describe_in_another_process(d.plugins.string());
+  fs::remove(library);
+  fs::copy_file(TWOSQ_DUP_B_LIB, library);  // same path, other contents (size, inode, mtime)
+  core::Registry registry;
+  core::load_plugins({d.plugins}, registry, d.cache);
+  ASSERT_NE(registry.find("duplicate_type"), nullptr);
+  EXPECT_EQ(registry.find("duplicate_type")->doc, "a triangle (from dup_b)");
+  EXPECT_TRUE(core::is_loaded(library));  // described by loading it
+}
+
+TEST(RegistryCache, ADamagedCacheIsIgnoredAndRewritten) {
+  const CacheDir d;
+  std::ofstream(d.cache) << "{ not json";
+  core::Registry registry;
+  core::load_plugins({TWOSQ_DUP_A_DIR}, registry, d.cache);
+  EXPECT_NE(registry.find("duplicate_type"), nullptr);
+  std::ifstream in(d.cache);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("\"duplicate_type\""), std::string::npos) << text;
+}
+
+TEST(RegistryCache, AGraphLoadsOnlyTheLibrariesItUses) {
+  const PluginPathEnv env(std::nullopt);
+  const CacheDir d;
+  d.describe_in_another_process("");
+  core::Registry registry;
+  const auto path = core::plugin_search_path();
+  core::load_plugins(path, registry, d.cache);
+  const fs::path plugins = path[0];
+  for (const char* library : {"twosq_mesh_file.so", "twosq_pcl_descriptors.so", "twosq_velocity_mlp.so"})
+    EXPECT_FALSE(core::is_loaded(plugins / library)) << library;
+  registry.find("mesh_file")->create();
+  EXPECT_TRUE(core::is_loaded(plugins / "twosq_mesh_file.so"));
+  EXPECT_FALSE(core::is_loaded(plugins / "twosq_velocity_mlp.so"));
+  EXPECT_FALSE(core::is_loaded(plugins / "twosq_pcl_descriptors.so"));
+}
+
+TEST(RegistryCache, LocationFromTheEnvironment) {
+  ::setenv("TWOSQ_REGISTRY_CACHE", "/x/cache.json", 1);
+  EXPECT_EQ(core::registry_cache_path(), fs::path("/x/cache.json"));
+  ::setenv("TWOSQ_REGISTRY_CACHE", "", 1);
+  EXPECT_EQ(core::registry_cache_path(), std::nullopt);  // empty: no cache
+  ::unsetenv("TWOSQ_REGISTRY_CACHE");
+  ::setenv("XDG_CACHE_HOME", "/xdg", 1);
+  const auto path = core::registry_cache_path();
+  ASSERT_TRUE(path.has_value());
+  EXPECT_EQ(path->parent_path(), fs::path("/xdg/twosquared"));
+  const std::string name = path->filename().string();  // registry-abi<N>-<16 hex digits>.json
+  const std::string prefix = "registry-abi" + std::to_string(TWOSQ_ABI_VERSION) + "-";
+  EXPECT_EQ(name.rfind(prefix, 0), 0u) << name;
+  EXPECT_EQ(name.size(), prefix.size() + 16 + 5) << name;
+  ::unsetenv("XDG_CACHE_HOME");
+  ::setenv("HOME", "/home/someone", 1);
+  EXPECT_EQ(core::registry_cache_path()->parent_path(), fs::path("/home/someone/.cache/twosquared"));
 }
 
 TEST(Loader, EmptyPluginPathEnvironmentAddsNothing) {

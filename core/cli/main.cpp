@@ -31,8 +31,10 @@ const char* kUsage =
     "  -h, --help       this help (or `twosq <command> --help`)\n"
     "  --version        print the version\n"
     "\n"
-    "Plugins are loaded from the plugin directory beside the twosq libraries and from TWOSQ_PLUGIN_PATH\n"
-    "(':'-separated directories or library files).\n"
+    "Plugins are found in the plugin directory beside the twosq libraries and on TWOSQ_PLUGIN_PATH\n"
+    "(':'-separated directories or library files); a library is loaded only when a graph uses one of its\n"
+    "types. What each library provides is kept in a registry cache (TWOSQ_REGISTRY_CACHE=FILE moves it,\n"
+    "TWOSQ_REGISTRY_CACHE= turns it off; default $XDG_CACHE_HOME/twosquared or ~/.cache/twosquared).\n"
     "Exit codes: 0 success, 2 bad config, usage or input, 1 run failure.\n";
 
 struct UsageError : Error {
@@ -120,8 +122,7 @@ int cmd_validate(const std::vector<std::string>& args) {
 
 nlohmann::json describe(const core::RegisteredType& t) {
   nlohmann::json params = nlohmann::json::array();
-  const ParamSpecs specs = t.type.create()->parameters();
-  for (const auto& spec : specs.specs()) {
+  for (const auto& spec : t.params.specs()) {
     nlohmann::json p = {
         {"name", spec.name}, {"type", to_string(spec.type)}, {"doc", spec.doc}, {"required", spec.required()}};
     if (spec.default_value) p["default"] = format_value(*spec.default_value);
@@ -129,8 +130,9 @@ nlohmann::json describe(const core::RegisteredType& t) {
     if (!spec.choices.empty()) p["choices"] = spec.choices;
     params.push_back(p);
   }
-  return {{"name", t.type.name},         {"kind", to_string(t.type.kind)}, {"doc", t.type.doc}, {"plugin", t.plugin},
-          {"version", t.plugin_version}, {"library", t.library.string()},  {"params", params}};
+  return {{"name", t.name},     {"kind", to_string(t.kind)},   {"doc", t.doc},
+          {"plugin", t.plugin}, {"version", t.plugin_version}, {"library", t.library.string()},
+          {"params", params}};
 }
 
 int cmd_plugins(const std::vector<std::string>& args) {
@@ -147,7 +149,7 @@ int cmd_plugins(const std::vector<std::string>& args) {
     const auto* t = registry.find(name);
     if (!t) {
       std::vector<std::string> all;
-      for (const auto* x : types) all.push_back(x->type.name);
+      for (const auto* x : types) all.push_back(x->name);
       const std::string guess = closest_match(name, all);
       throw UsageError("twosq plugins: no plugin type '" + name + "'" +
                        (guess.empty() ? std::string() : "; did you mean '" + guess + "'?"));
@@ -162,7 +164,7 @@ int cmd_plugins(const std::vector<std::string>& args) {
   }
   for (const auto* t : types) {
     const auto d = describe(*t);
-    std::cout << to_string(t->type.kind) << " " << t->type.name << " — " << t->type.doc << "\n"
+    std::cout << to_string(t->kind) << " " << t->name << " — " << t->doc << "\n"
               << "  from " << t->plugin << " " << t->plugin_version << " (" << t->library.string() << ")\n";
     for (const auto& p : d["params"]) {
       std::cout << "  " << p["name"].get<std::string>() << " (" << p["type"].get<std::string>();

@@ -201,9 +201,9 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
                             "' (available: " + (available.empty() ? std::string("none") : join(available)) + ")" +
                             suggestion(plugin.scalar, available));
     }
-    if (node.type->type.kind != node.kind)
+    if (node.type->kind != node.kind)
       throw ConfigError(plugin.mark, plugin.path,
-                        "plugin '" + plugin.scalar + "' is " + a(to_string(node.type->type.kind)) + ", not " + a(kind_text) +
+                        "plugin '" + plugin.scalar + "' is " + a(to_string(node.type->kind)) + ", not " + a(kind_text) +
                             " (" + kind_text +
                             " plugins: " + (available.empty() ? std::string("none") : join(available)) + ")");
     node.plugin = plugin.scalar;
@@ -227,7 +227,7 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
       node.inputs[port] = ref.first;
     }
 
-    node.stage = node.type->type.create();
+    node.stage = node.type->create();
     if (!node.stage || node.stage->kind() != node.kind)
       throw PluginError("plugin type '" + node.plugin + "' from " + node.type->library.string() +
                         " created no stage or one of the wrong kind");

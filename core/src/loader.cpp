@@ -1,83 +1,74 @@
 #include "twosq/core/loader.hpp"
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <boost/dll/runtime_symbol_info.hpp>
 #include <boost/dll/shared_library.hpp>
+#include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
 
 #include "twosq/error.hpp"
+#include "twosq/io.hpp"
 
 namespace fs = std::filesystem;
+using nlohmann::json;
 
 namespace twosq::core {
 
 namespace {
 
-// Loaded libraries live for the whole process: plugin objects, their vtables and their std::function
-// factories point into them. Deliberately never destroyed.
-std::vector<boost::dll::shared_library>& loaded_libraries() {
-  static auto* libraries = new std::vector<boost::dll::shared_library>();
-  return *libraries;
+// ---- loaded libraries (process-wide, never unloaded) ------------------------------------------------------
+
+/// A library whose handshake passed, with the types its register function registered.
+struct LoadedLibrary {
+  const PluginInfo* info = nullptr;
+  std::map<std::string, StageType, std::less<>> types;
+  std::vector<std::string> order;  // registration order
+};
+
+std::mutex& loader_mutex() {
+  static auto* m = new std::mutex();
+  return *m;
 }
 
-// The handshake of every library opened so far, by canonical path. A library is opened once per process;
-// each Registry it is loaded into still gets its types.
-std::map<fs::path, const PluginInfo*>& loaded_plugins() {
-  static auto* plugins = new std::map<fs::path, const PluginInfo*>();
-  return *plugins;
+// Plugin objects, their vtables and their std::function factories point into the libraries: deliberately
+// never destroyed.
+std::vector<boost::dll::shared_library>& handles() {
+  static auto* h = new std::vector<boost::dll::shared_library>();
+  return *h;
 }
 
-bool registered_from(const Registry& registry, const fs::path& canonical) {
-  std::error_code ec;
-  for (const RegisteredType* t : registry.all())
-    if (fs::equivalent(t->library, canonical, ec)) return true;
-  return false;
+std::map<fs::path, LoadedLibrary>& loaded() {
+  static auto* l = new std::map<fs::path, LoadedLibrary>();
+  return *l;
 }
 
-class TaggingRegistrar final : public Registrar {
+class CollectingRegistrar final : public Registrar {
  public:
-  TaggingRegistrar(Registry& registry, fs::path library, const PluginInfo& info)
-      : registry_(registry), library_(std::move(library)), info_(info) {}
+  CollectingRegistrar(LoadedLibrary& library, const fs::path& path) : library_(library), path_(path) {}
   void add_type(StageType type) override {
-    registry_.add(RegisteredType{std::move(type), library_, info_.name, info_.version});
+    if (library_.types.count(type.name))
+      throw PluginError(path_.string() + ": registers plugin type '" + type.name + "' twice");
+    library_.order.push_back(type.name);
+    const std::string name = type.name;
+    library_.types.emplace(name, std::move(type));
   }
 
  private:
-  Registry& registry_;
-  fs::path library_;
-  const PluginInfo& info_;
+  LoadedLibrary& library_;
+  const fs::path& path_;
 };
 
-}  // namespace
-
-std::vector<fs::path> plugin_search_path() {
-  std::vector<fs::path> path;
-  // This function lives in libtwosq_core, which sits in <prefix>/lib (build tree or install prefix).
-  path.push_back(boost::dll::this_line_location().parent_path() / "twosquared" / "plugins");
-  if (const char* env = std::getenv("TWOSQ_PLUGIN_PATH")) {
-    std::string_view rest(env);
-    while (!rest.empty()) {
-      const auto colon = rest.find(':');
-      const std::string_view entry = rest.substr(0, colon);
-      if (!entry.empty()) path.emplace_back(std::string(entry));
-      if (colon == std::string_view::npos) break;
-      rest.remove_prefix(colon + 1);
-    }
-  }
-  return path;
-}
-
-void load_plugin(const fs::path& library, Registry& registry) {
-  std::error_code ec;
-  const fs::path canonical = fs::canonical(library, ec);
-  if (ec) throw PluginError(library.string() + ": cannot load plugin: no such file");
-  if (auto it = loaded_plugins().find(canonical); it != loaded_plugins().end()) {
-    if (registered_from(registry, canonical)) return;  // the same file reached twice
-    TaggingRegistrar registrar(registry, library, *it->second);
-    it->second->register_types(registrar);
-    return;
-  }
+/// Opens the library once per process (handshake, then its register function). `library` is the path as
+/// named (for messages), `canonical` its canonical form.
+const LoadedLibrary& open(const fs::path& library, const fs::path& canonical) {
+  std::lock_guard<std::mutex> lock(loader_mutex());
+  if (auto it = loaded().find(canonical); it != loaded().end()) return it->second;
   boost::dll::shared_library lib;
   try {
     lib.load(canonical, boost::dll::load_mode::rtld_now | boost::dll::load_mode::rtld_local);
@@ -96,25 +87,311 @@ void load_plugin(const fs::path& library, Registry& registry) {
   if (!info.register_types) throw PluginError(library.string() + ": plugin has no register function");
   // Keep the library before registering: even a registration that fails half-way leaves factories
   // that point into it.
-  loaded_plugins().emplace(canonical, &info);
-  loaded_libraries().push_back(std::move(lib));
-  TaggingRegistrar registrar(registry, library, info);
+  handles().push_back(std::move(lib));
+  LoadedLibrary entry;
+  entry.info = &info;
+  CollectingRegistrar registrar(entry, library);
   info.register_types(registrar);
+  return loaded().emplace(canonical, std::move(entry)).first->second;
 }
 
-void load_plugins(const std::vector<fs::path>& search_path, Registry& registry) {
+// ---- descriptions -----------------------------------------------------------------------------------------
+
+/// What a library provides, as the registry needs it.
+struct Description {
+  std::string plugin, version;
+  std::vector<RegisteredType> types;  // library and factory not set
+};
+
+Description describe(const fs::path& library, const fs::path& canonical) {
+  const LoadedLibrary& lib = open(library, canonical);
+  Description d{lib.info->name ? lib.info->name : "", lib.info->version ? lib.info->version : "", {}};
+  for (const std::string& name : lib.order) {
+    const StageType& t = lib.types.at(name);
+    std::unique_ptr<Stage> stage = t.create ? t.create() : nullptr;
+    if (!stage || stage->kind() != t.kind)
+      throw PluginError(library.string() + ": plugin type '" + name + "' created no stage or one of the wrong kind");
+    RegisteredType r;
+    r.kind = t.kind;
+    r.name = t.name;
+    r.doc = t.doc;
+    r.params = stage->parameters();
+    d.types.push_back(std::move(r));
+  }
+  return d;
+}
+
+void register_description(const Description& d, const fs::path& library, Registry& registry) {
+  for (RegisteredType t : d.types) {
+    t.library = library;
+    t.plugin = d.plugin;
+    t.plugin_version = d.version;
+    registry.add(std::move(t));
+  }
+}
+
+// ---- the registry cache -----------------------------------------------------------------------------------
+
+/// What identifies a file's contents without reading it.
+struct Stamp {
+  std::uintmax_t size = 0;
+  std::int64_t mtime_ns = 0;
+  std::uint64_t inode = 0;
+  bool operator==(const Stamp&) const = default;
+};
+
+std::optional<Stamp> stamp_of(const fs::path& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return std::nullopt;
+  return Stamp{std::uintmax_t(st.st_size), std::int64_t(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec,
+               std::uint64_t(st.st_ino)};
+}
+
+json to_json(const Stamp& s) { return {{"size", s.size}, {"mtime_ns", s.mtime_ns}, {"inode", s.inode}}; }
+Stamp stamp_from_json(const json& j) {
+  return {j.at("size").get<std::uintmax_t>(), j.at("mtime_ns").get<std::int64_t>(), j.at("inode").get<std::uint64_t>()};
+}
+
+/// The twosquared libraries of this process (SDK and core): plugin descriptions are made with their code,
+/// so the cache is valid only for the same files.
+json host_stamp() {
+  json host = json::array();
+  for (const fs::path& p : {boost::dll::symbol_location_ptr(&twosq::format_value), boost::dll::this_line_location()}) {
+    std::error_code ec;
+    const fs::path canonical = fs::canonical(p, ec);
+    const auto s = ec ? std::nullopt : stamp_of(canonical);
+    host.push_back({{"file", canonical.string()}, {"stamp", s ? to_json(*s) : json()}});
+  }
+  return host;
+}
+
+json spec_to_json(const ParamSpec& s) {
+  json j = {{"name", s.name},
+            {"type", std::string(to_string(s.type))},
+            {"doc", s.doc},
+            {"min_exclusive", s.min_exclusive},
+            {"max_exclusive", s.max_exclusive},
+            {"integer_min", s.integer_min},
+            {"integer_max", s.integer_max},
+            {"choices", s.choices}};
+  if (s.default_value) std::visit([&](const auto& v) { j["default"] = v; }, *s.default_value);
+  if (s.min) j["min"] = *s.min;
+  if (s.max) j["max"] = *s.max;
+  if (s.list_size) j["list_size"] = *s.list_size;
+  return j;
+}
+
+ParamSpec spec_from_json(const json& j) {
+  ParamSpec s;
+  s.name = j.at("name").get<std::string>();
+  const std::string type = j.at("type").get<std::string>();
+  bool known = false;
+  for (ParamType t : {ParamType::boolean, ParamType::integer, ParamType::real, ParamType::string, ParamType::path,
+                      ParamType::choice, ParamType::real_list})
+    if (to_string(t) == type) s.type = t, known = true;
+  if (!known) throw std::runtime_error("unknown parameter type " + type);
+  s.doc = j.at("doc").get<std::string>();
+  s.min_exclusive = j.at("min_exclusive").get<bool>();
+  s.max_exclusive = j.at("max_exclusive").get<bool>();
+  s.integer_min = j.at("integer_min").get<std::int64_t>();
+  s.integer_max = j.at("integer_max").get<std::int64_t>();
+  s.choices = j.at("choices").get<std::vector<std::string>>();
+  if (j.contains("min")) s.min = j["min"].get<double>();
+  if (j.contains("max")) s.max = j["max"].get<double>();
+  if (j.contains("list_size")) s.list_size = j["list_size"].get<std::size_t>();
+  if (j.contains("default")) {
+    const json& d = j["default"];
+    switch (s.type) {
+      case ParamType::boolean:
+        s.default_value = d.get<bool>();
+        break;
+      case ParamType::integer:
+        s.default_value = d.get<std::int64_t>();
+        break;
+      case ParamType::real:
+        s.default_value = d.get<double>();
+        break;
+      case ParamType::string:
+      case ParamType::path:
+      case ParamType::choice:
+        s.default_value = d.get<std::string>();
+        break;
+      case ParamType::real_list:
+        s.default_value = d.get<std::vector<double>>();
+        break;
+    }
+  }
+  return s;
+}
+
+json description_to_json(const Description& d, const Stamp& stamp) {
+  json types = json::array();
+  for (const RegisteredType& t : d.types) {
+    json params = json::array();
+    for (const ParamSpec& s : t.params.specs()) params.push_back(spec_to_json(s));
+    types.push_back({{"kind", to_string(t.kind)}, {"name", t.name}, {"doc", t.doc}, {"params", params}});
+  }
+  return {{"stamp", to_json(stamp)}, {"plugin", d.plugin}, {"version", d.version}, {"types", types}};
+}
+
+Description description_from_json(const json& j) {
+  Description d{j.at("plugin").get<std::string>(), j.at("version").get<std::string>(), {}};
+  for (const json& t : j.at("types")) {
+    RegisteredType r;
+    const auto kind = enum_from_string<StageKind>(t.at("kind").get<std::string>());
+    if (!kind) throw std::runtime_error("unknown stage kind");
+    r.kind = *kind;
+    r.name = t.at("name").get<std::string>();
+    r.doc = t.at("doc").get<std::string>();
+    for (const json& p : t.at("params")) r.params.add(spec_from_json(p));
+    d.types.push_back(std::move(r));
+  }
+  return d;
+}
+
+constexpr int kCacheFormat = 1;
+
+/// The cache's libraries (canonical path → entry), or an empty object when the file is missing, unreadable,
+/// of another format or made by other twosquared libraries.
+json read_cache(const fs::path& path, const json& host) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) return json::object();
+  try {
+    std::ifstream in(path);
+    const json j = json::parse(in);
+    if (j.at("format") != kCacheFormat || j.at("abi") != TWOSQ_ABI_VERSION || j.at("host") != host)
+      return json::object();
+    return j.at("libraries");
+  } catch (const std::exception&) {
+    return json::object();  // damaged or half-written by a foreign writer: describe again
+  }
+}
+
+void write_cache(const fs::path& path, const json& host, json libraries) {
+  // Entries of files that no longer exist are dropped.
+  for (auto it = libraries.begin(); it != libraries.end();) {
+    std::error_code ec;
+    if (!fs::exists(fs::path(it.key()), ec))
+      it = libraries.erase(it);
+    else
+      ++it;
+  }
+  const json j = {{"format", kCacheFormat}, {"abi", TWOSQ_ABI_VERSION}, {"host", host}, {"libraries", libraries}};
+  try {
+    write_file_atomically(path, j.dump(1) + "\n");
+  } catch (const std::exception&) {
+    // A read-only or full cache location costs speed, never correctness: nothing to report.
+  }
+}
+
+std::vector<fs::path> libraries_in(const std::vector<fs::path>& search_path) {
+  std::vector<fs::path> out;
   for (const auto& entry : search_path) {
-    if (fs::is_regular_file(entry)) {
-      load_plugin(entry, registry);
+    std::error_code ec;
+    if (fs::is_regular_file(entry, ec)) {
+      out.push_back(entry);
       continue;
     }
-    if (!fs::is_directory(entry)) continue;
+    if (!fs::is_directory(entry, ec)) continue;
     std::vector<fs::path> libraries;
-    for (const auto& f : fs::directory_iterator(entry))
+    for (const auto& f : fs::directory_iterator(entry, ec))
       if (f.is_regular_file() && f.path().extension() == ".so") libraries.push_back(f.path());
     std::sort(libraries.begin(), libraries.end());
-    for (const auto& library : libraries) load_plugin(library, registry);
+    out.insert(out.end(), libraries.begin(), libraries.end());
   }
+  return out;
+}
+
+}  // namespace
+
+std::unique_ptr<Stage> RegisteredType::create() const {
+  if (factory) return factory();
+  std::error_code ec;
+  const fs::path canonical = fs::canonical(library, ec);
+  if (ec) throw PluginError(library.string() + ": cannot load plugin: no such file");
+  const LoadedLibrary& lib = open(library, canonical);
+  auto it = lib.types.find(name);
+  if (it == lib.types.end() || it->second.kind != kind)
+    throw PluginError(library.string() + ": no longer registers the " + to_string(kind) + " '" + name +
+                      "' it was described with (it changed while twosq ran); run again");
+  return it->second.create();
+}
+
+std::vector<fs::path> plugin_search_path() {
+  std::vector<fs::path> path;
+  // This function lives in libtwosq_core, which sits in <prefix>/lib (build tree or install prefix).
+  path.push_back(boost::dll::this_line_location().parent_path() / "twosquared" / "plugins");
+  if (const char* env = std::getenv("TWOSQ_PLUGIN_PATH")) {
+    std::string_view rest(env);
+    while (!rest.empty()) {
+      const auto colon = rest.find(':');
+      const std::string_view entry = rest.substr(0, colon);
+      if (!entry.empty()) path.emplace_back(std::string(entry));
+      if (colon == std::string_view::npos) break;
+      rest.remove_prefix(colon + 1);
+    }
+  }
+  return path;
+}
+
+std::optional<fs::path> registry_cache_path() {
+  // One file per twosquared installation (build tree or prefix), so two of them never overwrite each other's
+  // descriptions: named after the location of libtwosq_core (FNV-1a of its path).
+  std::uint64_t hash = 14695981039346656037ull;
+  for (const unsigned char c : boost::dll::this_line_location().string()) hash = (hash ^ c) * 1099511628211ull;
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(hash));
+  const std::string file = "registry-abi" + std::to_string(TWOSQ_ABI_VERSION) + "-" + hex + ".json";
+  if (const char* env = std::getenv("TWOSQ_REGISTRY_CACHE"))
+    return *env ? std::optional<fs::path>(fs::path(env)) : std::nullopt;
+  if (const char* xdg = std::getenv("XDG_CACHE_HOME"); xdg && *xdg) return fs::path(xdg) / "twosquared" / file;
+  if (const char* home = std::getenv("HOME"); home && *home) return fs::path(home) / ".cache" / "twosquared" / file;
+  return std::nullopt;
+}
+
+void load_plugin(const fs::path& library, Registry& registry) {
+  std::error_code ec;
+  const fs::path canonical = fs::canonical(library, ec);
+  if (ec) throw PluginError(library.string() + ": cannot load plugin: no such file");
+  if (registry.has_library(canonical)) return;  // the same file reached twice
+  register_description(describe(library, canonical), library, registry);
+}
+
+void load_plugins(const std::vector<fs::path>& search_path, Registry& registry, const std::optional<fs::path>& cache) {
+  const json host = cache ? host_stamp() : json();
+  json entries = cache ? read_cache(*cache, host) : json::object();
+  bool changed = false;
+  for (const fs::path& library : libraries_in(search_path)) {
+    std::error_code ec;
+    const fs::path canonical = fs::canonical(library, ec);
+    if (ec) throw PluginError(library.string() + ": cannot load plugin: no such file");
+    if (registry.has_library(canonical)) continue;  // the same file reached twice
+    const auto stamp = stamp_of(canonical);
+    std::optional<Description> d;
+    if (cache && stamp && entries.contains(canonical.string())) {
+      try {
+        const json& e = entries[canonical.string()];
+        if (stamp_from_json(e.at("stamp")) == *stamp) d = description_from_json(e);
+      } catch (const std::exception&) {
+        d.reset();  // a damaged entry: describe again
+      }
+    }
+    if (!d) {
+      d = describe(library, canonical);
+      if (cache && stamp) {
+        entries[canonical.string()] = description_to_json(*d, *stamp);
+        changed = true;
+      }
+    }
+    register_description(*d, library, registry);
+  }
+  if (changed) write_cache(*cache, host, std::move(entries));
+}
+
+bool is_loaded(const fs::path& library) {
+  std::lock_guard<std::mutex> lock(loader_mutex());
+  std::error_code ec;
+  return loaded().count(fs::canonical(library, ec)) > 0;
 }
 
 }  // namespace twosq::core

@@ -1,18 +1,30 @@
 #include "twosq/core/registry.hpp"
 
-#include <algorithm>
-
 #include "twosq/error.hpp"
+
+namespace fs = std::filesystem;
 
 namespace twosq::core {
 
 void Registry::add(RegisteredType type) {
-  if (const RegisteredType* existing = find(type.type.name)) {
-    throw PluginError("plugin type '" + type.type.name + "' is registered twice: by " + existing->library.string() +
-                      " and by " + type.library.string());
+  if (const RegisteredType* existing = find(type.name)) {
+    auto origin = [](const RegisteredType& t) { return t.library.empty() ? t.plugin : t.library.string(); };
+    throw PluginError("plugin type '" + type.name + "' is registered twice: by " + origin(*existing) + " and by " +
+                      origin(type));
   }
-  const std::string name = type.type.name;
+  const std::string name = type.name;
   types_.emplace(name, std::move(type));
+}
+
+void Registry::add_in_process(StageType type, std::string origin) {
+  RegisteredType r;
+  r.kind = type.kind;
+  r.name = type.name;
+  r.doc = type.doc;
+  r.params = type.create()->parameters();
+  r.plugin = std::move(origin);
+  r.factory = std::move(type.create);
+  add(std::move(r));
 }
 
 const RegisteredType* Registry::find(std::string_view name) const {
@@ -23,7 +35,7 @@ const RegisteredType* Registry::find(std::string_view name) const {
 std::vector<std::string> Registry::names(StageKind kind) const {
   std::vector<std::string> out;
   for (const auto& [name, t] : types_)
-    if (t.type.kind == kind) out.push_back(name);
+    if (t.kind == kind) out.push_back(name);
   return out;
 }
 
@@ -31,8 +43,15 @@ std::vector<const RegisteredType*> Registry::all() const {
   std::vector<const RegisteredType*> out;
   for (StageKind kind : all_stage_kinds())
     for (const auto& [name, t] : types_)
-      if (t.type.kind == kind) out.push_back(&t);
+      if (t.kind == kind) out.push_back(&t);
   return out;
+}
+
+bool Registry::has_library(const fs::path& canonical) const {
+  std::error_code ec;
+  for (const auto& [name, t] : types_)
+    if (!t.library.empty() && fs::equivalent(t.library, canonical, ec)) return true;
+  return false;
 }
 
 }  // namespace twosq::core

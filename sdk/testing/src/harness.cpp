@@ -31,7 +31,7 @@ std::vector<std::string> registered_types(StageKind kind) { return registry().na
 std::unique_ptr<Stage> create_stage(const std::string& name, const std::string& params_yaml) {
   const core::RegisteredType* type = registry().find(name);
   if (!type) throw PluginError("no registered plugin type '" + name + "'");
-  std::unique_ptr<Stage> stage = type->type.create();
+  std::unique_ptr<Stage> stage = type->create();
   stage->configure(make_params(stage->parameters(), params_yaml, name));
   return stage;
 }
