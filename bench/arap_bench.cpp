@@ -1,4 +1,5 @@
-// ceres_arap against CGAL's Surface_mesh_deformation (the speed bar): not a test, it prints figures.
+// ceres_arap against CGAL's Surface_mesh_deformation (the speed bar it has to beat): not a test, it prints
+// figures.
 //
 //   twosq_bench_arap [SHARED_DATA_DIR] [--ceres] [--repeats N]
 //

@@ -64,8 +64,8 @@ void deformation_row(const Pair& p, const std::string& deformer, const std::stri
   const double diag = bounding_box_diagonal(p.target.vertices);
   const auto sd = bench::surface_distance(frames.back(), p.target.vertices);
   std::printf("  %-22s %-26s %-14s CD %.5f  HD %.5f  area std %.5f  (%.2f s)\n", deformer.c_str(), params.c_str(),
-              label.c_str(),
-              sd.chamfer / diag, sd.hausdorff / diag, bench::relative_area_std(p.source, frames), seconds);
+              label.c_str(), sd.chamfer / diag, sd.hausdorff / diag, bench::relative_area_std(p.source, frames),
+              seconds);
 }
 
 }  // namespace
@@ -103,9 +103,10 @@ int main(int argc, char** argv) {
     std::printf(" %s\n", p.name.c_str());
     const Correspondences gt = twosq::testing::identity_correspondences(p.source.num_vertices());
     // ceres_arap with its defaults, with rigidly interpolated targets, and with softer targets.
-    const std::vector<std::pair<std::string, std::string>> variants = {
-        {"ceres_arap", "{}"}, {"ceres_arap", "{target_path: rigid}"}, {"ceres_arap", "{constraint_weight: 0.1}"},
-        {"linear_interpolation", "{}"}};
+    const std::vector<std::pair<std::string, std::string>> variants = {{"ceres_arap", "{}"},
+                                                                       {"ceres_arap", "{target_path: rigid}"},
+                                                                       {"ceres_arap", "{constraint_weight: 0.1}"},
+                                                                       {"linear_interpolation", "{}"}};
     for (const auto& [deformer, params] : variants) {
       deformation_row(p, deformer, params, "ground truth", gt);
       deformation_row(p, deformer, params, "fpfh+nn", estimated[p.name]["fpfh"]);

@@ -46,9 +46,7 @@ class OptionalFeatures final : public WithOptions<Matcher, OptionalFeaturesOptio
   void declare(OptionSpecs<OptionalFeaturesOptions>& s) const override {
     s.boolean("use_features", &OptionalFeaturesOptions::use_features, "match by features (else i ↔ i)");
   }
-  Correspondences do_match(const Mesh&, const Mesh&, const Features*, const Features*, Context&) override {
-    return {};
-  }
+  Correspondences do_match(const Mesh&, const Mesh&, const Features*, const Features*, Context&) override { return {}; }
 };
 
 /// The built-in plugins (TWOSQ_PLUGIN_PATH ignored, so messages list exactly these), `coordinates` and
