@@ -39,6 +39,7 @@ endif()
 add_test(NAME example_pair_is_reproducible
   COMMAND bash -c "out=$(mktemp -d) && /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/make-example $out >/dev/null && for f in bull_s0 bull_s1 bull_mid; do cmp $out/$f.off ${PROJECT_SOURCE_DIR}/examples/data/$f.off || exit 1; done; rm -rf $out")
 include(${CMAKE_CURRENT_SOURCE_DIR}/core_tests.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/hostile/hostile.cmake)
 
 # Whole graphs on the shipped example, through the twosq executable.
 add_executable(integration_test integration_test.cpp)

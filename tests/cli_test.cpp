@@ -50,19 +50,9 @@ std::string export_node(const std::string& frames = "3") {
 }
 const std::string kPipeline = kLoads + match_node() + kDeform + export_node();
 
-std::string quote(const std::string& s) { return "'" + s + "'"; }
-
-std::string read(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
-struct Result {
-  int code = -1;
-  std::string out, err;
-};
+using twosq::test::quote;
+using twosq::test::read_text;
+using twosq::test::Result;
 
 class Cli : public ::testing::Test {
  protected:
@@ -82,17 +72,9 @@ class Cli : public ::testing::Test {
 
   /// Runs `twosq <args>` in the test directory; TWOSQ_PLUGIN_PATH is `plugin_path` (unset when empty).
   Result twosq(const std::string& args, const std::string& plugin_path = "") const {
-    const fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
-    const std::string env =
-        plugin_path.empty() ? "env -u TWOSQ_PLUGIN_PATH " : "env TWOSQ_PLUGIN_PATH=" + quote(plugin_path) + " ";
-    const std::string command = "cd " + quote(dir_.string()) + " && " + env + quote(TWOSQ_EXE) + " " + args + " >" +
-                                quote(out.string()) + " 2>" + quote(err.string());
-    const int status = std::system(command.c_str());
-    Result r;
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = read(out);
-    r.err = read(err);
-    return r;
+    return twosq::test::run_in(
+        dir_, quote(TWOSQ_EXE) + " " + args,
+        plugin_path.empty() ? "-u TWOSQ_PLUGIN_PATH" : "TWOSQ_PLUGIN_PATH=" + quote(plugin_path));
   }
 
   /// Writes `yaml` as the config and runs it into run_dir_.
@@ -241,22 +223,32 @@ TEST_F(Cli, MeshWithZeroFaces) {
 // ---- plugin errors ------------------------------------------------------------------------------------
 
 TEST_F(Cli, PluginWithTheWrongAbi) {
-  const Result r = twosq("plugins", TWOSQ_BAD_ABI_DIR);
-  EXPECT_EQ(r.code, 2);
-  EXPECT_EQ(r.err, "twosq: plugin error: " + std::string(TWOSQ_BAD_ABI_LIB) + ": plugin ABI version " +
-                       std::to_string(TWOSQ_ABI_VERSION + 1) + " does not match this twosq (ABI version " +
-                       std::to_string(TWOSQ_ABI_VERSION) +
-                       ", SDK " TWOSQ_SDK_VERSION "); rebuild the plugin against this SDK\n");
+  const std::string message = std::string(TWOSQ_BAD_ABI_LIB) + ": plugin ABI version " +
+                              std::to_string(TWOSQ_ABI_VERSION + 1) + " does not match this twosq (ABI version " +
+                              std::to_string(TWOSQ_ABI_VERSION) +
+                              ", SDK " TWOSQ_SDK_VERSION "); rebuild the plugin against this SDK";
+  // Found in a plugin directory: skipped with a warning, the other plugins still listed.
+  const Result listed = twosq("plugins", TWOSQ_BAD_ABI_DIR);
+  EXPECT_EQ(listed.code, 0);
+  EXPECT_EQ(listed.err, "twosq: warning: " + message + "; skipped\n");
+  EXPECT_NE(listed.out.find("generator mesh_file"), std::string::npos);
+  // Named on the plugin path: an error.
+  const Result named = twosq("plugins", TWOSQ_BAD_ABI_LIB);
+  EXPECT_EQ(named.code, 2);
+  EXPECT_EQ(named.err, "twosq: plugin error: " + message + "\n");
 }
 
 TEST_F(Cli, LibraryWithoutEntryPoint) {
   std::ofstream(config_) << kPipeline;
+  const std::string message =
+      std::string(TWOSQ_NO_ENTRY_LIB) +
+      ": not a twosquared plugin: it exports no entry point 'twosq_plugin_info' (define one with TWOSQ_PLUGIN)";
   const Result r = twosq("validate " + quote(config_), TWOSQ_NO_ENTRY_DIR);
-  EXPECT_EQ(r.code, 2);
-  EXPECT_EQ(
-      r.err,
-      "twosq: plugin error: " + std::string(TWOSQ_NO_ENTRY_LIB) +
-          ": not a twosquared plugin: it exports no entry point 'twosq_plugin_info' (define one with TWOSQ_PLUGIN)\n");
+  EXPECT_EQ(r.code, 0);
+  EXPECT_EQ(r.err, "twosq: warning: " + message + "; skipped\n");
+  const Result named = twosq("validate " + quote(config_), TWOSQ_NO_ENTRY_LIB);
+  EXPECT_EQ(named.code, 2);
+  EXPECT_EQ(named.err, "twosq: plugin error: " + message + "\n");
 }
 
 TEST_F(Cli, TwoLibrariesRegisteringTheSameName) {
@@ -348,12 +340,12 @@ TEST_F(Cli, FullRunWritesTheRunDirectory) {
         "match/correspondences.csv", "export/frame_0000.ply", "export/frame_0001.ply", "export/frame_0002.ply"})
     EXPECT_TRUE(fs::is_regular_file(run_dir_ / f)) << f;
   EXPECT_FALSE(fs::exists(run_dir_ / "export" / "frame_0003.ply"));
-  EXPECT_EQ(read(run_dir_ / "overrides.yaml"), "[]\n");
+  EXPECT_EQ(read_text(run_dir_ / "overrides.yaml"), "[]\n");
 
-  const std::string csv = read(run_dir_ / "match" / "correspondences.csv");
+  const std::string csv = read_text(run_dir_ / "match" / "correspondences.csv");
   EXPECT_EQ(csv.substr(0, csv.find('\n')), "source,target,confidence");
 
-  const nlohmann::json metrics = nlohmann::json::parse(read(run_dir_ / "metrics.json"));
+  const nlohmann::json metrics = nlohmann::json::parse(read_text(run_dir_ / "metrics.json"));
   for (const char* id : {"load0", "load1", "match", "deform", "export"}) {
     ASSERT_TRUE(metrics["nodes"].contains(id)) << id;
     ASSERT_TRUE(metrics["nodes"][id]["wall_seconds"].is_number()) << id;
@@ -378,7 +370,7 @@ TEST_F(Cli, SetOverrideChangesTheRunAndIsRecorded) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(fs::is_regular_file(run_dir_ / "export" / "frame_0003.ply"));
   EXPECT_FALSE(fs::exists(run_dir_ / "export" / "frame_0004.ply"));
-  EXPECT_EQ(read(run_dir_ / "overrides.yaml"), "[nodes.export.params.frames=4]\n");
+  EXPECT_EQ(read_text(run_dir_ / "overrides.yaml"), "[nodes.export.params.frames=4]\n");
   const twosq::ConfigNode resolved = twosq::core::parse_yaml_file(run_dir_ / "config.yaml");
   EXPECT_EQ(resolved.find("nodes")->find("export")->find("params")->find("frames")->scalar, "4");
 }
@@ -387,13 +379,13 @@ TEST_F(Cli, SetOverrideChangesTheRunAndIsRecorded) {
 
 TEST_F(Cli, ARunDirectoryIsNotOverwrittenByAccident) {
   ASSERT_EQ(run_config(kPipeline).code, 0);
-  const std::string before = read(run_dir_ / "export" / "frame_0001.ply");
+  const std::string before = read_text(run_dir_ / "export" / "frame_0001.ply");
   const Result r = run_config(kPipeline);
   EXPECT_EQ(r.code, 2);
   EXPECT_EQ(r.err, "twosq: config error: " + run_dir_.string() +
                        ": the run directory already holds a run; pass --resume to continue it or --overwrite to "
                        "replace it\n");
-  EXPECT_EQ(read(run_dir_ / "export" / "frame_0001.ply"), before);
+  EXPECT_EQ(read_text(run_dir_ / "export" / "frame_0001.ply"), before);
 }
 
 TEST_F(Cli, ResumeKeepsCompletedNodes) {
@@ -405,7 +397,7 @@ TEST_F(Cli, ResumeKeepsCompletedNodes) {
   EXPECT_NE(r.out.find("[3/5] match (matcher correspondence_file): resumed"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("[5/5] export (exporter ply_sequence): 0."), std::string::npos) << "the exporter reran";
   EXPECT_TRUE(fs::is_regular_file(run_dir_ / "export" / "frame_0002.ply"));
-  EXPECT_NE(read(run_dir_ / "log.txt").find("twosq: resuming 5 nodes"), std::string::npos);
+  EXPECT_NE(read_text(run_dir_ / "log.txt").find("twosq: resuming 5 nodes"), std::string::npos);
 }
 
 TEST_F(Cli, ResumeRefusesAChangedConfig) {

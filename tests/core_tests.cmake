@@ -5,7 +5,7 @@ find_package(nlohmann_json 3 REQUIRED)  # imported in core/ only; tests/ needs i
 # Deliberately broken plugin libraries, one directory each so a case can be put on a search path alone.
 set(TWOSQ_BAD_PLUGIN_DIR ${CMAKE_CURRENT_BINARY_DIR}/bad_plugins)
 set(TWOSQ_BAD_PLUGIN_TARGETS)
-foreach(case bad_abi no_entry dup_a dup_b)
+foreach(case bad_abi no_entry dup_a dup_b null_entry small_entry function_entry)
   set(target twosq_test_plugin_${case})
   add_library(${target} MODULE ${CMAKE_CURRENT_SOURCE_DIR}/plugins/${case}.cpp)
   target_link_libraries(${target} PRIVATE twosquared::sdk)
@@ -23,7 +23,10 @@ set(TWOSQ_BAD_PLUGIN_DEFINITIONS
   TWOSQ_BAD_ABI_DIR="${TWOSQ_BAD_PLUGIN_DIR}/bad_abi"
   TWOSQ_NO_ENTRY_DIR="${TWOSQ_BAD_PLUGIN_DIR}/no_entry"
   TWOSQ_DUP_A_DIR="${TWOSQ_BAD_PLUGIN_DIR}/dup_a"
-  TWOSQ_DUP_B_DIR="${TWOSQ_BAD_PLUGIN_DIR}/dup_b")
+  TWOSQ_DUP_B_DIR="${TWOSQ_BAD_PLUGIN_DIR}/dup_b"
+  TWOSQ_NULL_ENTRY_LIB="$<TARGET_FILE:twosq_test_plugin_null_entry>"
+  TWOSQ_SMALL_ENTRY_LIB="$<TARGET_FILE:twosq_test_plugin_small_entry>"
+  TWOSQ_FUNCTION_ENTRY_LIB="$<TARGET_FILE:twosq_test_plugin_function_entry>")
 set(TWOSQ_BUILTIN_PLUGIN_TARGETS mesh_file sequence_exporters correspondence_file linear_interpolation)
 
 add_executable(twosq_config_test ${CMAKE_CURRENT_SOURCE_DIR}/config_test.cpp)

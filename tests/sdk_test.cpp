@@ -116,8 +116,9 @@ TEST(CorrespondencesCsv, ReportsFileAndLine) {
   EXPECT_EQ(message_of([&] { read_correspondences_csv(dir / "c.csv"); }),
             (dir / "c.csv").string() + ":3: target id 'x' is not an integer");
   std::ofstream(dir / "d.csv") << "a,b,c\n";
-  EXPECT_EQ(message_of([&] { read_correspondences_csv(dir / "d.csv"); }),
-            (dir / "d.csv").string() + ":1: expected header 'source,target,confidence', got 'a,b,c'");
+  EXPECT_EQ(
+      message_of([&] { read_correspondences_csv(dir / "d.csv"); }),
+      (dir / "d.csv").string() + ":1: expected header 'source,target,confidence' or 'source,target', got 'a,b,c'");
   fs::remove_all(dir);
 }
 
@@ -140,16 +141,24 @@ TEST(WriteAtomically, LeavesTheOldFileAndNoTemporaryWhenTheWriterFails) {
   fs::remove_all(dir);
 }
 
-TEST(WriteAtomically, TemporaryKeepsTheExtension) {
+TEST(WriteAtomically, TheTemporaryIsHiddenAndMatchesNoOutputPattern) {
   const fs::path dir = twosq::test::scratch_dir("sdk");
   fs::path seen;
-  write_atomically(dir / "mesh.ply", [&](const fs::path& tmp) {
+  std::vector<fs::path> observed;
+  observe_writes([&](const fs::path& p) { observed.push_back(p); });
+  write_atomically(dir / "frame_0001.ply", [&](const fs::path& tmp) {
     seen = tmp;
     std::ofstream(tmp) << "x";
   });
-  EXPECT_EQ(seen.extension(), ".ply");
+  observe_writes(nullptr);
   EXPECT_EQ(seen.parent_path(), dir);
-  EXPECT_TRUE(fs::exists(dir / "mesh.ply"));
+  EXPECT_EQ(seen.filename().string().rfind(".frame_0001.ply.tmp-", 0), 0u) << seen;
+  EXPECT_NE(seen.extension(), ".ply");
+  EXPECT_TRUE(is_temporary(seen));
+  EXPECT_FALSE(is_temporary(dir / "frame_0001.ply"));
+  EXPECT_FALSE(is_temporary(dir / ".hidden"));
+  EXPECT_TRUE(fs::exists(dir / "frame_0001.ply"));
+  EXPECT_EQ(observed, std::vector<fs::path>{dir / "frame_0001.ply"});
   fs::remove_all(dir);
 }
 

@@ -1,6 +1,7 @@
 // twosq — run, validate and inspect twosquared pipeline graphs.
 // Exit codes: 0 ok, 2 config/usage/input error, 1 run failure.
 #include <boost/program_options.hpp>
+#include <csignal>
 #include <iomanip>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -10,6 +11,7 @@
 #include "twosq/core/loader.hpp"
 #include "twosq/core/runner.hpp"
 #include "twosq/error.hpp"
+#include "twosq/io.hpp"
 #include "twosq/version.hpp"
 
 namespace po = boost::program_options;
@@ -43,7 +45,8 @@ struct UsageError : Error {
 
 core::Registry load_registry() {
   core::Registry registry;
-  core::load_plugins(core::plugin_search_path(), registry);
+  core::load_plugins(core::plugin_search_path(), registry, core::registry_cache_path(),
+                     [](const std::string& warning) { std::cerr << "twosq: warning: " << warning << "\n"; });
   return registry;
 }
 
@@ -67,9 +70,17 @@ po::variables_map parse(const std::vector<std::string>& args, po::options_descri
   return vm;
 }
 
+/// The CONFIG argument of run and validate, with the usage line when it is missing.
+fs::path config_argument(const po::variables_map& vm, const std::string& command) {
+  if (!vm.count("config") || vm["config"].as<std::string>().empty())
+    throw UsageError("twosq " + command + ": missing the CONFIG argument (usage: twosq " + command +
+                     " CONFIG [options]; see twosq " + command + " --help)");
+  return vm["config"].as<std::string>();
+}
+
 int cmd_run(const std::vector<std::string>& args) {
   po::options_description options("twosq run CONFIG [options]");
-  options.add_options()("config", po::value<std::string>()->required(), "graph config (YAML)")(
+  options.add_options()("config", po::value<std::string>(), "graph config (YAML)")(
       "out,o", po::value<std::string>(), "run directory (default: runs/<config name>)")(
       "set,s", po::value<std::vector<std::string>>()->composing(), "override key.path=value (repeatable)")(
       "resume", "continue the run in --out: completed nodes keep their outputs (the config must be unchanged)")(
@@ -80,9 +91,12 @@ int cmd_run(const std::vector<std::string>& args) {
   if (vm.count("resume") && vm.count("overwrite"))
     throw UsageError("twosq run: --resume and --overwrite exclude each other");
   if (vm.count("help")) return std::cout << options, 0;
-  const fs::path config = vm["config"].as<std::string>();
+  const fs::path config = config_argument(vm, "run");
   const auto overrides = vm.count("set") ? vm["set"].as<std::vector<std::string>>() : std::vector<std::string>{};
   const fs::path out = vm.count("out") ? fs::path(vm["out"].as<std::string>()) : fs::path("runs") / config.stem();
+  if (out.empty()) throw UsageError("twosq run: --out is empty (it names the run directory)");
+  if (std::error_code ec; fs::exists(out, ec) && !fs::is_directory(out, ec))
+    throw UsageError("twosq run: --out " + out.string() + " is " + file_kind(out) + ", not a directory");
 
   core::Registry registry = load_registry();
   core::Graph graph = core::build_graph(load_with_overrides(config, overrides), registry);
@@ -104,13 +118,13 @@ int cmd_run(const std::vector<std::string>& args) {
 
 int cmd_validate(const std::vector<std::string>& args) {
   po::options_description options("twosq validate CONFIG [options]");
-  options.add_options()("config", po::value<std::string>()->required(), "graph config (YAML)")(
+  options.add_options()("config", po::value<std::string>(), "graph config (YAML)")(
       "set,s", po::value<std::vector<std::string>>()->composing(), "override key.path=value (repeatable)");
   po::positional_options_description positional;
   positional.add("config", 1);
   auto vm = parse(args, options, positional, "validate");
   if (vm.count("help")) return std::cout << options, 0;
-  const fs::path config = vm["config"].as<std::string>();
+  const fs::path config = config_argument(vm, "validate");
   const auto overrides = vm.count("set") ? vm["set"].as<std::vector<std::string>>() : std::vector<std::string>{};
   core::Registry registry = load_registry();
   core::Graph graph = core::build_graph(load_with_overrides(config, overrides), registry);
@@ -182,6 +196,10 @@ int cmd_plugins(const std::vector<std::string>& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // A closed stdout (`twosq run … | head -1`) must not kill a run: writes to it fail quietly instead.
+  std::signal(SIGPIPE, SIG_IGN);
+  // Ctrl-C or a kill mid-run leaves no temporary file behind (exit 130 / 143).
+  remove_temporaries_on_interrupt();
   std::vector<std::string> args(argv + 1, argv + argc);
   try {
     if (args.empty()) {

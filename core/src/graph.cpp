@@ -6,6 +6,7 @@
 
 #include "twosq/error.hpp"
 #include "twosq/options.hpp"
+#include "twosq/resources.hpp"
 
 namespace twosq::core {
 
@@ -85,6 +86,10 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
 
   graph.settings = run_options().read(Params(run_options().specs(), config.find("run"), "run", "run settings"));
   if (graph.settings.threads == 0) graph.settings.threads = std::max(1u, std::thread::hardware_concurrency());
+  if (graph.settings.threads > max_threads()) {
+    graph.settings.requested_threads = graph.settings.threads;
+    graph.settings.threads = max_threads();
+  }
 
   const ConfigNode* nodes = config.find("nodes");
   if (!nodes) throw ConfigError(config.mark, "nodes", "missing 'nodes' (a map from node id to node)");

@@ -1,5 +1,8 @@
 #include "twosq/core/loader.hpp"
 
+#include <dlfcn.h>
+#include <elf.h>
+#include <link.h>
 #include <sys/stat.h>
 
 #include <algorithm>
@@ -7,6 +10,7 @@
 #include <boost/dll/shared_library.hpp>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <map>
 #include <mutex>
@@ -64,21 +68,82 @@ class CollectingRegistrar final : public Registrar {
   const fs::path& path_;
 };
 
+#if defined(__x86_64__)
+constexpr int kMachine = EM_X86_64;
+#elif defined(__aarch64__)
+constexpr int kMachine = EM_AARCH64;
+#else
+constexpr int kMachine = EM_NONE;  // not checked
+#endif
+
+/// Why the file cannot be a shared library for this process, or "": dlopen maps what the ELF headers
+/// describe, and a truncated or foreign file makes it fault (SIGBUS) instead of failing.
+std::string elf_problem(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::error_code ec;
+  const std::uintmax_t size = fs::file_size(path, ec);
+  if (!in || ec) return "cannot read the file";
+  Elf64_Ehdr h{};
+  if (size < sizeof h || !in.read(reinterpret_cast<char*>(&h), sizeof h)) return "not an ELF file (too short)";
+  if (std::memcmp(h.e_ident, ELFMAG, SELFMAG) != 0) return "not an ELF file";
+  if (h.e_ident[EI_CLASS] != ELFCLASS64 || h.e_ident[EI_DATA] != ELFDATA2LSB)
+    return "an ELF file of another class or byte order";
+  if (h.e_type != ET_DYN) return "not a shared library (ELF type " + std::to_string(h.e_type) + ")";
+  if (kMachine != EM_NONE && h.e_machine != kMachine)
+    return "a library for another machine (ELF machine " + std::to_string(h.e_machine) + ")";
+  auto beyond = [&](std::uint64_t offset, std::uint64_t bytes) { return offset > size || bytes > size - offset; };
+  if (h.e_phentsize != sizeof(Elf64_Phdr) || h.e_phnum == 0 ||
+      beyond(h.e_phoff, std::uint64_t(h.e_phnum) * h.e_phentsize))
+    return "a damaged ELF file (its program headers lie outside it)";
+  if (h.e_shoff != 0 && beyond(h.e_shoff, std::uint64_t(h.e_shnum) * h.e_shentsize))
+    return "truncated (" + std::to_string(size) + " bytes; its section headers end at " +
+           std::to_string(h.e_shoff + std::uint64_t(h.e_shnum) * h.e_shentsize) + ")";
+  in.seekg(std::streamoff(h.e_phoff));
+  for (int i = 0; i < h.e_phnum; ++i) {
+    Elf64_Phdr p{};
+    if (!in.read(reinterpret_cast<char*>(&p), sizeof p)) return "a damaged ELF file (unreadable program header)";
+    if ((p.p_type == PT_LOAD || p.p_type == PT_DYNAMIC) && beyond(p.p_offset, p.p_filesz))
+      return "truncated (" + std::to_string(size) + " bytes; a segment ends at " +
+             std::to_string(p.p_offset + p.p_filesz) + ")";
+  }
+  return "";
+}
+
+/// The handshake symbol, checked: present, not at address 0, a data object at least as large as PluginInfo.
+const PluginInfo& entry_point(const boost::dll::shared_library& lib, const fs::path& library) {
+  if (!lib.has(TWOSQ_PLUGIN_SYMBOL))
+    throw PluginError(library.string() + ": not a twosquared plugin: it exports no entry point '" TWOSQ_PLUGIN_SYMBOL
+                                         "' (define one with TWOSQ_PLUGIN)");
+  void* address = ::dlsym(lib.native(), TWOSQ_PLUGIN_SYMBOL);
+  Dl_info info{};
+  void* entry = nullptr;  // the ElfW(Sym) of the symbol
+  const bool found = address && ::dladdr1(address, &info, &entry, RTLD_DL_SYMENT) && entry;
+  const auto* symbol = static_cast<const ElfW(Sym)*>(entry);
+  if (!found)
+    throw PluginError(library.string() + ": its entry point '" TWOSQ_PLUGIN_SYMBOL "' is not an object in the library");
+  if (ELF64_ST_TYPE(symbol->st_info) != STT_OBJECT || symbol->st_size < sizeof(PluginInfo))
+    throw PluginError(library.string() + ": its entry point '" TWOSQ_PLUGIN_SYMBOL "' is " +
+                      (ELF64_ST_TYPE(symbol->st_info) == STT_FUNC ? std::string("a function")
+                                                                  : std::to_string(symbol->st_size) + " bytes") +
+                      ", not a PluginInfo (" + std::to_string(sizeof(PluginInfo)) +
+                      " bytes; define it with TWOSQ_PLUGIN)");
+  return *static_cast<const PluginInfo*>(address);
+}
+
 /// Opens the library once per process (handshake, then its register function). `library` is the path as
 /// named (for messages), `canonical` its canonical form.
 const LoadedLibrary& open(const fs::path& library, const fs::path& canonical) {
   std::lock_guard<std::mutex> lock(loader_mutex());
   if (auto it = loaded().find(canonical); it != loaded().end()) return it->second;
+  if (const std::string problem = elf_problem(canonical); !problem.empty())
+    throw PluginError(library.string() + ": cannot load plugin: " + problem);
   boost::dll::shared_library lib;
   try {
     lib.load(canonical, boost::dll::load_mode::rtld_now | boost::dll::load_mode::rtld_local);
   } catch (const std::exception& e) {
     throw PluginError(library.string() + ": cannot load plugin: " + e.what());
   }
-  if (!lib.has(TWOSQ_PLUGIN_SYMBOL))
-    throw PluginError(library.string() + ": not a twosquared plugin: it exports no entry point '" TWOSQ_PLUGIN_SYMBOL
-                                         "' (define one with TWOSQ_PLUGIN)");
-  const PluginInfo& info = lib.get<const PluginInfo>(TWOSQ_PLUGIN_SYMBOL);
+  const PluginInfo& info = entry_point(lib, library);
   // abi_version first: nothing else of a foreign layout may be read.
   if (info.abi_version != TWOSQ_ABI_VERSION)
     throw PluginError(library.string() + ": plugin ABI version " + std::to_string(info.abi_version) +
@@ -284,20 +349,36 @@ void write_cache(const fs::path& path, const json& host, json libraries) {
   }
 }
 
-std::vector<fs::path> libraries_in(const std::vector<fs::path>& search_path) {
-  std::vector<fs::path> out;
+/// A library to register, and whether it was named itself (an error if bad) or found in a directory (skipped
+/// with a warning if bad).
+struct Candidate {
+  fs::path path;
+  bool named;
+};
+
+std::vector<Candidate> libraries_in(const std::vector<fs::path>& search_path, const Warn& warn) {
+  std::vector<Candidate> out;
   for (const auto& entry : search_path) {
     std::error_code ec;
-    if (fs::is_regular_file(entry, ec)) {
-      out.push_back(entry);
+    if (is_regular(entry)) {
+      out.push_back({entry, true});
       continue;
     }
-    if (!fs::is_directory(entry, ec)) continue;
+    if (!fs::is_directory(entry, ec)) {
+      if (warn) warn("plugin path entry " + entry.string() + " is " + file_kind(entry) + "; skipped");
+      continue;
+    }
     std::vector<fs::path> libraries;
-    for (const auto& f : fs::directory_iterator(entry, ec))
-      if (f.is_regular_file() && f.path().extension() == ".so") libraries.push_back(f.path());
+    for (auto it = fs::directory_iterator(entry, ec); !ec && it != fs::directory_iterator(); it.increment(ec))
+      if (it->path().extension() != ".so")
+        continue;
+      else if (is_regular(it->path()))
+        libraries.push_back(it->path());
+      else if (warn)
+        warn(it->path().string() + " is " + file_kind(it->path()) + ", not a plugin library; skipped");
+    if (ec && warn) warn("plugin directory " + entry.string() + ": " + ec.message() + "; the rest of it skipped");
     std::sort(libraries.begin(), libraries.end());
-    out.insert(out.end(), libraries.begin(), libraries.end());
+    for (auto& l : libraries) out.push_back({std::move(l), false});
   }
   return out;
 }
@@ -357,11 +438,12 @@ void load_plugin(const fs::path& library, Registry& registry) {
   register_description(describe(library, canonical), library, registry);
 }
 
-void load_plugins(const std::vector<fs::path>& search_path, Registry& registry, const std::optional<fs::path>& cache) {
+void load_plugins(const std::vector<fs::path>& search_path, Registry& registry, const std::optional<fs::path>& cache,
+                  const Warn& warn) {
   const json host = cache ? host_stamp() : json();
   json entries = cache ? read_cache(*cache, host) : json::object();
   bool changed = false;
-  for (const fs::path& library : libraries_in(search_path)) {
+  for (const auto& [library, named] : libraries_in(search_path, warn)) {
     std::error_code ec;
     const fs::path canonical = fs::canonical(library, ec);
     if (ec) throw PluginError(library.string() + ": cannot load plugin: no such file");
@@ -377,7 +459,13 @@ void load_plugins(const std::vector<fs::path>& search_path, Registry& registry, 
       }
     }
     if (!d) {
-      d = describe(library, canonical);
+      try {
+        d = describe(library, canonical);
+      } catch (const PluginError& e) {
+        if (named) throw;
+        if (warn) warn(std::string(e.what()) + "; skipped");
+        continue;
+      }
       if (cache && stamp) {
         entries[canonical.string()] = description_to_json(*d, *stamp);
         changed = true;

@@ -1,17 +1,21 @@
 #include "twosq/core/runner.hpp"
 
 #include <chrono>
+#include <cstdio>
 #include <fstream>
 #include <iomanip>
 #include <map>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <ostream>
+#include <set>
 #include <sstream>
 #include <variant>
 
 #include "twosq/core/config.hpp"
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 #include "twosq/io.hpp"
 #include "twosq/mesh_io.hpp"
 
@@ -42,34 +46,154 @@ void reset_peak() {
 using Output = std::variant<std::monostate, Mesh, Features, Correspondences, std::shared_ptr<const Deformation>>;
 using Outputs = std::map<std::string, Output>;
 
-// A node's outputs are complete once this marker exists (written atomically after them). A descriptor's
-// marker holds the descriptor's name, which features.npy does not keep.
+// A node's outputs are complete once this marker exists (written atomically after them). It holds the node's
+// key (what its outputs were computed from) and, for a descriptor, the descriptor's name (features.npy does not
+// keep it).
 const char* const kCompleteMarker = ".complete";
+// Every file a run wrote, relative to the run directory: --overwrite deletes these and nothing else.
+const char* const kManifest = ".twosq-manifest";
 
 // ---- 1. the run directory ---------------------------------------------------------------------------------
 
-/// Refuses, resumes or starts over a run directory that holds a run, then writes config.yaml and
-/// overrides.yaml. Returns whether the run resumes.
-bool prepare_run_directory(const Graph& graph, const RunOptions& options, const std::string& config_text) {
-  const fs::path previous_config = options.out / "config.yaml";
-  const bool exists = fs::exists(previous_config);
+/// FNV-1a over bytes: what a node's outputs were computed from, to tell on --resume whether they still hold.
+struct Key {
+  std::uint64_t value = 14695981039346656037ull;
+  Key& bytes(const void* data, std::size_t size) {
+    const auto* p = static_cast<const unsigned char*>(data);
+    for (std::size_t i = 0; i < size; ++i) value = (value ^ p[i]) * 1099511628211ull;
+    return *this;
+  }
+  Key& text(const std::string& s) { return bytes(s.data(), s.size()).bytes("\0", 1); }
+  template <class M>
+  Key& matrix(const M& m) {
+    const Index rows = m.rows(), cols = m.cols();
+    bytes(&rows, sizeof rows).bytes(&cols, sizeof cols);
+    return bytes(m.data(), std::size_t(m.size()) * sizeof(typename M::Scalar));
+  }
+  std::string hex() const {
+    char out[17];
+    std::snprintf(out, sizeof out, "%016llx", static_cast<unsigned long long>(value));
+    return out;
+  }
+};
+
+/// The files a run wrote, one relative path a line in <out>/.twosq-manifest, appended (and flushed) as each is
+/// written: a run killed at any moment has listed everything it completed (a torn last line names no file).
+class Manifest {
+ public:
+  explicit Manifest(fs::path out) : out_(std::move(out)) {}
+  static std::optional<std::vector<std::string>> read(const fs::path& out) {
+    if (!is_regular(out / kManifest)) return std::nullopt;
+    std::vector<std::string> files;
+    std::ifstream in(out / kManifest);
+    for (std::string line; std::getline(in, line);)
+      if (!line.empty()) files.push_back(line);
+    return files;
+  }
+  /// The files already listed (a resumed run's); they are not listed again.
+  void keep(std::vector<std::string> files) {
+    for (auto& f : files) files_.insert(std::move(f));
+  }
+  /// Records `path` (a file inside the run directory) when it is new. Thread-safe.
+  void add(const fs::path& path) {
+    const fs::path relative = path.lexically_relative(out_);
+    if (relative.empty() || *relative.begin() == ".." || relative == kManifest) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!files_.insert(relative.string()).second) return;
+    if (!file_.is_open()) file_.open(out_ / kManifest, std::ios::app);
+    file_ << relative.string() << '\n' << std::flush;
+  }
+
+ private:
+  fs::path out_;
+  std::set<std::string> files_;
+  std::ofstream file_;
+  std::mutex mutex_;
+};
+
+/// `path` lies inside `directory` (both made absolute and normal, symbolic links resolved where they exist).
+bool inside(const fs::path& path, const fs::path& directory) {
+  std::error_code ec;
+  const fs::path p = fs::weakly_canonical(fs::absolute(path), ec),
+                 d = fs::weakly_canonical(fs::absolute(directory), ec);
+  auto pi = p.begin(), di = d.begin();
+  for (; di != d.end(); ++di, ++pi)
+    if (di->empty() && std::next(di) == d.end())
+      break;  // a trailing separator
+    else if (pi == p.end() || *pi != *di)
+      return false;
+  return true;
+}
+
+/// A run must not write where its inputs are: --overwrite would delete them, and its outputs would shadow them.
+void refuse_inputs_inside(const Graph& graph, const fs::path& out) {
+  for (const Node& node : graph.nodes)
+    for (const ParamSpec& spec : node.type->params.specs()) {
+      if (spec.type != ParamType::path) continue;
+      const std::string& value = std::get<std::string>(node.params->value(spec.name));
+      if (!value.empty() && inside(value, out))
+        throw node.params->error(spec.name, "the input '" + value + "' lies inside the run directory '" + out.string() +
+                                                "', which the run writes (and --overwrite clears); move the input or "
+                                                "choose another --out");
+    }
+}
+
+/// Removes the temporaries that a killed run left behind (they never become outputs). Returns their count.
+int remove_temporaries(const fs::path& out) {
+  int removed = 0;
+  std::error_code ec;
+  for (auto it = fs::recursive_directory_iterator(out, ec); !ec && it != fs::recursive_directory_iterator();
+       it.increment(ec))
+    if (is_temporary(it->path()) && it->is_regular_file(ec)) removed += fs::remove(it->path(), ec) ? 1 : 0;
+  return removed;
+}
+
+/// Refuses, resumes or starts over a run directory, then writes config.yaml and overrides.yaml. A directory
+/// that is not empty must hold a twosq run; --overwrite deletes only the files that run listed in its manifest.
+/// Returns whether the run resumes, and fills `manifest` with what stays.
+bool prepare_run_directory(const Graph& graph, const RunOptions& options, const std::string& config_text,
+                           Manifest& manifest, std::vector<std::string>& notes) {
+  const fs::path& out = options.out;
+  const Mark at{out.string()};
+  std::error_code ec;
+  if (fs::exists(out, ec) && !fs::is_directory(out, ec))
+    throw ConfigError(at, "", "the run directory is " + file_kind(out) + ", not a directory");
+  refuse_inputs_inside(graph, out);
+  const fs::path previous_config = out / "config.yaml";
+  const bool exists = fs::exists(previous_config, ec);
+  if (!exists && fs::is_directory(out, ec) && !fs::is_empty(out, ec))
+    throw ConfigError(at, "",
+                      "the run directory is not empty and holds no twosq run (no config.yaml); nothing in it is "
+                      "touched: choose a new or empty directory");
   if (exists && options.existing == ExistingRun::refuse)
     throw ConfigError(
-        Mark{options.out.string()}, "",
-        "the run directory already holds a run; pass --resume to continue it or --overwrite to replace it");
+        at, "", "the run directory already holds a run; pass --resume to continue it or --overwrite to replace it");
   const bool resume = exists && options.existing == ExistingRun::resume;
+  const std::optional<std::vector<std::string>> previous = Manifest::read(out);
   if (resume) {
-    std::ifstream in(previous_config);
-    std::stringstream previous;
-    previous << in.rdbuf();
-    if (previous.str() != config_text)
+    if (read_whole_file(previous_config, "config", std::size_t(1) << 26) != config_text)
       throw ConfigError(Mark{previous_config.string()}, "",
                         "cannot resume: the resolved config differs from the one this run was started with (run into "
                         "a new directory, or pass --overwrite)");
+    if (previous) manifest.keep(*previous);
   }
-  if (exists && !resume)  // --overwrite: start from empty node folders, so no stale frame survives
-    for (const Node& node : graph.nodes) fs::remove_all(options.out / node.id);
-  fs::create_directories(options.out);
+  if (exists && !resume) {  // --overwrite: delete what the previous run wrote, nothing else
+    if (!previous)
+      throw ConfigError(at, "",
+                        "cannot overwrite: the run directory has no manifest of the files its run wrote (a run of an "
+                        "older twosq); remove it yourself or choose another --out");
+    for (const std::string& file : *previous) {
+      const fs::path p = out / file;
+      if (inside(p, out) && fs::is_regular_file(fs::symlink_status(p, ec))) fs::remove(p, ec);
+    }
+    for (const Node& node : graph.nodes)  // node folders the deletion emptied
+      if (fs::is_directory(out / node.id, ec) && fs::is_empty(out / node.id, ec)) fs::remove(out / node.id, ec);
+    fs::remove(out / kManifest, ec);
+  }
+  if (exists)
+    if (const int n = remove_temporaries(out); n > 0)
+      notes.push_back("removed " + plural(n, "temporary file") + " an interrupted run left");
+  fs::create_directories(out);
   write_file_atomically(previous_config, config_text);
   ConfigNode overrides;
   overrides.kind = ConfigNode::Kind::sequence;
@@ -79,7 +203,7 @@ bool prepare_run_directory(const Graph& graph, const RunOptions& options, const 
     item.scalar = o;
     overrides.items.push_back(std::move(item));
   }
-  write_file_atomically(options.out / "overrides.yaml", to_yaml(overrides));
+  write_file_atomically(out / "overrides.yaml", to_yaml(overrides));
   return resume;
 }
 
@@ -122,7 +246,7 @@ class RunContext final : public Context {
 
 /// Writes the node's output into its folder (generators: mesh.ply, descriptors: features.npy, matchers:
 /// correspondences.csv; deformers keep nothing, exporters wrote their files themselves).
-void store(const Node& node, const Output& output, const fs::path& dir, NodeReport& report) {
+void store(const Node& node, const Output& output, const fs::path& dir, const std::string& key, NodeReport& report) {
   switch (node.kind) {
     case StageKind::generator:
       report.files.push_back(dir / "mesh.ply");
@@ -141,19 +265,30 @@ void store(const Node& node, const Output& output, const fs::path& dir, NodeRepo
       break;
   }
   const auto* features = std::get_if<Features>(&output);
-  write_file_atomically(dir / kCompleteMarker, features ? features->descriptor + "\n" : "");
+  write_file_atomically(dir / kCompleteMarker, key + "\n" + (features ? features->descriptor + "\n" : ""));
 }
 
-/// The stored output of a node that a previous run completed, when resuming can reuse it: descriptors and
-/// matchers are read back, exporters are skipped (monostate). Generators (cheap, and their meshes carry more
-/// than mesh.ply keeps) and deformers (a Deformation has no file form yet) are recomputed, deterministically
-/// under the same seed: nullopt.
-std::optional<Output> stored(const Node& node, const fs::path& dir) {
-  if (!fs::exists(dir / kCompleteMarker)) return std::nullopt;
+/// The key in a completed node's marker ("" when there is none).
+std::string stored_key(const fs::path& dir) {
+  if (!is_regular(dir / kCompleteMarker)) return "";
+  std::string key;
+  std::getline(std::ifstream(dir / kCompleteMarker), key);
+  return key;
+}
+
+/// The stored output of a node that a previous run completed from the same inputs (`key`), when resuming can
+/// reuse it: descriptors and matchers are read back, exporters are skipped (monostate). Generators (cheap, and
+/// their meshes carry more than mesh.ply keeps) and deformers (a Deformation has no file form yet) are
+/// recomputed, deterministically under the same seed: nullopt.
+std::optional<Output> stored(const Node& node, const fs::path& dir, const std::string& key) {
+  if (stored_key(dir) != key) return std::nullopt;
   switch (node.kind) {
     case StageKind::descriptor: {
       Features f;
-      std::getline(std::ifstream(dir / kCompleteMarker), f.descriptor);
+      std::ifstream marker(dir / kCompleteMarker);
+      std::string ignored;
+      std::getline(marker, ignored);  // the key
+      std::getline(marker, f.descriptor);
       f.values = read_npy(dir / "features.npy");
       return Output(std::move(f));
     }
@@ -262,18 +397,55 @@ std::string progress_line(std::size_t i, std::size_t total, const Node& node, co
   return line.str();
 }
 
+/// What a node's outputs are computed from: its plugin, its parameters, the keys of its inputs and, for a
+/// generator, the mesh it made (so a changed input file changes every key downstream).
+std::string node_key(const Node& node, const std::map<std::string, std::string>& keys, const Mesh* generated) {
+  Key k;
+  k.text(node.plugin);
+  for (const auto& [name, value] : node.params->values()) k.text(name).text(format_value(value));
+  for (const auto& [port, id] : node.inputs) k.text(port).text(keys.at(id));
+  if (generated)
+    k.matrix(generated->vertices)
+        .matrix(generated->triangles)
+        .matrix(generated->normals)
+        .matrix(generated->uvs)
+        .matrix(generated->colours)
+        .bytes(generated->texture.pixels.data(), generated->texture.pixels.size());
+  return k.hex();
+}
+
+/// Records every file the run writes into the manifest while it lives.
+class ManifestRecorder {
+ public:
+  explicit ManifestRecorder(Manifest& manifest) {
+    observe_writes([&manifest](const fs::path& path) { manifest.add(path); });
+  }
+  ~ManifestRecorder() { observe_writes(nullptr); }
+  ManifestRecorder(const ManifestRecorder&) = delete;
+  ManifestRecorder& operator=(const ManifestRecorder&) = delete;
+};
+
 }  // namespace
 
 RunReport run_graph(Graph& graph, const RunOptions& options) {
   const auto start = Clock::now();
-  const bool resume = prepare_run_directory(graph, options, to_yaml(resolved_config(graph)));
+  Manifest manifest(options.out);
+  std::vector<std::string> notes;
+  const bool resume = prepare_run_directory(graph, options, to_yaml(resolved_config(graph)), manifest, notes);
+  const ManifestRecorder recorder(manifest);
+  for (const char* file : {"config.yaml", "overrides.yaml", "log.txt"}) manifest.add(options.out / file);
   RunLog say(options, resume);
   MetricsFile metrics(options.out / "metrics.json", resume);
   say("twosq: " + std::string(resume ? "resuming " : "running ") + std::to_string(graph.nodes.size()) + " nodes in " +
       options.out.string());
+  for (const std::string& note : notes) say("twosq: " + note);
+  if (graph.settings.requested_threads > 0)
+    say("twosq: run.threads = " + std::to_string(graph.settings.requested_threads) + " clamped to " +
+        std::to_string(graph.settings.threads) + " (4 × the hardware threads)");
 
   RunReport report;
   Outputs outputs;
+  std::map<std::string, std::string> keys;
   for (std::size_t i = 0; i < graph.nodes.size(); ++i) {
     Node& node = graph.nodes[i];
     const std::string label = "node '" + node.id + "' (" + to_string(node.kind) + " " + node.plugin + ")";
@@ -285,13 +457,23 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
     reset_peak();
     const auto t0 = Clock::now();
     try {
-      std::optional<Output> kept = resume ? stored(node, dir) : std::nullopt;
-      nr.resumed = kept.has_value();
-      if (kept) {
-        outputs[node.id] = std::move(*kept);
-      } else {
+      if (node.kind == StageKind::generator) {  // always run: its mesh is part of every key downstream
         outputs[node.id] = run(node, graph, outputs, context, nr);
-        store(node, outputs[node.id], dir, nr);
+        keys[node.id] = node_key(node, keys, &std::get<Mesh>(outputs[node.id]));
+        store(node, outputs[node.id], dir, keys[node.id], nr);
+      } else {
+        keys[node.id] = node_key(node, keys, nullptr);
+        std::optional<Output> kept = resume ? stored(node, dir, keys[node.id]) : std::nullopt;
+        nr.resumed = kept.has_value();
+        if (kept) {
+          outputs[node.id] = std::move(*kept);
+        } else {
+          if (const std::string previous = resume ? stored_key(dir) : "";
+              !previous.empty() && previous != keys[node.id])
+            say("twosq: node '" + node.id + "' was completed from other inputs (a changed input file); recomputed");
+          outputs[node.id] = run(node, graph, outputs, context, nr);
+          store(node, outputs[node.id], dir, keys[node.id], nr);
+        }
       }
     } catch (const ConfigError& e) {
       throw ConfigError(e.mark(), e.path(), label + ": " + e.message());

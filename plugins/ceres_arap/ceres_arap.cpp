@@ -16,6 +16,7 @@
 #include <cmath>
 #include <map>
 #include <mutex>
+#include <optional>
 
 #include "arap_system.hpp"
 #include "ceres_refinement.hpp"
@@ -23,6 +24,7 @@
 #include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/plugin.hpp"
+#include "twosq/resources.hpp"
 #include "twosq/vertex_blend.hpp"
 
 namespace twosq::plugins {
@@ -61,18 +63,29 @@ class ArapDeformation final : public Deformation {
   std::shared_ptr<const Trajectory> solved(int count) const {
     std::lock_guard<std::mutex> lock(mutex_);
     auto& slot = cache_[count];
-    if (!slot) slot = solve(count);
+    if (!slot) slot = solve(count, nullptr);
     return slot;
   }
 
+  /// Bytes the frames of a `count` sequence take when kept.
+  double frame_bytes(int count) const { return double(count) * double(system_->num_vertices()) * 3 * sizeof(double); }
+
  private:
-  std::shared_ptr<const Trajectory> solve(int count) const {
+  /// Solves `count` frames in increasing t. With `sink`, each frame goes to it as soon as it is solved and the
+  /// returned trajectory keeps none (streaming); without, it keeps them all. The caller holds mutex_.
+  std::shared_ptr<Trajectory> solve(int count, const std::function<void(Index, const Points&)>& sink) const {
     const auto start = std::chrono::steady_clock::now();
     auto out = std::make_shared<Trajectory>();
     const Index n = system_->num_vertices();
     Points x = system_->rest();
     Rotations R(std::size_t(n), Eigen::Matrix3d::Identity());
-    out->frames.push_back(x);
+    auto keep = [&](Index k) {
+      if (sink)
+        sink(k, x);
+      else
+        out->frames.push_back(x);
+    };
+    keep(0);
     out->results.emplace_back();
     out->refinements.emplace_back();
     std::unique_ptr<arap::CeresRefinement> refinement;
@@ -90,7 +103,7 @@ class ArapDeformation final : public Deformation {
         r = system_->energy(x, R, times[k]);
         r.iterations = iterations;
       }
-      out->frames.push_back(x);
+      keep(Index(k));
       out->results.push_back(r);
       out->refinements.push_back(refined);
     }
@@ -110,15 +123,31 @@ class ArapDeformation final : public Deformation {
     return points + blend_for(points).apply(frame - system_->rest());
   }
 
-  std::vector<Points> do_trajectory(const Points& points, int frame_count) const override {
-    const auto trajectory = solved(frame_count);
-    if (is_rest(points)) return trajectory->frames;
-    const VertexBlend blend = blend_for(points);  // weights once, applied to every frame
-    std::vector<Points> out;
-    out.reserve(trajectory->frames.size());
-    for (const Points& f : trajectory->frames) out.push_back(points + blend.apply(f - system_->rest()));
-    return out;
+  void do_for_each_frame(const Points& points, int frame_count, const FrameSink& sink) const override {
+    const std::vector<double> times = frame_times(frame_count);
+    std::optional<VertexBlend> blend;  // weights once, applied to every frame
+    if (!is_rest(points)) blend.emplace(blend_for(points));
+    auto emit = [&](Index k, const Points& x) {
+      sink(k, times[std::size_t(k)], blend ? Points(points + blend->apply(x - system_->rest())) : x);
+    };
+    std::shared_ptr<const Trajectory> cached;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (auto it = cache_.find(frame_count); it != cache_.end()) cached = it->second;
+    }
+    // A count whose frames fit in a quarter of the memory budget (at most kCachedFrameBytes) is solved once and
+    // kept; a longer one streams: each frame goes to the sink as it is solved, so memory stays at one frame.
+    if (!cached && frame_bytes(frame_count) <= std::min(kCachedFrameBytes, double(memory_budget()) / 4))
+      cached = solved(frame_count);
+    if (cached) {
+      for (std::size_t k = 0; k < cached->frames.size(); ++k) emit(Index(k), cached->frames[k]);
+      return;
+    }
+    std::lock_guard<std::mutex> lock(mutex_);
+    solve(frame_count, emit);
   }
+
+  static constexpr double kCachedFrameBytes = 256e6;
 
   bool is_rest(const Points& points) const {
     return points.rows() == system_->num_vertices() && points == system_->rest();
@@ -253,8 +282,12 @@ class CeresArap final : public WithOptions<Deformer, CeresArapOptions> {
     const O& o = options();
     auto system =
         std::make_shared<const ArapSystem>(source, target.vertices, c, o.weights, o.constraint_weight, o.target_path);
-    const Settings settings = this->settings(source, std::max(1, context.threads()));
+    const Settings settings = this->settings(source, resolve_threads(0, context));
     auto deformation = std::make_shared<ArapDeformation>(system, settings);
+    check_memory(deformation->frame_bytes(settings.frames), "ceres_arap",
+                 "keeping " + std::to_string(settings.frames) + " frames of " + std::to_string(source.num_vertices()) +
+                     " vertices",
+                 "; lower `frames` (positions(t) interpolates between them; exporters stream any count)");
 
     // Solve the `frames` sequence now: positions(t) interpolates it, and it gives the metrics.
     const auto trajectory = deformation->solved(settings.frames);

@@ -32,8 +32,8 @@ class CorrespondenceFile final : public WithOptions<Matcher, CorrespondenceFileO
   void check_options(O& o, const Params& params) const override {
     if (o.mode == CorrespondenceSource::file) {
       if (o.path.empty()) throw params.error("path", "mode 'file' needs a correspondence file in 'path'");
-      if (!fs::is_regular_file(o.path))
-        throw params.error("path", "correspondence file '" + o.path.string() + "' not found");
+      if (const std::string problem = regular_file_problem(o.path, "correspondence file"); !problem.empty())
+        throw params.error("path", problem);
     } else if (!o.path.empty()) {
       throw params.error("path", "mode 'identity' takes no 'path'");
     }

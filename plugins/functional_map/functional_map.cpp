@@ -32,6 +32,10 @@ FeatureMatrix part_rows(const FeatureMatrix& f, const std::vector<int>& original
 
 }  // namespace
 
+/// The most eigenpairs, spectral sizes and functional-map sizes a config may ask for (the basis of a 100k-vertex
+/// mesh at 1000 eigenpairs is 0.8 GB, and the solver's memory is checked against the budget too).
+constexpr int kMaxEigenpairs = 1000;
+
 TWOSQ_ENUM(Initialization, similarity, functional_map);
 TWOSQ_ENUM(Similarity, cosine, l2);
 TWOSQ_ENUM(Refinement, none, zoomout, smooth_discrete);
@@ -86,15 +90,19 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     s.integer("num_eigenvectors", &O::num_eigenvectors,
               "Laplace–Beltrami eigenpairs per mesh (0: as many as the recipe uses, i.e. the largest of fmap_size "
               "and spectral_end)")
-        .at_least(0);
+        .at_least(0)
+        .at_most(kMaxEigenpairs);
     s.integer("eigen_max_iterations", &O::eigen_max_iterations, "bound on the eigensolver's Lanczos restarts")
-        .at_least(1);
+        .at_least(1)
+        .at_most(100000);
     // Initial point maps.
     s.choice("initialization", &O::initialization,
              "initial point maps: nearest feature in both directions (the paper), or the point maps of a "
              "descriptor-based functional map");
     s.choice("similarity", &O::similarity, "feature similarity for initialization: similarity");
-    s.integer("fmap_size", &O::fmap_size, "spectral size of the descriptor-based functional map").at_least(1);
+    s.integer("fmap_size", &O::fmap_size, "spectral size of the descriptor-based functional map")
+        .at_least(1)
+        .at_most(kMaxEigenpairs);
     OptionSpecs<fmap::DescriptorEnergy> energy = s.group(&O::energy);
     energy.real("descriptor_weight", &fmap::DescriptorEnergy::descriptor_weight, "descriptor preservation ‖C A − B‖²")
         .at_least(0);
@@ -108,22 +116,28 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
         .at_least(0);
     s.integer("num_descriptors", &O::num_descriptors,
               "feature columns used by the functional map, evenly spaced (0: all; pyFM subsamples WKS 100 → 20)")
-        .at_least(0);
+        .at_least(0)
+        .at_most(100000);
     s.path("landmarks", &O::landmarks,
            "optional CSV (source,target[,confidence]) of landmark vertex pairs: their heat-kernel maps join the "
            "descriptors, and the point maps are pinned at them");
     energy
         .integer("fmap_max_iterations", &fmap::DescriptorEnergy::max_iterations,
                  "conjugate-gradient iterations for the functional map")
-        .at_least(1);
+        .at_least(1)
+        .at_most(1000000);
     // Refinement.
     s.choice("refinement", &O::refinement,
              "none; ZoomOut (Melzi et al. 2019); smooth discrete optimisation with the RHM energy (Magnet et "
              "al. 2022, the reference zoomout_rhm recipe)");
-    s.integer("spectral_start", &O::spectral_start, "first spectral size of the refinement").at_least(1);
-    s.integer("spectral_end", &O::spectral_end, "last spectral size of the refinement").at_least(1);
-    s.integer("spectral_step", &O::spectral_step, "spectral size increment").at_least(1);
-    s.integer("inner_iterations", &O::inner_iterations, "iterations at each spectral size").at_least(1);
+    s.integer("spectral_start", &O::spectral_start, "first spectral size of the refinement")
+        .at_least(1)
+        .at_most(kMaxEigenpairs);
+    s.integer("spectral_end", &O::spectral_end, "last spectral size of the refinement")
+        .at_least(1)
+        .at_most(kMaxEigenpairs);
+    s.integer("spectral_step", &O::spectral_step, "spectral size increment").at_least(1).at_most(kMaxEigenpairs);
+    s.integer("inner_iterations", &O::inner_iterations, "iterations at each spectral size").at_least(1).at_most(1000);
     OptionSpecs<fmap::SmoothDiscrete> smooth = s.group(&O::smooth);
     smooth
         .real("spectral_bijectivity_weight", &fmap::SmoothDiscrete::spectral_bijectivity_weight,
@@ -155,7 +169,9 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
               "after the first iteration at each spectral size, search by descent from the previous match over the "
               "target's edges instead of globally (the map moves little between inner iterations)");
     s.integer("trees", &O::trees, "randomised k-d trees (search: kdtree)").at_least(1).at_most(16);
-    s.integer("checks", &O::checks, "leaves checked per query (search: kdtree, hierarchical)").at_least(1);
+    s.integer("checks", &O::checks, "leaves checked per query (search: kdtree, hierarchical)")
+        .at_least(1)
+        .at_most(1000000);
     // Closed-loop check and confidence.
     s.boolean("closed_loop_check", &O::closed_loop_check,
               "keep only matches whose loop source → target → source closes within δ (false: every vertex, "
@@ -165,6 +181,15 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
   }
 
   void check_options(O& o, const Params& p) const override {
+    if (!o.landmarks.empty()) {  // readable and well-formed now; the ids are checked against the meshes at match time
+      if (const std::string problem = regular_file_problem(o.landmarks, "landmarks file"); !problem.empty())
+        throw p.error("landmarks", problem);
+      try {
+        read_correspondences_csv(o.landmarks);
+      } catch (const InputError& e) {
+        throw p.error("landmarks", e.what());
+      }
+    }
     if (o.refinement != Refinement::none && o.spectral_start > o.spectral_end)
       throw p.error("spectral_end", "spectral_end = " + std::to_string(o.spectral_end) +
                                         " is below spectral_start = " + std::to_string(o.spectral_start) +

@@ -5,6 +5,7 @@
 
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
+#include "twosq/io.hpp"
 #include "twosq/mesh_io.hpp"
 #include "twosq/plugin.hpp"
 
@@ -25,8 +26,8 @@ void MeshFile::declare(OptionSpecs<MeshFileOptions>& s) const {
 
 void MeshFile::check_options(MeshFileOptions& o, const Params& params) const {
   const fs::path& path = o.path;
-  if (!fs::exists(path)) throw params.error("path", "mesh file '" + path.string() + "' not found");
-  if (fs::is_directory(path)) throw params.error("path", "'" + path.string() + "' is a directory, not a mesh file");
+  if (const std::string problem = regular_file_problem(path, "mesh file"); !problem.empty())
+    throw params.error("path", problem);
   std::string ext = path.extension().string();
   if (!ext.empty()) ext.erase(0, 1);
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });

@@ -39,7 +39,7 @@ class NearestNeighbour final : public WithOptions<Matcher, NearestNeighbourOptio
         "and lost a match");
     s.integer("trees", &O::trees, "randomised k-d trees (index: kdtree)").at_least(1).at_most(64);
     s.integer("branching", &O::branching, "branching factor (index: hierarchical)").at_least(2).at_most(1024);
-    s.integer("checks", &O::checks, "leaves checked per query by approximate indices").at_least(1);
+    s.integer("checks", &O::checks, "leaves checked per query by approximate indices").at_least(1).at_most(1000000);
     s.boolean("mutual", &O::mutual, "keep only mutual nearest neighbours (loop distance exactly 0)");
     declare_closed_loop(s, &O::closed_loop);
     declare_scale_guard(s, &O::scale_guard);

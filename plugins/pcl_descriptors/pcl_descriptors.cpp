@@ -132,6 +132,15 @@ class PclDescriptor : public WithOptions<Descriptor, O> {
   Features do_describe(const Mesh& mesh, Context& context) final {
     const PclOptions& o = this->options().common;
     const double unit = unit_length(mesh, o.radius_unit, type_);
+    // PCL computes in float32: squared distances of coordinates near 1e19 overflow, near 1e-19 underflow, and
+    // then no vertex has a neighbour (which would read as "the radius is too small").
+    const double diagonal = bounding_box_diagonal(mesh.vertices);
+    if (!(diagonal >= 1e-12 && diagonal <= 1e12))
+      throw InputError(type_ +
+                       ": the mesh's scale is out of the range PCL computes in (float32): its bounding-box "
+                       "diagonal is " +
+                       format_number(diagonal, 3) +
+                       ", accepted 1e-12 to 1e+12; rescale it (mesh_file: normalise_scale: unit_diagonal)");
     const int threads = resolve_threads(o.threads, context);
     const Points normals = mesh.has_normals() ? mesh.normals : vertex_normals(mesh);
     RawDescriptors raw = compute(mesh.vertices, normals, unit, threads);

@@ -34,20 +34,19 @@ class SequenceExporter : public WithOptions<Exporter, SequenceOptions> {
     MeshWriteOptions write_options;
     write_options.normals = o.normals;
     write_options.binary = o.binary;
-    const Sequence sequence = deformation.sequence(mesh, o.frames);
     std::vector<fs::path> files;
     std::string index = "{\n  \"frames\": [\n";
-    for (Index k = 0; k < sequence.size(); ++k) {
+    // Each frame is written as soon as the deformation produces it: memory stays at one frame.
+    deformation.for_each_frame(mesh.vertices, o.frames, [&](Index k, double t, const Points& positions) {
       char name[64];
       std::snprintf(name, sizeof name, "frame_%04d.%s", int(k), extension_.c_str());
-      Mesh frame = sequence.frame(k);
+      Mesh frame = moved(mesh, positions);
       if (o.normals) frame.normals = vertex_normals(frame);
       files.push_back(context.output_dir() / name);
       write_mesh(files.back(), frame, write_options);
-      index += "    {\"file\": \"" + std::string(name) +
-               "\", \"t\": " + std::to_string(sequence.times[std::size_t(k)]) + "}" +
-               (k + 1 < sequence.size() ? ",\n" : "\n");
-    }
+      index += "    {\"file\": \"" + std::string(name) + "\", \"t\": " + std::to_string(t) + "}" +
+               (k + 1 < o.frames ? ",\n" : "\n");
+    });
     index += "  ]\n}\n";
     files.push_back(context.output_dir() / "sequence.json");
     write_file_atomically(files.back(), index);

@@ -17,6 +17,7 @@
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
 #include "twosq/plugin.hpp"
+#include "twosq/resources.hpp"
 #include "twosq/spectral.hpp"
 
 namespace twosq::plugins::spectral_descriptors {
@@ -43,14 +44,16 @@ void declare_basis(OptionSpecs<O>& specs, BasisParams O::*member) {
   s.integer("num_eigenvectors", &BasisParams::num_eigenvectors,
             "Laplace-Beltrami eigenpairs used, the smallest first (the zero eigenvalue of each connected "
             "component included; at most the number of non-isolated vertices)")
-      .at_least(1);
+      .at_least(1)
+      .at_most(1000);
   s.choice("mass", &BasisParams::mass,
            "mass matrix of the Laplacian: lumped (a third of the incident areas per vertex, the usual choice) or "
            "consistent (linear FEM)");
   s.integer("max_iterations", &BasisParams::max_iterations,
             "bound on the eigensolver's Lanczos restarts (not converging within it is an error saying how many "
             "eigenpairs did)")
-      .at_least(1);
+      .at_least(1)
+      .at_most(100000);
   s.boolean("scaled", &BasisParams::scaled,
             "divide each column by the sum of its weights over the eigenpairs (pyFM's scaled=True): a weighted "
             "mean of the squared eigenvectors");
@@ -78,6 +81,8 @@ class SpectralDescriptor : public WithOptions<Descriptor, O> {
     return o;
   }
 
+  /// The signature's dimension (num_energies or num_times).
+  virtual Index dimension() const = 0;
   /// The n×d signature from the eigenvalues (ascending; the first `zeros` are zero) and the squared eigenvectors
   /// (n×k), plus a log fragment describing its sampling ("100 energies, log λ 2.1 to 7.0, sigma 0.3").
   virtual Eigen::MatrixXd signature(const Eigen::VectorXd& eigenvalues, const Eigen::MatrixXd& squared, Index zeros,
@@ -117,6 +122,9 @@ class SpectralDescriptor : public WithOptions<Descriptor, O> {
                        " needs at least " + std::to_string(minimum_nonzero_) + ": raise num_eigenvectors");
 
     std::string summary;
+    check_memory(
+        double(mesh.num_vertices()) * (double(k) * 8 + double(dimension()) * 12), type_,
+        "a " + std::to_string(dimension()) + "-D signature of " + std::to_string(mesh.num_vertices()) + " vertices");
     const Eigen::MatrixXd squared = basis->eigenvectors.array().square().matrix();
     FeatureMatrix values = signature(eigenvalues, squared, zeros, summary).template cast<float>();
 
@@ -156,9 +164,12 @@ class Wks final : public SpectralDescriptor<WksOptions> {
 
  private:
   using O = WksOptions;
+  Index dimension() const override { return options().num_energies; }
   void declare(OptionSpecs<O>& s) const override {
     declare_basis(s, &O::basis);
-    s.integer("num_energies", &O::num_energies, "log-energies sampled (the descriptor's dimension)").at_least(1);
+    s.integer("num_energies", &O::num_energies, "log-energies sampled (the descriptor's dimension)")
+        .at_least(1)
+        .at_most(10000);
     s.real("variance", &O::variance,
            "width of the energy band-pass filters: sigma = variance · (log λ_max − log λ_min) / num_energies; the "
            "energies are inset by 2 sigma at both ends, so num_energies must exceed 4 · variance")
@@ -213,12 +224,14 @@ class Hks final : public SpectralDescriptor<HksOptions> {
 
  private:
   using O = HksOptions;
+  Index dimension() const override { return options().num_times; }
   void declare(OptionSpecs<O>& s) const override {
     declare_basis(s, &O::basis);
     s.integer("num_times", &O::num_times,
               "diffusion times sampled, geometrically from 4 ln 10 / λ_max to 4 ln 10 / λ_min (the descriptor's "
               "dimension)")
-        .at_least(1);
+        .at_least(1)
+        .at_most(10000);
   }
 
   Eigen::MatrixXd signature(const Eigen::VectorXd& eigenvalues, const Eigen::MatrixXd& squared,

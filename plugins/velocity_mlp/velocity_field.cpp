@@ -381,21 +381,25 @@ VelocityField train(const TrainingData& data, const TrainOptions& o, TrainReport
   return field;
 }
 
-std::vector<RowPoints> integrate(VelocityField& field, const RowPoints& points, double t_end, int steps, int every,
-                                 int threads) {
+void integrate(VelocityField& field, const RowPoints& points, double t_end, int steps, int every, int threads,
+               const std::function<void(int, const RowPoints&)>& record) {
   if (steps < 1) throw std::invalid_argument("integrate: steps must be >= 1");
   if (every < 1) throw std::invalid_argument("integrate: every must be >= 1");
   if (threads > 0) torch::set_num_threads(threads);
   torch::NoGradGuard no_grad;
   const double dt = t_end / steps;
-  std::vector<RowPoints> out;
-  out.reserve(std::size_t(steps / every) + 1);
-  out.push_back(points);
+  record(0, points);
   torch::Tensor x = to_tensor(points);
   for (int k = 0; k < steps; ++k) {
     x = x + dt * field->forward(x, torch::full({1}, k * dt));
-    if ((k + 1) % every == 0) out.push_back(to_points(x));
+    if ((k + 1) % every == 0) record((k + 1) / every, to_points(x));
   }
+}
+
+std::vector<RowPoints> integrate(VelocityField& field, const RowPoints& points, double t_end, int steps, int every,
+                                 int threads) {
+  std::vector<RowPoints> out;
+  integrate(field, points, t_end, steps, every, threads, [&](int, const RowPoints& p) { out.push_back(p); });
   return out;
 }
 

@@ -136,5 +136,9 @@ std::vector<RowPoints> integrate(VelocityField& field, const RowPoints& points, 
 /// every `every` steps: 1 + steps / every arrays, the start first.
 std::vector<RowPoints> integrate(VelocityField& field, const RowPoints& points, double t_end, int steps, int every,
                                  int threads = 0);
+/// The same, handing each recorded array to `record(r, positions)` (r = 0 … steps / every) instead of keeping
+/// them: memory stays at one array whatever the step count.
+void integrate(VelocityField& field, const RowPoints& points, double t_end, int steps, int every, int threads,
+               const std::function<void(int, const RowPoints&)>& record);
 
 }  // namespace twosq::velocity

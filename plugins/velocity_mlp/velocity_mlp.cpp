@@ -19,6 +19,7 @@
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
 #include "twosq/plugin.hpp"
+#include "twosq/resources.hpp"
 #include "velocity_field.hpp"
 
 namespace twosq::plugins {
@@ -57,30 +58,31 @@ class VelocityDeformation final : public Deformation {
       : field_(std::move(field)), frame_(frame), euler_steps_(euler_steps), threads_(threads) {}
 
  private:
-  // Forward Euler (velocity::integrate) from t = 0 in `steps` steps of Δt = t_end / steps, recording every
-  // `every` steps; positions given and returned in S0's frame.
-  std::vector<Points> integrate(const Points& points, double t_end, int steps, int every) const {
+  // Forward Euler (velocity::integrate) from t = 0 in `steps` steps of Δt = t_end / steps, handing the positions
+  // every `every` steps to `record(r, positions)` (r = 0 first: the points themselves), in S0's frame.
+  void integrate(const Points& points, double t_end, int steps, int every,
+                 const std::function<void(Index, const Points&)>& record) const {
     std::lock_guard<std::mutex> lock(mutex_);  // one LibTorch evaluation at a time on this module
-    const std::vector<vf::RowPoints> path =
-        vf::integrate(field_, frame_.to_training(points), t_end, steps, every, threads_);
-    std::vector<Points> out{points};
-    for (std::size_t k = 1; k < path.size(); ++k) out.push_back(frame_.from_training(path[k]));
-    return out;
+    vf::integrate(field_, frame_.to_training(points), t_end, steps, every, threads_,
+                  [&](int r, const vf::RowPoints& p) { record(r, r == 0 ? points : frame_.from_training(p)); });
   }
 
   Points do_positions(const Points& points, double t) const override {
     if (t == 0) return points;
     // As many steps as training used over [0, 1], scaled to [0, t] (at least one).
     const int steps = std::max(1, int(std::ceil(t * euler_steps_ - 1e-9)));
-    return integrate(points, t, steps, steps).back();
+    Points end;
+    integrate(points, t, steps, steps, [&](Index, const Points& p) { end = p; });
+    return end;
   }
 
-  std::vector<Points> do_trajectory(const Points& points, int frame_count) const override {
+  void do_for_each_frame(const Points& points, int frame_count, const FrameSink& sink) const override {
     // One Euler step per frame interval (Δt = 1/T′, T′ = frame_count − 1), subdivided so the whole path takes at
     // least the training's T steps: a coarse T′ would otherwise change where the field's integral ends.
     const int intervals = frame_count - 1;
     const int sub = std::max(1, int(std::ceil(double(euler_steps_) / double(intervals))));
-    return integrate(points, 1.0, intervals * sub, sub);
+    const std::vector<double> times = frame_times(frame_count);
+    integrate(points, 1.0, intervals * sub, sub, [&](Index k, const Points& p) { sink(k, times[std::size_t(k)], p); });
   }
 
   mutable vf::VelocityField field_;
@@ -129,16 +131,23 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
              "a GPU)");
     OptionSpecs<T> t = s.group(&O::train);
     OptionSpecs<vf::NetworkOptions> n = t.group(&T::network);
-    n.integer("width", &vf::NetworkOptions::width, "hidden width (0: the preset's)").at_least(0);
-    n.integer("depth", &vf::NetworkOptions::depth, "hidden layers (0: the preset's)").at_least(0);
+    n.integer("width", &vf::NetworkOptions::width, "hidden width (0: the preset's)").at_least(0).at_most(4096);
+    n.integer("depth", &vf::NetworkOptions::depth, "hidden layers (0: the preset's)").at_least(0).at_most(64);
     n.choice("activation", &vf::NetworkOptions::activation, "hidden activation (softplus: softplus(100x)/100)");
     n.boolean("skip", &vf::NetworkOptions::skip,
               "concatenate the input (x, t) into the middle hidden layer (divided by √2)");
-    t.integer("euler_steps", &T::euler_steps, "T: forward Euler steps over [0, 1] in training (Δt = 1/T)").at_least(1);
-    t.integer("steps", &T::steps, "optimiser steps (0: the preset's)").at_least(0);
-    t.integer("batch_size", &T::batch_size, "points per step (0: the preset's)").at_least(0);
+    t.integer("euler_steps", &T::euler_steps, "T: forward Euler steps over [0, 1] in training (Δt = 1/T)")
+        .at_least(1)
+        .at_most(1000);
+    t.integer("steps", &T::steps, "optimiser steps (0: the preset's)").at_least(0).at_most(10'000'000);
+    t.integer("batch_size", &T::batch_size,
+              "points per step (0: the preset's); a step's memory is estimated before training and refused above "
+              "the budget")
+        .at_least(0)
+        .at_most(1 << 20);
     s.integer("samples", &O::samples, "surface samples per keyframe, added to its vertices (paper: k = 10,000)")
-        .at_least(0);
+        .at_least(0)
+        .at_most(10'000'000);
     t.real("learning_rate", &T::learning_rate, "Adam learning rate").greater_than(0);
     t.integer("decay_every", &T::decay_every, "halve the learning rate every this many steps").at_least(1);
     t.real("decay_factor", &T::decay_factor, "learning-rate factor per decay").greater_than(0).at_most(1);
@@ -219,6 +228,13 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
                   format_number(confident, 4) +
                   "): L_m barely constrains the field; the result leans on L_o and the regularisers");
 
+    check_memory(step_bytes(o, data.target_points.rows()), "velocity_mlp",
+                 "a training step at batch_size " + std::to_string(o.batch_size) + " (width " +
+                     std::to_string(o.network.width) + ", depth " + std::to_string(o.network.depth) + ", " +
+                     std::to_string(o.euler_steps) + " Euler steps, " + std::to_string(data.target_points.rows()) +
+                     " target points)",
+                 "; lower batch_size, width or depth");
+
     vf::TrainReport report;
     vf::VelocityField field{nullptr};
     try {
@@ -245,6 +261,16 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
       context.log("velocity_mlp: saved the trained field to " + path.string());
     }
     return std::make_shared<VelocityDeformation>(field, frame, o.euler_steps, o.threads);
+  }
+
+  /// Memory one training step takes, fitted to peak RSS measured on the bull example (batch 512–8192, width
+  /// 64–256, depth 4–8, T = 5; within 10 %): activations and the autograd graph of the Jacobian and Laplacian
+  /// terms through T Euler steps (~52 B per point, unit, layer and step), the Chamfer matrices of the batch
+  /// against the target points (~8.3 B per pair) and against itself (~21.6 B per pair).
+  static double step_bytes(const vf::TrainOptions& o, Index target_points) {
+    const double b = o.batch_size;
+    return 52.0 * b * o.network.width * o.network.depth * o.euler_steps + 8.3 * b * double(target_points) +
+           21.6 * b * b;
   }
 
   // field.pt: LibTorch's archive of the module's parameters plus the network shape, T and the normalisation,

@@ -21,6 +21,7 @@
 
 #include "mesh_io_formats.hpp"
 #include "twosq/error.hpp"
+#include "twosq/io.hpp"
 
 namespace twosq {
 
@@ -141,10 +142,11 @@ const std::vector<std::string>& readable_mesh_extensions() {
 }
 
 Mesh read_mesh(const fs::path& path) {
-  std::error_code error;
-  const auto status = fs::status(path, error);
-  if (!fs::exists(status)) fail(path, "no such file");
-  if (fs::is_directory(status)) fail(path, "is a directory, not a mesh file");
+  if (!is_regular(path)) {
+    const std::string kind = file_kind(path);
+    if (kind == "missing") fail(path, "no such file");
+    fail(path, "is " + kind + ", not a mesh file");
+  }
   const std::string extension = lowercase_extension(path);
   const meshio::Format* format = format_of(extension);
   if (!format || !format->read) fail_extension(path, "", readable_mesh_extensions());

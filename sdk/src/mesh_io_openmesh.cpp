@@ -8,8 +8,11 @@
 #include <algorithm>
 #include <array>
 #include <cerrno>
+#include <charconv>
+#include <climits>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <mutex>
@@ -197,6 +200,18 @@ class SoupImporter final : public omio::BaseImporter {
   }
 };
 
+/// An STL file that begins with "solid" is ascii (a binary one's 80-byte header may too, but then its size gives
+/// it away; check_binary_stl_size runs first).
+bool starts_like_ascii_stl(std::istream& in) {
+  std::array<char, 84> head{};
+  in.read(head.data(), head.size());
+  const std::string start(head.data(), static_cast<std::size_t>(in.gcount()));
+  in.clear();
+  in.seekg(0);
+  const auto first = start.find_first_not_of(" \t\r\n");
+  return first != std::string::npos && start.compare(first, 5, "solid") == 0;
+}
+
 /// OpenMesh takes an STL file for binary only if its size is exactly 84 + 50 × the triangle count in its
 /// header, and parses anything else as ascii, which turns a cut-off binary file into an empty mesh. So a
 /// file that does not start like an ascii one ("solid") and is shorter than its header says is reported.
@@ -218,14 +233,65 @@ void check_binary_stl_size(const fs::path& path, std::istream& in) {
 
 /// OpenMesh's PLY header parser indexes the last element for each property line: one before any element
 /// line would make it write out of bounds.
+/// The bytes a header may take before its end is given up on (a PLY without end_header, a lone line of
+/// megabytes): a real header is a few hundred bytes.
+constexpr std::size_t kMaxHeaderBytes = std::size_t(1) << 20;
+
 void check_ply_properties_follow_an_element(const fs::path& path, std::istream& in) {
-  bool element_seen = false;
-  for (std::string line, keyword; std::getline(in, line);) {
+  bool element_seen = false, ended = false;
+  std::size_t bytes = 0;
+  for (std::string line, keyword; !ended && bytes <= kMaxHeaderBytes && std::getline(in, line);) {
+    bytes += line.size() + 1;
     std::istringstream words(line);
     if (!(words >> keyword)) continue;
-    if (keyword == "end_header") break;
+    if (keyword == "end_header") ended = true;
     if (keyword == "element") element_seen = true;
     if (keyword == "property" && !element_seen) fail(path, "malformed PLY file: a property comes before any element");
+  }
+  if (!ended && bytes > kMaxHeaderBytes)
+    fail(path, "malformed PLY file: no end_header in its first " + std::to_string(kMaxHeaderBytes) + " bytes");
+  in.clear();
+  in.seekg(0);
+}
+
+/// OBJ and ascii STL are text, and OpenMesh's readers drop a line whose numbers do not parse (a "nan"
+/// coordinate vanishes, and every later face then refers to the wrong vertices): each coordinate must be a
+/// finite number and each OBJ face index fit an int. Reports the first offending value by line.
+void check_text_numbers(const fs::path& path, std::istream& in, const std::string& extension) {
+  const bool obj = extension == "obj";
+  std::size_t line_no = 0;
+  auto finite = [&](const std::string& token, const char* what) {
+    char* end = nullptr;
+    const double v = std::strtod(token.c_str(), &end);
+    if (end == token.c_str() || *end != '\0' || !std::isfinite(v))
+      fail(path, "line " + std::to_string(line_no) + ": " + what + " '" + token + "' is not a finite number");
+  };
+  for (std::string line; std::getline(in, line);) {
+    ++line_no;
+    std::istringstream words(line);
+    std::string keyword, token;
+    if (!(words >> keyword)) continue;
+    if (obj && (keyword == "v" || keyword == "vn" || keyword == "vt")) {
+      for (int i = 0; i < (keyword == "vt" ? 2 : 3) && words >> token; ++i)
+        finite(token, keyword == "v"    ? "vertex coordinate"
+                      : keyword == "vn" ? "normal coordinate"
+                                        : "texture coordinate");
+    } else if (obj && keyword == "f") {
+      while (words >> token)
+        for (std::size_t start = 0; start < token.size();) {  // v, v/vt, v//vn, v/vt/vn
+          const std::size_t slash = token.find('/', start);
+          const std::string index = token.substr(start, slash == std::string::npos ? std::string::npos : slash - start);
+          long long v = 0;
+          const auto [end, ec] = std::from_chars(index.data(), index.data() + index.size(), v);
+          if (!index.empty() &&
+              (ec == std::errc::result_out_of_range || (ec == std::errc() && std::llabs(v) > INT_MAX)))
+            fail(path,
+                 "line " + std::to_string(line_no) + ": face index '" + index + "' is too large (at most 2147483647)");
+          start = slash == std::string::npos ? token.size() : slash + 1;
+        }
+    } else if (!obj && keyword == "vertex") {
+      for (int i = 0; i < 3 && words >> token; ++i) finite(token, "vertex coordinate");
+    }
   }
   in.clear();
   in.seekg(0);
@@ -337,6 +403,7 @@ Mesh read_openmesh(const fs::path& path, const std::string& extension) {
   const std::string format = format_name(extension);
   if (extension == "stl") check_binary_stl_size(path, in);
   if (extension == "ply") check_ply_properties_follow_an_element(path, in);
+  if (extension == "obj" || (extension == "stl" && starts_like_ascii_stl(in))) check_text_numbers(path, in, extension);
 
   const bool from_stream = extension == "ply" || extension == "off";
   SoupImporter soup;

@@ -9,6 +9,7 @@
 
 #include "twosq/format.hpp"
 #include "twosq/options.hpp"
+#include "twosq/resources.hpp"
 
 namespace twosq {
 
@@ -313,8 +314,12 @@ ListBuilder& ListBuilder::size(std::size_t n) {
   return *this;
 }
 
-int resolve_threads(int requested, const Context& context) {
-  return requested > 0 ? requested : std::max(1, context.threads());
+int resolve_threads(int requested, Context& context) {
+  const int threads = requested > 0 ? requested : std::max(1, context.threads());
+  if (threads <= max_threads()) return threads;
+  context.log("threads = " + std::to_string(threads) + " clamped to " + std::to_string(max_threads()) +
+              " (4 × the hardware threads)");
+  return max_threads();
 }
 
 namespace detail {

@@ -28,6 +28,7 @@
 
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
+#include "twosq/resources.hpp"
 
 namespace twosq::spectral {
 
@@ -237,6 +238,10 @@ Basis compute_basis(const Points& vertices, const Triangles& triangles, const Ba
 
   // Spectra needs k < subspace ≤ m, so k = m (possible only when every vertex is wanted) goes dense too.
   const bool dense = m <= o.dense_below || k >= m;
+  const double subspace = o.subspace > 0 ? o.subspace : std::min(double(m), std::max(2.0 * k + 1, k + 20.0));
+  check_memory(dense ? 4.0 * double(m) * double(m) * 8 : (subspace + k) * double(m) * 8 + double(n) * k * 8,
+               "Laplace-Beltrami basis", std::to_string(k) + " eigenpairs of " + std::to_string(m) + " vertices",
+               "; lower the number of eigenpairs");
   Eigenpairs pairs = dense ? solve_dense(W, M, k) : solve_lanczos(W, M, k, o);
   fix_signs(pairs.vectors);
 

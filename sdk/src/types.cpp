@@ -91,12 +91,14 @@ void validate(const Correspondences& c, Index num_source, Index num_target, std:
   }
 }
 
-Mesh Sequence::frame(Index k) const {
+Mesh moved(const Mesh& reference, const Points& positions) {
   Mesh m = reference;
-  m.vertices = frames.at(static_cast<std::size_t>(k));
+  m.vertices = positions;
   m.normals.resize(0, 3);  // stale after deformation; recompute if needed
   return m;
 }
+
+Mesh Sequence::frame(Index k) const { return moved(reference, frames.at(static_cast<std::size_t>(k))); }
 
 std::vector<double> frame_times(int frame_count) {
   if (frame_count < 2) throw InputError("frame count must be at least 2, got " + std::to_string(frame_count));
@@ -116,22 +118,29 @@ Points Deformation::positions(const Points& points, double t) const {
   return out;
 }
 
-std::vector<Points> Deformation::trajectory(const Points& points, int frame_count) const {
-  frame_times(frame_count);  // validates the count
+void Deformation::for_each_frame(const Points& points, int frame_count, const FrameSink& sink) const {
+  const std::vector<double> times = frame_times(frame_count);  // validates the count
   validate_finite(points, "deformation input");
-  std::vector<Points> frames = do_trajectory(points, frame_count);
-  if (frames.size() != std::size_t(frame_count)) throw Error("deformation returned a wrong number of frames");
-  for (const auto& f : frames) {
-    if (f.rows() != points.rows()) throw Error("deformation returned a wrong number of points");
-    validate_finite(f, "deformation output");
-  }
+  Index next = 0;
+  do_for_each_frame(points, frame_count, [&](Index k, double /*t: times[k]*/, const Points& positions) {
+    if (k != next || k >= frame_count) throw Error("deformation returned frames out of order");
+    if (positions.rows() != points.rows()) throw Error("deformation returned a wrong number of points");
+    validate_finite(positions, "deformation output");
+    ++next;
+    sink(k, times[std::size_t(k)], positions);
+  });
+  if (next != frame_count) throw Error("deformation returned a wrong number of frames");
+}
+
+std::vector<Points> Deformation::trajectory(const Points& points, int frame_count) const {
+  std::vector<Points> frames;
+  for_each_frame(points, frame_count, [&](Index, double, const Points& p) { frames.push_back(p); });
   return frames;
 }
 
-std::vector<Points> Deformation::do_trajectory(const Points& points, int frame_count) const {
-  std::vector<Points> frames;
-  for (double t : frame_times(frame_count)) frames.push_back(do_positions(points, t));
-  return frames;
+void Deformation::do_for_each_frame(const Points& points, int frame_count, const FrameSink& sink) const {
+  const std::vector<double> times = frame_times(frame_count);
+  for (std::size_t k = 0; k < times.size(); ++k) sink(Index(k), times[k], do_positions(points, times[k]));
 }
 
 Sequence Deformation::sequence(const Mesh& mesh, int frame_count) const {

@@ -255,18 +255,20 @@ TWOSQ_CONFORMANCE(
     SpectralDescriptors,
     twosq::testing::ConformanceCase{
         .type = "wks",
-        .bad_params = {{"{num_eigenvectors: 0}", "num_eigenvectors = 0 violates the constraint num_eigenvectors >= 1"},
-                       {"{num_energies: 0}", "num_energies = 0 violates the constraint num_energies >= 1"},
+        .bad_params = {{"{num_eigenvectors: 0}",
+                        "num_eigenvectors = 0 violates the constraint 1 <= num_eigenvectors <= 1000"},
+                       {"{num_energies: 0}", "num_energies = 0 violates the constraint 1 <= num_energies <= 10000"},
                        {"{num_energies: 24}", "num_energies = 24 must exceed 4 · variance = 24"},
                        {"{variance: 0}", "variance = 0 violates the constraint variance > 0"},
                        {"{mass: diagonal}", "'diagonal' is not one of: lumped, consistent"},
-                       {"{max_iterations: 0}", "max_iterations = 0 violates the constraint max_iterations >= 1"},
+                       {"{max_iterations: 0}",
+                        "max_iterations = 0 violates the constraint 1 <= max_iterations <= 100000"},
                        {"{scaled: 2}", "expected a boolean (true or false), got '2'"}}},
     twosq::testing::ConformanceCase{
         .type = "hks",
         .bad_params = {
-            {"{num_eigenvectors: -1}", "num_eigenvectors = -1 violates the constraint num_eigenvectors >= 1"},
-            {"{num_times: 0}", "num_times = 0 violates the constraint num_times >= 1"},
+            {"{num_eigenvectors: -1}", "num_eigenvectors = -1 violates the constraint 1 <= num_eigenvectors <= 1000"},
+            {"{num_times: 0}", "num_times = 0 violates the constraint 1 <= num_times <= 10000"},
             {"{mass: area}", "'area' is not one of: lumped, consistent"},
-            {"{max_iterations: -5}", "max_iterations = -5 violates the constraint max_iterations >= 1"},
+            {"{max_iterations: -5}", "max_iterations = -5 violates the constraint 1 <= max_iterations <= 100000"},
             {"{variance: 6}", "unknown parameter 'variance' of hks"}}});

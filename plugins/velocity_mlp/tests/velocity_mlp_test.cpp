@@ -132,9 +132,9 @@ TEST(VelocityMlp, ContradictoryLearningRatesAreAConfigError) {
             "<test>:1:42: params.min_learning_rate: min_learning_rate = 0.001 exceeds learning_rate = 0.0001");
 }
 
-TWOSQ_CONFORMANCE(VelocityMlp,
-                  twosq::testing::ConformanceCase{
-                      .type = "velocity_mlp",
-                      .params = "{width: 16, depth: 2, steps: 10, batch_size: 64, samples: 100}",
-                      .bad_params = {{"{euler_steps: 0}", "euler_steps = 0 violates the constraint euler_steps >= 1"},
-                                     {"{preset: gpu}", "'gpu' is not one of: cpu, paper"}}});
+TWOSQ_CONFORMANCE(VelocityMlp, twosq::testing::ConformanceCase{
+                                   .type = "velocity_mlp",
+                                   .params = "{width: 16, depth: 2, steps: 10, batch_size: 64, samples: 100}",
+                                   .bad_params = {{"{euler_steps: 0}",
+                                                   "euler_steps = 0 violates the constraint 1 <= euler_steps <= 1000"},
+                                                  {"{preset: gpu}", "'gpu' is not one of: cpu, paper"}}});

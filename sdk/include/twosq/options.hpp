@@ -247,8 +247,9 @@ template <class O>
 NumberBuilder declare_threads(OptionSpecs<O>& specs, int O::*member, const std::string& what) {
   return specs.integer("threads", member, what + " (0: the run's thread count)").at_least(0);
 }
-/// The rule of every `threads` option: 0 means the run's thread count, anything else itself (at least 1).
-int resolve_threads(int requested, const Context& context);
+/// The rule of every `threads` option: 0 means the run's thread count, anything else itself, at most
+/// max_threads() (a larger value is clamped, and the context's log says so).
+int resolve_threads(int requested, Context& context);
 
 /// Declares ScaleGuard's `max_scale_ratio`.
 template <class O>

@@ -2,6 +2,7 @@
 #pragma once
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -72,6 +73,9 @@ struct Sequence {
   Mesh frame(Index k) const;
 };
 
+/// Receives one frame of a trajectory: its index k, its time t_k and the positions (valid during the call).
+using FrameSink = std::function<void(Index frame, double t, const Points& positions)>;
+
 /// A continuous deformation S0 → S1: positions at any time t in [0,1] of any points given in S0's frame.
 /// Public entries validate and then call the private virtuals (which a deformer implements).
 class Deformation {
@@ -80,16 +84,23 @@ class Deformation {
 
   /// Positions at time t of points given at t = 0.
   Points positions(const Points& points, double t) const;
-  /// Positions of `points` at frame_count ≥ 2 evenly spaced times t_k = k / (frame_count − 1).
+  /// Positions of `points` at frame_count ≥ 2 evenly spaced times t_k = k / (frame_count − 1), handed to `sink`
+  /// one frame at a time, in order, each checked (finite, one row per point) first: what exporters use, so
+  /// memory stays at a few frames whatever the count.
+  void for_each_frame(const Points& points, int frame_count, const FrameSink& sink) const;
+  /// The same frames, all kept (for small counts: tests, metrics).
   std::vector<Points> trajectory(const Points& points, int frame_count) const;
   /// Moves a mesh (any mesh in S0's frame, e.g. a full-resolution textured one) through frame_count frames.
   Sequence sequence(const Mesh& mesh, int frame_count) const;
 
  private:
   virtual Points do_positions(const Points& points, double t) const = 0;
-  /// Default: do_positions at each t_k. Override when frames are cheaper computed together.
-  virtual std::vector<Points> do_trajectory(const Points& points, int frame_count) const;
+  /// Default: do_positions at each t_k. Override when frames are cheaper computed in sequence.
+  virtual void do_for_each_frame(const Points& points, int frame_count, const FrameSink& sink) const;
 };
+
+/// `reference` with its vertices at `positions` (normals dropped: they would be stale).
+Mesh moved(const Mesh& reference, const Points& positions);
 
 /// Evenly spaced frame times 0 … 1 (frame_count ≥ 2).
 std::vector<double> frame_times(int frame_count);

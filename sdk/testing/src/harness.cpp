@@ -1,6 +1,7 @@
 #include "twosq/testing/harness.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <map>
 
 #include "twosq/core/config.hpp"
@@ -13,7 +14,9 @@ namespace {
 const core::Registry& registry() {
   static const core::Registry* r = [] {
     auto* reg = new core::Registry();
-    core::load_plugins(core::plugin_search_path(), *reg);
+    core::load_plugins(core::plugin_search_path(), *reg, core::registry_cache_path(), [](const std::string& warning) {
+      std::fprintf(stderr, "twosq: warning: %s\n", warning.c_str());
+    });
     return reg;
   }();
   return *r;

@@ -28,7 +28,8 @@ struct Node {
 /// The `run:` settings of a graph.
 struct RunSettings {
   std::uint64_t seed = 0;
-  int threads = 0;  ///< 0 in the YAML means all cores; resolved to ≥ 1 by build_graph
+  int threads = 0;            ///< 0 in the YAML means all cores; resolved to 1 … max_threads() by build_graph
+  int requested_threads = 0;  ///< what the YAML asked for, when build_graph clamped it (else 0)
 };
 
 struct Graph {

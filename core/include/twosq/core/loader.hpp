@@ -10,7 +10,9 @@
 // core describes every plugin anew.
 #pragma once
 #include <filesystem>
+#include <functional>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "twosq/core/registry.hpp"
@@ -32,11 +34,17 @@ std::optional<std::filesystem::path> registry_cache_path();
 /// that cannot be opened, has no entry point, was built for another ABI, or registers a name already taken.
 void load_plugin(const std::filesystem::path& library, Registry& registry);
 
+/// Where load_plugins reports what it skipped.
+using Warn = std::function<void(const std::string&)>;
+
 /// Registers the types of every `*.so` in the given directories (sorted by name) and of the given library
-/// files, from the registry cache where a library is unchanged (described and cached otherwise). A search
-/// path entry that does not exist is skipped; the same file reached twice is registered once.
+/// files, from the registry cache where a library is unchanged (described and cached otherwise). Before a
+/// library is loaded its ELF headers are checked (a truncated file would fault inside dlopen), then its entry
+/// point (a PluginInfo object, not null, not smaller). A bad library found in a directory, and a search path
+/// entry that is missing or not a directory, are skipped with a warning; a bad library named on the path is a
+/// PluginError, as are two libraries registering one name. The same file reached twice is registered once.
 void load_plugins(const std::vector<std::filesystem::path>& search_path, Registry& registry,
-                  const std::optional<std::filesystem::path>& cache = registry_cache_path());
+                  const std::optional<std::filesystem::path>& cache = registry_cache_path(), const Warn& warn = {});
 
 /// Whether the library at this canonical path is loaded into the process (tests of the lazy loading).
 bool is_loaded(const std::filesystem::path& library);

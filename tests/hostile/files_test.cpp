@@ -1,0 +1,89 @@
+// Hostile input files: paths that are FIFOs, devices, symbolic link loops or too long (a reader would hang or
+// read without end), headers that never end, shapes a file does not hold. Each is a clear error naming the
+// path and what it is; none blocks or allocates for what is not there.
+#include <sys/stat.h>
+
+#include "hostile.hpp"
+#include "twosq/error.hpp"
+#include "twosq/io.hpp"
+#include "twosq/mesh_io.hpp"
+
+namespace twosq::hostile {
+namespace {
+
+class Files : public Hostile {
+ protected:
+  void SetUp() override {
+    Hostile::SetUp();
+    write("tet.off", kTetrahedron);
+    write("tet_moved.off", kTetrahedronMoved);
+  }
+  /// `twosq validate` of the pipeline reading `source`: exit 2 and the message about it.
+  void expect_mesh_error(const std::string& source, const std::string& what) const {
+    const fs::path config = write("graph.yaml", pipeline(source));
+    const Result r = twosq("validate " + quote(config.string()));
+    EXPECT_EQ(r.code, 2) << source;
+    EXPECT_EQ(r.err, "twosq: config error: " + config.string() + ":2:63: nodes.load0.params.path: mesh file '" +
+                         source + "' " + what + "\n");
+  }
+};
+
+TEST_F(Files, MeshPathsThatAreNotRegularFiles) {
+  ASSERT_EQ(::mkfifo((dir_ / "fifo.off").c_str(), 0600), 0);
+  expect_mesh_error((dir_ / "fifo.off").string(), "is a FIFO, not a regular file");
+  expect_mesh_error("/dev/zero", "is a character device, not a regular file");
+  expect_mesh_error("/dev/urandom", "is a character device, not a regular file");
+  fs::create_symlink(dir_ / "b.off", dir_ / "a.off");
+  fs::create_symlink(dir_ / "a.off", dir_ / "b.off");
+  expect_mesh_error((dir_ / "a.off").string(), "is a symbolic link loop, not a regular file");
+  fs::create_symlink(dir_ / "gone.off", dir_ / "dangling.off");
+  expect_mesh_error((dir_ / "dangling.off").string(), "is a broken symbolic link, not a regular file");
+  const std::string long_name = (dir_ / (std::string(300, 'z') + ".off")).string();
+  expect_mesh_error(long_name, "is a path too long, not a regular file");
+}
+
+TEST_F(Files, ReadersRefuseSpecialFilesInsteadOfBlocking) {
+  const fs::path fifo = dir_ / "pipe.ply";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);  // opening it for reading would block until a writer comes
+  EXPECT_EQ(twosq::test::error_text<InputError>([&] { read_mesh(fifo); }),
+            fifo.string() + ": is a FIFO, not a mesh file");
+  EXPECT_EQ(twosq::test::error_text<InputError>([&] { read_correspondences_csv(fifo); }),
+            fifo.string() + ": correspondence file is a FIFO, not a regular file");
+  EXPECT_EQ(twosq::test::error_text<InputError>([] { read_npy("/dev/zero"); }),
+            "/dev/zero: features file is a character device, not a regular file");
+}
+
+TEST_F(Files, ACorrespondenceFileThatIsAFifo) {
+  ASSERT_EQ(::mkfifo((dir_ / "matches.csv").c_str(), 0600), 0);
+  std::string yaml = pipeline();
+  yaml.replace(yaml.find("{mode: identity}"), 16, "{mode: file, path: matches.csv}");
+  const fs::path config = write("graph.yaml", yaml);
+  const Result r = twosq("validate " + quote(config.string()));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("nodes.match.params.path: correspondence file '" + (dir_ / "matches.csv").string() +
+                       "' is a FIFO, not a regular file"),
+            std::string::npos)
+      << r.err;
+}
+
+TEST_F(Files, APlyHeaderWithoutAnEndIsGivenUpOn) {
+  const fs::path ply = write("endless.ply", "ply\nformat ascii 1.0\n" + std::string(3 << 20, '#') + "\n");
+  EXPECT_EQ(twosq::test::error_text<InputError>([&] { read_mesh(ply); }),
+            ply.string() + ": malformed PLY file: no end_header in its first 1048576 bytes");
+}
+
+TEST_F(Files, AnNpyShapeTheFileDoesNotHoldIsNotAllocated) {
+  std::string header = "{'descr': '<f4', 'fortran_order': False, 'shape': (1000000000000, 1000), }";
+  header.append(64 - (10 + header.size() + 1) % 64, ' ');
+  header += '\n';
+  std::string npy = "\x93NUMPY";
+  npy += char(1), npy += char(0), npy += char(header.size() & 0xff), npy += char(header.size() >> 8);
+  const fs::path file = write("bomb.npy", npy + header + std::string(16, '\0'));
+  EXPECT_EQ(twosq::test::error_text<InputError>([&] { read_npy(file); }),
+            file.string() +
+                ": the shape (1000000000000, 1000) needs rows × columns × 4 bytes of float32 data, the "
+                "file has 16");
+}
+
+}  // namespace
+}  // namespace twosq::hostile
