@@ -29,6 +29,22 @@ include(GNUInstallDirs)
 # FetchContent); the benchmarks do not need the tests.
 option(TWOSQ_BUILD_TESTS "Build the test suite" ${PROJECT_IS_TOP_LEVEL})
 option(TWOSQ_BUILD_BENCH "Build the benchmarks (bench/)" ${PROJECT_IS_TOP_LEVEL})
+set(TWOSQ_PLUGINS "all" CACHE STRING "The built-in plugins to build: all, or a ;-list of folders of plugins/")
+# Sanitizer builds (scripts/sanitize, scripts/fuzz): AddressSanitizer + UndefinedBehaviorSanitizer on all of
+# twosquared's code, every finding fatal; the fuzzers need clang (libFuzzer).
+option(TWOSQ_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(TWOSQ_BUILD_FUZZERS "Build the libFuzzer targets of tests/fuzz (clang; implies TWOSQ_SANITIZE)" OFF)
+if(TWOSQ_SANITIZE OR TWOSQ_BUILD_FUZZERS)
+  set(_sanitizers -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_compile_options(${_sanitizers})
+  add_link_options(${_sanitizers})
+endif()
+if(TWOSQ_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "TWOSQ_BUILD_FUZZERS needs clang (libFuzzer): configure with CXX=clang++-14 CC=clang-14")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 # Build-tree layout mirrors the install layout: bin/, lib/, lib/twosquared/plugins/.
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/${CMAKE_INSTALL_BINDIR})
@@ -61,6 +77,9 @@ if(TWOSQ_BUILD_TESTS)
 endif()
 if(TWOSQ_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(TWOSQ_BUILD_FUZZERS)
+  add_subdirectory(tests/fuzz)
 endif()
 
 include(CMakePackageConfigHelpers)

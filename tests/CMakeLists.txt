@@ -4,6 +4,16 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/mesh_io_test.cmake)
 endif()
 
 set(TWOSQ_BUILTIN_PLUGINS mesh_file sequence_exporters correspondence_file linear_interpolation)
+# twosq_have_plugins(<var> <plugin>...): <var> is TRUE when every named plugin is part of this build (TWOSQ_PLUGINS
+# may leave some out, as the sanitizer build does); tests that need them are registered only then.
+function(twosq_have_plugins var)
+  set(${var} TRUE PARENT_SCOPE)
+  foreach(p ${ARGN})
+    if(NOT TARGET ${p})
+      set(${var} FALSE PARENT_SCOPE)
+    endif()
+  endforeach()
+endfunction()
 
 add_executable(sdk_test sdk_test.cpp)
 target_link_libraries(sdk_test PRIVATE twosquared::testing twosquared::spatial GTest::gtest_main)
@@ -19,20 +29,18 @@ target_link_libraries(plugins_test PRIVATE twosquared::testing twosquared::meshi
 add_dependencies(plugins_test ${TWOSQ_BUILTIN_PLUGINS})
 gtest_discover_tests(plugins_test)
 
-# The installed SDK, used by a third party: install, build examples/hello_plugin against it, run it.
-add_test(NAME sdk_install_and_hello_plugin
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk_install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
-if(CCACHE_PROGRAM)
-  set_tests_properties(sdk_install_and_hello_plugin PROPERTIES ENVIRONMENT "CMAKE_CXX_COMPILER_LAUNCHER=${CCACHE_PROGRAM}")
-endif()
-
-# twosquared as a source dependency (FetchContent / add_subdirectory): the same twosq_add_plugin builds a
-# third-party plugin against the twosquared:: targets.
-add_test(NAME sdk_subdirectory_hello_plugin
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk_subdirectory_test.sh ${PROJECT_SOURCE_DIR})
-if(CCACHE_PROGRAM)
-  set_tests_properties(sdk_subdirectory_hello_plugin PROPERTIES
-    ENVIRONMENT "CMAKE_CXX_COMPILER_LAUNCHER=${CCACHE_PROGRAM}")
+if(NOT TWOSQ_SANITIZE)  # both build twosquared again, as a user does: the normal build runs them
+  # The installed SDK, used by a third party: install, build examples/hello_plugin against it, run it.
+  add_test(NAME sdk_install_and_hello_plugin
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk_install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  # twosquared as a source dependency (FetchContent / add_subdirectory): the same twosq_add_plugin builds a
+  # third-party plugin against the twosquared:: targets.
+  add_test(NAME sdk_subdirectory_hello_plugin
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk_subdirectory_test.sh ${PROJECT_SOURCE_DIR})
+  if(CCACHE_PROGRAM)
+    set_tests_properties(sdk_install_and_hello_plugin sdk_subdirectory_hello_plugin PROPERTIES
+      ENVIRONMENT "CMAKE_CXX_COMPILER_LAUNCHER=${CCACHE_PROGRAM}")
+  endif()
 endif()
 
 # The shipped example pair is exactly what scripts/make-example makes from the Debian package.
@@ -42,9 +50,13 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/core_tests.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/hostile/hostile.cmake)
 
 # Whole graphs on the shipped example, through the twosq executable.
-add_executable(integration_test integration_test.cpp)
-target_link_libraries(integration_test PRIVATE twosquared::testing twosquared::meshio GTest::gtest_main)
-target_compile_definitions(integration_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>" TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(integration_test twosq ${TWOSQ_BUILTIN_PLUGINS} pcl_descriptors nearest_neighbour ceres_arap
-                 spectral_descriptors functional_map)
-gtest_discover_tests(integration_test)
+set(_integration_plugins pcl_descriptors nearest_neighbour ceres_arap spectral_descriptors functional_map)
+twosq_have_plugins(_have ${_integration_plugins})
+if(_have)
+  add_executable(integration_test integration_test.cpp)
+  target_link_libraries(integration_test PRIVATE twosquared::testing twosquared::meshio GTest::gtest_main)
+  target_compile_definitions(integration_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>"
+                             TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(integration_test twosq ${TWOSQ_BUILTIN_PLUGINS} ${_integration_plugins})
+  gtest_discover_tests(integration_test)
+endif()

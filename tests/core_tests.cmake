@@ -45,8 +45,12 @@ gtest_discover_tests(twosq_graph_test TEST_PREFIX core.)
 add_executable(twosq_loader_test ${CMAKE_CURRENT_SOURCE_DIR}/loader_test.cpp)
 target_link_libraries(twosq_loader_test PRIVATE twosquared::testing GTest::gtest_main)
 target_compile_definitions(twosq_loader_test PRIVATE ${TWOSQ_BAD_PLUGIN_DEFINITIONS} TWOSQ_EXE="$<TARGET_FILE:twosq>")
-add_dependencies(twosq_loader_test twosq ${TWOSQ_BAD_PLUGIN_TARGETS} ${TWOSQ_BUILTIN_PLUGIN_TARGETS} pcl_descriptors
-                 velocity_mlp)
+add_dependencies(twosq_loader_test twosq ${TWOSQ_BAD_PLUGIN_TARGETS} ${TWOSQ_BUILTIN_PLUGIN_TARGETS})
+foreach(heavy pcl_descriptors velocity_mlp)  # AGraphLoadsOnlyTheLibrariesItUses checks they stay unloaded
+  if(TARGET ${heavy})
+    add_dependencies(twosq_loader_test ${heavy})
+  endif()
+endforeach()
 gtest_discover_tests(twosq_loader_test TEST_PREFIX core.)
 
 add_executable(twosq_cli_test ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cpp)

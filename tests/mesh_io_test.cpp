@@ -442,7 +442,7 @@ TEST_F(MeshIoTest, NoExtension) {
 TEST_F(MeshIoTest, UnparsablePly) {
   const fs::path path = file("garbage.ply", "this is not a mesh\n");
   EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }),
-            path.string() + ": not a valid PLY file (OpenMesh: [PLYReader] : Unable to parse header)");
+            path.string() + ": malformed PLY header: line 1: expected 'ply'");
 }
 
 TEST_F(MeshIoTest, UnparsableOff) {
@@ -487,7 +487,7 @@ TEST_F(MeshIoTest, PlyCutInItsHeader) {
 TEST_F(MeshIoTest, PlyPropertyBeforeAnyElement) {
   const fs::path path = file("bad.ply", "ply\nformat ascii 1.0\nproperty float x\nelement vertex 1\nend_header\n0\n");
   EXPECT_EQ(input_error([&] { twosq::read_mesh(path); }),
-            path.string() + ": malformed PLY file: a property comes before any element");
+            path.string() + ": malformed PLY header: line 3: a property comes before any element");
 }
 
 TEST_F(MeshIoTest, AsciiPlyCutInTheLastFace) {

@@ -217,7 +217,8 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
     std::vector<std::string> port_names;
     for (const auto& p : accepted) port_names.emplace_back(p.name);
     for (const auto& [port, ref] : d.inputs) {
-      auto p = std::find_if(accepted.begin(), accepted.end(), [&](const Port& x) { return x.name == port; });
+      const std::string& name = port;  // (clang 14 cannot capture a structured binding)
+      auto p = std::find_if(accepted.begin(), accepted.end(), [&](const Port& x) { return x.name == name; });
       if (p == accepted.end())
         throw ConfigError(
             ref.second->key_mark, ref.second->path,

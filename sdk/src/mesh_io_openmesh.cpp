@@ -237,19 +237,59 @@ void check_binary_stl_size(const fs::path& path, std::istream& in) {
 /// megabytes): a real header is a few hundred bytes.
 constexpr std::size_t kMaxHeaderBytes = std::size_t(1) << 20;
 
-void check_ply_properties_follow_an_element(const fs::path& path, std::istream& in) {
+/// OpenMesh's PLY header parser trusts its input (a property before any element, an unknown type or keyword, or a
+/// format line run into the next one made it write out of bounds or crash), so the header is checked against the
+/// PLY grammar first: ply, format, then comment / obj_info / element / property lines, end_header.
+void check_ply_header(const fs::path& path, std::istream& in) {
+  static const std::vector<std::string> types = {"char",  "uchar",  "short",   "ushort", "int",   "uint",
+                                                 "float", "double", "int8",    "uint8",  "int16", "uint16",
+                                                 "int32", "uint32", "float32", "float64"};
+  auto is_type = [&](const std::string& t) { return std::find(types.begin(), types.end(), t) != types.end(); };
   bool element_seen = false, ended = false;
-  std::size_t bytes = 0;
-  for (std::string line, keyword; !ended && bytes <= kMaxHeaderBytes && std::getline(in, line);) {
+  std::size_t bytes = 0, line_no = 0;
+  auto bad = [&](const std::string& what) {
+    fail(path, "malformed PLY header: line " + std::to_string(line_no) + ": " + what);
+  };
+  for (std::string line; !ended && std::getline(in, line);) {
     bytes += line.size() + 1;
+    ++line_no;
+    if (bytes > kMaxHeaderBytes)
+      fail(path, "malformed PLY file: no end_header in its first " + std::to_string(kMaxHeaderBytes) + " bytes");
+    if (in.eof()) fail(path, "truncated PLY file: it ends inside its header");  // a last line without its newline
+    if (!line.empty() && line.back() == '\r') line.pop_back();
     std::istringstream words(line);
-    if (!(words >> keyword)) continue;
-    if (keyword == "end_header") ended = true;
-    if (keyword == "element") element_seen = true;
-    if (keyword == "property" && !element_seen) fail(path, "malformed PLY file: a property comes before any element");
+    std::vector<std::string> w;
+    for (std::string word; words >> word;) w.push_back(word);
+    if (line_no == 1) {
+      if (w.size() != 1 || w[0] != "ply") bad("expected 'ply'");
+      continue;
+    }
+    if (line_no == 2) {
+      if (w.size() != 3 || w[0] != "format" ||
+          (w[1] != "ascii" && w[1] != "binary_little_endian" && w[1] != "binary_big_endian") || w[2] != "1.0")
+        bad("expected 'format ascii|binary_little_endian|binary_big_endian 1.0'");
+      continue;
+    }
+    if (w.empty() || w[0] == "comment" || w[0] == "obj_info") continue;
+    if (w[0] == "end_header") {
+      if (w.size() != 1) bad("'end_header' takes nothing after it");
+      ended = true;
+    } else if (w[0] == "element") {
+      std::uint64_t count = 0;
+      const bool counted = w.size() == 3 && std::from_chars(w[2].data(), w[2].data() + w[2].size(), count).ptr ==
+                                                w[2].data() + w[2].size();
+      if (!counted || count > INT_MAX) bad("expected 'element <name> <count>' with a count of at most 2147483647");
+      element_seen = true;
+    } else if (w[0] == "property") {
+      if (!element_seen) bad("a property comes before any element");
+      const bool scalar = w.size() == 3 && is_type(w[1]);
+      const bool list = w.size() == 5 && w[1] == "list" && is_type(w[2]) && is_type(w[3]);
+      if (!scalar && !list) bad("expected 'property <type> <name>' or 'property list <type> <type> <name>'");
+    } else {
+      bad("unknown keyword '" + w[0].substr(0, 40) + (w[0].size() > 40 ? "…" : "") + "'");
+    }
   }
-  if (!ended && bytes > kMaxHeaderBytes)
-    fail(path, "malformed PLY file: no end_header in its first " + std::to_string(kMaxHeaderBytes) + " bytes");
+  if (!ended) fail(path, "truncated PLY file: it ends inside its header");
   in.clear();
   in.seekg(0);
 }
@@ -277,18 +317,25 @@ void check_text_numbers(const fs::path& path, std::istream& in, const std::strin
                       : keyword == "vn" ? "normal coordinate"
                                         : "texture coordinate");
     } else if (obj && keyword == "f") {
-      while (words >> token)
-        for (std::size_t start = 0; start < token.size();) {  // v, v/vt, v//vn, v/vt/vn
+      // Each corner is v, v/vt, v//vn or v/vt/vn: a vertex index (1-based, negative counts back from the last
+      // vertex; never 0 or empty: OpenMesh asserts on an empty one), optional texture and normal indices.
+      while (words >> token) {
+        std::size_t start = 0;
+        for (int part = 0; start <= token.size() && part < 3; ++part) {
           const std::size_t slash = token.find('/', start);
           const std::string index = token.substr(start, slash == std::string::npos ? std::string::npos : slash - start);
+          start = slash == std::string::npos ? token.size() + 1 : slash + 1;
+          if (index.empty() && part > 0) continue;
           long long v = 0;
           const auto [end, ec] = std::from_chars(index.data(), index.data() + index.size(), v);
-          if (!index.empty() &&
-              (ec == std::errc::result_out_of_range || (ec == std::errc() && std::llabs(v) > INT_MAX)))
+          if (ec == std::errc::result_out_of_range || (ec == std::errc() && std::llabs(v) > INT_MAX))
             fail(path,
                  "line " + std::to_string(line_no) + ": face index '" + index + "' is too large (at most 2147483647)");
-          start = slash == std::string::npos ? token.size() : slash + 1;
+          if (ec != std::errc() || end != index.data() + index.size() || v == 0)
+            fail(path, "line " + std::to_string(line_no) + ": face corner '" + token +
+                           "' is not index[/index[/index]] with non-zero integer indices");
         }
+      }
     } else if (!obj && keyword == "vertex") {
       for (int i = 0; i < 3 && words >> token; ++i) finite(token, "vertex coordinate");
     }
@@ -402,7 +449,7 @@ Mesh read_openmesh(const fs::path& path, const std::string& extension) {
   if (!in) fail(path, "cannot open the file (" + std::string(std::strerror(errno)) + ")");
   const std::string format = format_name(extension);
   if (extension == "stl") check_binary_stl_size(path, in);
-  if (extension == "ply") check_ply_properties_follow_an_element(path, in);
+  if (extension == "ply") check_ply_header(path, in);
   if (extension == "obj" || (extension == "stl" && starts_like_ascii_stl(in))) check_text_numbers(path, in, extension);
 
   const bool from_stream = extension == "ply" || extension == "off";

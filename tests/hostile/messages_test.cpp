@@ -40,6 +40,27 @@ TEST_F(Messages, AFaceIndexBeyondAnInt) {
             obj.string() + ": line 4: face index '99999999999' is too large (at most 2147483647)");
 }
 
+// Found by the fuzzers (tests/fuzz; both inputs are in its corpus): OpenMesh asserted on an OBJ face corner
+// without a vertex index, and its PLY header parser faulted on a format line run into a property line.
+TEST_F(Messages, InputsTheFuzzersFoundToCrashOpenMesh) {
+  const fs::path obj = write("corner.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf /4 2 3\n");
+  EXPECT_EQ(input_error([&] { read_mesh(obj); }),
+            obj.string() + ": line 4: face corner '/4' is not index[/index[/index]] with non-zero integer indices");
+  const fs::path ply = write("header.ply",
+                             "ply\nformat binary_little_endian 1.0property uchar green\nelement face 4\n"
+                             "property list uchar uin vertex_indices\nend_header\n");
+  EXPECT_EQ(input_error([&] { read_mesh(ply); }),
+            ply.string() +
+                ": malformed PLY header: line 2: expected 'format ascii|binary_little_endian|"
+                "binary_big_endian 1.0'");
+  const fs::path type =
+      write("type.ply", "ply\nformat ascii 1.0\nelement face 1\nproperty list uchar uin v\nend_header\n");
+  EXPECT_EQ(input_error([&] { read_mesh(type); }),
+            type.string() +
+                ": malformed PLY header: line 4: expected 'property <type> <name>' or 'property list "
+                "<type> <type> <name>'");
+}
+
 TEST_F(Messages, CsvHeadersWithAByteOrderMarkOrTwoColumns) {
   const fs::path bom = write("bom.csv", "\xEF\xBB\xBFsource,target,confidence\n0,1,0.5\n");
   const Correspondences c = read_correspondences_csv(bom);

@@ -10,16 +10,18 @@
 
 namespace twosq {
 
+struct ConfigEntry;
+
 struct ConfigNode {
   enum class Kind { null, scalar, sequence, map };
 
   Kind kind = Kind::null;
-  std::string scalar;                                       ///< raw text of a scalar
-  std::vector<ConfigNode> items;                            ///< sequence elements
-  std::vector<std::pair<std::string, ConfigNode>> entries;  ///< map entries, in file order
-  Mark mark;                                                ///< where the value starts
-  Mark key_mark;                                            ///< for a map entry: where its key starts
-  std::string path;                                         ///< e.g. "nodes.match.params.k"
+  std::string scalar;                ///< raw text of a scalar
+  std::vector<ConfigNode> items;     ///< sequence elements
+  std::vector<ConfigEntry> entries;  ///< map entries, in file order
+  Mark mark;                         ///< where the value starts
+  Mark key_mark;                     ///< for a map entry: where its key starts
+  std::string path;                  ///< e.g. "nodes.match.params.k"
 
   bool is_null() const { return kind == Kind::null; }
   bool is_scalar() const { return kind == Kind::scalar; }
@@ -35,6 +37,14 @@ struct ConfigNode {
 
   /// Short description for messages: the scalar text, "a map", "a list" or "null".
   std::string describe() const;
+};
+
+/// One map entry: its key and value (`first`, `second`, as a pair would name them; a std::pair of a type that
+/// is still incomplete is not portable).
+struct ConfigEntry {
+  std::string first;
+  ConfigNode second;
+  ConfigEntry(std::string key, ConfigNode value) : first(std::move(key)), second(std::move(value)) {}
 };
 
 /// "kind" names as used in messages ("a map", "a list", "a scalar", "null").

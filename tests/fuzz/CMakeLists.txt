@@ -1,0 +1,16 @@
+# libFuzzer targets (TWOSQ_BUILD_FUZZERS, clang; the whole tree is built with AddressSanitizer and
+# UndefinedBehaviorSanitizer then). scripts/fuzz builds them and runs each on its seed corpus (corpus/<target>/)
+# for a bounded number of executions.
+set(_fuzz_link -fsanitize=fuzzer)
+foreach(format obj ply off stl gltf glb)
+  add_executable(fuzz_mesh_${format} fuzz_mesh.cpp)
+  target_compile_definitions(fuzz_mesh_${format} PRIVATE TWOSQ_FUZZ_EXTENSION="${format}")
+  target_link_libraries(fuzz_mesh_${format} PRIVATE twosquared::meshio)
+  target_link_options(fuzz_mesh_${format} PRIVATE ${_fuzz_link})
+endforeach()
+add_executable(fuzz_tables fuzz_tables.cpp)
+target_link_libraries(fuzz_tables PRIVATE twosquared::sdk)
+target_link_options(fuzz_tables PRIVATE ${_fuzz_link})
+add_executable(fuzz_config fuzz_config.cpp)
+target_link_libraries(fuzz_config PRIVATE twosquared::core)
+target_link_options(fuzz_config PRIVATE ${_fuzz_link})
