@@ -71,7 +71,8 @@ struct Exporter final : Fuzzed<twosq::Exporter> {
 const core::Registry& registry() {
   static const core::Registry* r = [] {
     auto* reg = new core::Registry();
-    reg->add_in_process({StageKind::generator, "gen", "", [] { return std::unique_ptr<Stage>(new Generator); }}, "fuzz");
+    reg->add_in_process({StageKind::generator, "gen", "", [] { return std::unique_ptr<Stage>(new Generator); }},
+                        "fuzz");
     reg->add_in_process({StageKind::descriptor, "desc", "", [] { return std::unique_ptr<Stage>(new Descriptor); }},
                         "fuzz");
     reg->add_in_process({StageKind::matcher, "match", "", [] { return std::unique_ptr<Stage>(new Matcher); }}, "fuzz");
