@@ -70,6 +70,20 @@ if(TWOSQ_BUILD_TESTS OR TWOSQ_BUILD_BENCH)
 endif()
 if(TWOSQ_BUILD_TESTS)
   enable_testing()  # before plugins/: each plugin folder registers its own tests
+  # Small ONNX models with known answers (tests/models/make_onnx_models.py, Debian's python3-onnx), written into
+  # TWOSQ_TEST_ONNX_MODELS by the target twosq_test_onnx_models, for the tests of twosquared::onnx and diff3f_onnx.
+  set(TWOSQ_TEST_ONNX_MODELS ${PROJECT_BINARY_DIR}/test_models)
+  set(_models normals normals_dyn constant two_maps half flat)
+  list(TRANSFORM _models PREPEND ${TWOSQ_TEST_ONNX_MODELS}/)
+  list(TRANSFORM _models APPEND .onnx)
+  foreach(c normals normals32 constant two_maps wrong_input)
+    list(APPEND _models ${TWOSQ_TEST_ONNX_MODELS}/${c}.yaml)
+  endforeach()
+  add_custom_command(OUTPUT ${_models}
+    COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tests/models/make_onnx_models.py ${TWOSQ_TEST_ONNX_MODELS}
+    DEPENDS ${PROJECT_SOURCE_DIR}/tests/models/make_onnx_models.py
+    COMMENT "Making the test ONNX models")
+  add_custom_target(twosq_test_onnx_models DEPENDS ${_models})
 endif()
 add_subdirectory(plugins)
 if(TWOSQ_BUILD_TESTS)

@@ -50,7 +50,26 @@ target_link_libraries(twosq_spectral PUBLIC twosquared::sdk PRIVATE Spectra::Spe
 target_include_directories(twosq_spectral PRIVATE ${CHOLMOD_INC})
 twosq_sdk_library(twosq_spectral spectral)
 
-install(TARGETS twosq_sdk twosq_meshio twosq_spatial twosq_spectral EXPORT twosquaredTargets
+# twosquared::onnx — model cards and checked ONNX Runtime sessions for plugins that run pretrained networks.
+# ONNX Runtime is the prebuilt library scripts/install-deps unpacks; its .so is symbol-versioned, so the one linked
+# is the one installed beside the SDK.
+set(TWOSQ_ONNXRUNTIME_DIR "${PROJECT_SOURCE_DIR}/third_party/onnxruntime" CACHE PATH
+    "ONNX Runtime: lib/libonnxruntime.so.1 and include/onnxruntime_cxx_api.h")
+if(NOT EXISTS "${TWOSQ_ONNXRUNTIME_DIR}/lib/libonnxruntime.so.1" OR
+   NOT EXISTS "${TWOSQ_ONNXRUNTIME_DIR}/include/onnxruntime_cxx_api.h")
+  message(FATAL_ERROR "ONNX Runtime not found in TWOSQ_ONNXRUNTIME_DIR=${TWOSQ_ONNXRUNTIME_DIR} "
+                      "(run scripts/install-deps, which unpacks it there)")
+endif()
+add_library(twosq_onnxruntime SHARED IMPORTED)
+set_target_properties(twosq_onnxruntime PROPERTIES
+  IMPORTED_LOCATION "${TWOSQ_ONNXRUNTIME_DIR}/lib/libonnxruntime.so.1" IMPORTED_SONAME "libonnxruntime.so.1"
+  INTERFACE_INCLUDE_DIRECTORIES "${TWOSQ_ONNXRUNTIME_DIR}/include")
+add_library(twosq_onnx SHARED src/onnx.cpp)
+target_link_libraries(twosq_onnx PUBLIC twosquared::sdk PRIVATE twosq_onnxruntime yaml-cpp)
+twosq_sdk_library(twosq_onnx onnx)
+install(FILES "${TWOSQ_ONNXRUNTIME_DIR}/lib/libonnxruntime.so.1" DESTINATION ${CMAKE_INSTALL_LIBDIR})
+
+install(TARGETS twosq_sdk twosq_meshio twosq_spatial twosq_spectral twosq_onnx EXPORT twosquaredTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(DIRECTORY include/twosq DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp")
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/include/twosq/version.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/twosq)

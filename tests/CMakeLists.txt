@@ -24,6 +24,13 @@ add_executable(spectral_test spectral_test.cpp)
 target_link_libraries(spectral_test PRIVATE twosquared::spectral twosquared::testing GTest::gtest_main)
 gtest_discover_tests(spectral_test TEST_PREFIX "spectral." DISCOVERY_TIMEOUT 60)
 
+# twosquared::onnx: model cards, the model-against-card check, runs of small generated models.
+add_executable(onnx_test onnx_test.cpp)
+target_link_libraries(onnx_test PRIVATE twosquared::onnx GTest::gtest_main)
+target_compile_definitions(onnx_test PRIVATE TWOSQ_TEST_ONNX_MODELS="${TWOSQ_TEST_ONNX_MODELS}")
+add_dependencies(onnx_test twosq_test_onnx_models)
+gtest_discover_tests(onnx_test TEST_PREFIX "onnx.")
+
 add_executable(plugins_test plugins_test.cpp)
 target_link_libraries(plugins_test PRIVATE twosquared::testing twosquared::meshio GTest::gtest_main)
 add_dependencies(plugins_test ${TWOSQ_BUILTIN_PLUGINS})
@@ -58,5 +65,9 @@ if(_have)
   target_compile_definitions(integration_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>"
                              TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(integration_test twosq ${TWOSQ_BUILTIN_PLUGINS} ${_integration_plugins})
+  if(TARGET diff3f_onnx)  # the diff3f graph with the tests' identity network
+    target_compile_definitions(integration_test PRIVATE TWOSQ_TEST_ONNX_MODELS="${TWOSQ_TEST_ONNX_MODELS}")
+    add_dependencies(integration_test diff3f_onnx twosq_test_onnx_models)
+  endif()
   gtest_discover_tests(integration_test)
 endif()

@@ -88,4 +88,39 @@ NearestPoints nearest_points(const Points& sites, const Points& points, int k, i
   return out;
 }
 
+struct PointIndex::Impl {
+  Points sites;
+  std::unique_ptr<flann::Index<flann::L2_Simple<double>>> index;
+};
+
+PointIndex::PointIndex(const Points& sites) : impl_(std::make_unique<Impl>()) {
+  if (sites.rows() == 0) throw InputError("point index: no sites");
+  impl_->sites = sites;
+  flann::Matrix<double> data(impl_->sites.data(), std::size_t(sites.rows()), 3);
+  impl_->index = std::make_unique<flann::Index<flann::L2_Simple<double>>>(data, flann::KDTreeSingleIndexParams(10));
+  impl_->index->buildIndex();
+}
+
+PointIndex::~PointIndex() = default;
+
+PointIndex::Balls PointIndex::within(const Points& points, double radius, int max_k, int threads) const {
+  Balls out;
+  out.offsets.assign(std::size_t(points.rows()) + 1, 0);
+  if (points.rows() == 0) return out;
+  Points query = points;  // FLANN wants non-const storage
+  flann::Matrix<double> q(query.data(), std::size_t(query.rows()), 3);
+  std::vector<std::vector<std::size_t>> ids;
+  std::vector<std::vector<double>> d2;
+  flann::SearchParams search(flann::FLANN_CHECKS_UNLIMITED);
+  search.cores = std::max(1, threads);
+  search.max_neighbors = std::max(1, max_k);
+  search.sorted = true;
+  impl_->index->radiusSearch(q, ids, d2, float(radius * radius), search);
+  for (std::size_t i = 0; i < ids.size(); ++i) out.offsets[i + 1] = out.offsets[i] + Index(ids[i].size());
+  out.ids.reserve(std::size_t(out.offsets.back()));
+  for (const auto& row : ids)
+    for (std::size_t id : row) out.ids.push_back(int(id));
+  return out;
+}
+
 }  // namespace twosq

@@ -1,6 +1,7 @@
 // Library twosquared::spatial. Nearest-row search, the one implementation every stage uses: feature rows
 // (matchers, spectral embeddings) and 3-D points (carrying displacements to other points).
 #pragma once
+#include <memory>
 #include <vector>
 
 #include "twosq/enum.hpp"
@@ -34,5 +35,26 @@ struct NearestPoints {
   std::vector<double> squared_distances;  ///< likewise
 };
 NearestPoints nearest_points(const Points& sites, const Points& points, int k, int threads = 1);
+
+/// An exact k-d tree over 3-D sites (FLANN's single k-d tree), built once and queried many times.
+class PointIndex {
+ public:
+  explicit PointIndex(const Points& sites);
+  ~PointIndex();
+  PointIndex(const PointIndex&) = delete;
+  PointIndex& operator=(const PointIndex&) = delete;
+
+  /// Ball query: for each of `points`, the sites within `radius` (at most max_k of them, nearest first):
+  /// point i's are ids[offsets[i] .. offsets[i + 1]).
+  struct Balls {
+    std::vector<Index> offsets;
+    std::vector<int> ids;
+  };
+  Balls within(const Points& points, double radius, int max_k, int threads = 1) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 }  // namespace twosq
