@@ -76,3 +76,32 @@ TEST(Integration, SpectralGraphMatchesTheExampleWithFunctionalMaps) {
   EXPECT_LT(mean_error(last.vertices, s1.vertices) / diagonal, 0.005);
   fs::remove_all(out.parent_path());
 }
+
+#ifdef TWOSQ_TEST_ONNX_MODELS
+TEST(Integration, Diff3fGraphRunsWithAnotherModelCardAsAConfigEdit) {
+  // configs/graphs/diff3f.yaml with the tests' identity network on the normal map instead of ISNet (which CI does
+  // not fetch): the whole graph — renders, network, unprojection, functional_map — runs from config edits alone.
+  const fs::path out = twosq::test::scratch_dir("integration") / "run";
+  const std::string card = std::string(TWOSQ_TEST_ONNX_MODELS) + "/normals.yaml";
+  std::string set;
+  for (const char* node : {"features0", "features1"})
+    set += std::string(" --set nodes.") + node + ".params.model='" + card + "' --set nodes." + node +
+           ".params.resolution=32 --set nodes." + node + ".params.elevations=3 --set nodes." + node +
+           ".params.azimuths=3";
+  ASSERT_EQ(
+      run("run '" + std::string(TWOSQ_SOURCE_DIR) + "/configs/graphs/diff3f.yaml' --out '" + out.string() + "'" + set +
+          " --set nodes.deform.plugin=linear_interpolation --set nodes.deform.params={}"
+          " --set nodes.export.params.frames=2"),
+      0);
+  const Mesh s1 = read_mesh(kExample / "bull_s1.off");
+  const FeatureMatrix f = read_npy(out / "features0" / "features.npy");
+  ASSERT_EQ(f.rows(), s1.num_vertices());
+  ASSERT_EQ(f.cols(), 3);
+  // The features are the vertex normals (unit vectors).
+  EXPECT_LT((f.rowwise().norm().array() - 1.0f).abs().maxCoeff(), 1e-4f);
+  const Correspondences c = read_correspondences_csv(out / "match" / "correspondences.csv");
+  EXPECT_GT(c.size(), 0);
+  EXPECT_TRUE(fs::exists(out / "export" / "frame_0001.ply"));
+  fs::remove_all(out.parent_path());
+}
+#endif
