@@ -26,11 +26,12 @@ add_library(twosq_bench_matching_cgal OBJECT matching_bench_cgal.cpp)
 target_link_libraries(twosq_bench_matching_cgal PRIVATE twosquared::sdk CGAL::CGAL CGAL::Eigen3_support)
 add_executable(twosq_bench_matching matching_bench.cpp $<TARGET_OBJECTS:twosq_bench_matching_cgal>)
 # LINK_ONLY: the exact shortest paths (Epick kernel) need GMP at link time, not CGAL's compile flags.
-target_link_libraries(twosq_bench_matching PRIVATE twosquared::harness twosquared::meshio Threads::Threads $<LINK_ONLY:CGAL::CGAL>)
+target_link_libraries(twosq_bench_matching PRIVATE twosquared::harness twosquared::meshio twosquared::onnx Threads::Threads
+                      $<LINK_ONLY:CGAL::CGAL>)
 target_compile_definitions(twosq_bench_matching PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 add_dependencies(twosq_bench_matching pcl_descriptors nearest_neighbour)
 # Rows 1-5 need plugins that may not exist yet in a tree (they are skipped at run time when not registered).
-foreach(plugin IN ITEMS spectral_descriptors functional_map)
+foreach(plugin IN ITEMS spectral_descriptors functional_map diff3f_onnx)
   if(TARGET ${plugin})
     add_dependencies(twosq_bench_matching ${plugin})
   endif()
@@ -48,4 +49,14 @@ if(TARGET velocity_mlp)
   if(TARGET functional_map)
     add_dependencies(twosq_bench_velocity functional_map)
   endif()
+endif()
+
+# twosq_bench_diff3f: diff3f_onnx speed (rendering, unprojection, the network per call and per mesh) and peak memory
+# on a 10k-face TOSCA mesh; --compare-tiling: what tiling views into one network input does to the features.
+if(TARGET diff3f_onnx)
+  add_executable(twosq_bench_diff3f diff3f_bench.cpp)
+  target_link_libraries(twosq_bench_diff3f PRIVATE twosquared::harness twosquared::meshio)
+  target_compile_definitions(twosq_bench_diff3f PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
+                                                        TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(twosq_bench_diff3f diff3f_onnx)
 endif()

@@ -17,6 +17,8 @@
 // create<Matcher>, all with their default parameters except those shown. A row whose plugin type is not
 // registered (or rejects its parameters) is skipped with a note. --self-check (not in --help) runs the
 // evaluation on ground-truth maps, which must score error 0 and curve 1.
+#include <unistd.h>
+
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -37,6 +39,7 @@
 #include "matching_bench_cgal.hpp"
 #include "twosq/error.hpp"
 #include "twosq/mesh_io.hpp"
+#include "twosq/onnx.hpp"
 #include "twosq/testing/harness.hpp"
 
 namespace fs = std::filesystem;
@@ -112,15 +115,18 @@ const char* const kSelectionRule =
     "  test_pairs.txt whose first shape is an X in use (X = first shape, Y = second), taken round-robin over\n"
     "  the X shapes (file order within each), the first N of them.";
 
-std::vector<PairSpec> select_pairs(const std::vector<PairSpec>& listed, std::size_t n) {
-  const std::vector<std::string> order = {"cat0",  "centaur0", "dog0",     "horse0",
-                                          "wolf0", "david0",   "michael0", "victoria0"};
+std::vector<PairSpec> select_pairs(const std::vector<PairSpec>& listed, std::size_t n,
+                                   const std::vector<std::string>& xs = {}) {
+  const std::vector<std::string> order =
+      xs.empty()
+          ? std::vector<std::string>{"cat0", "centaur0", "dog0", "horse0", "wolf0", "david0", "michael0", "victoria0"}
+          : xs;
   std::map<std::string, std::vector<PairSpec>> by_x;
   for (const auto& p : listed) by_x[p.x].push_back(p);
   std::vector<std::string> used;
   std::size_t available = 0;
   for (const auto& x : order) {
-    if (used.size() >= 4 && available >= n) break;
+    if (xs.empty() && used.size() >= 4 && available >= n) break;
     used.push_back(x);
     available += by_x[x].size();
   }
@@ -165,6 +171,20 @@ struct Accuracy {
   std::array<double, kCurvePoints> curve{};
   double coverage = 0;  ///< fraction of ground-truth rows the map covers
 };
+
+/// The fraction of covered rows whose match is closer (geodesically) to the mirrored ground truth than to the
+/// true one: a left/right-swapped map scores near 1 on the swapped part.
+double flipped_fraction(const std::vector<int>& predicted, const Shape& x, const XGeodesics& g) {
+  std::size_t covered = 0, flipped = 0;
+  for (std::size_t k = 0; k < x.vts.size(); ++k) {
+    if (predicted[k] < 0) continue;
+    ++covered;
+    if (g.distance(x.sym_vts[k], predicted[k]) < g.distance(x.vts[k], predicted[k])) ++flipped;
+  }
+  return covered ? double(flipped) / double(covered) : 0.0;
+}
+/// A pair counts as flipped when more than this fraction of its rows are closer to the mirrored truth.
+constexpr double kFlipRows = 0.2;
 
 /// `predicted[k]`: the vertex of X the map gives for ground-truth row k (−1: not covered); `truth[k]`: the
 /// right answer (x.vts, or x.sym_vts for the mirrored ground truth).
@@ -248,6 +268,19 @@ const std::vector<Method>& all_methods() {
       {"shot_nn", "shot", "nearest_neighbour", "", {"closed_loop_threshold: 10"}, "dense: no closed-loop filter"},
       {"fpfh_nn_loop", "fpfh", "nearest_neighbour", "", {""}, "default closed-loop check: survivors only", false},
       {"shot_nn_loop", "shot", "nearest_neighbour", "", {""}, "default closed-loop check: survivors only", false},
+      // diff3f_onnx with ISNet (--diff3f): one network pass per shape gives every decoder map; each row uses
+      // one map (or several, or shot with one), each block L2-normalised per vertex (see diff3f_feature()).
+      {"isnet_1252", "diff3f:input.1252", "functional_map", "", fmap_dense, "ISNet 64 x 512²", false},
+      {"isnet_1088", "diff3f:input.1088", "functional_map", "", fmap_dense, "ISNet 64 x 256²", false},
+      {"isnet_948", "diff3f:input.948", "functional_map", "", fmap_dense, "ISNet 128 x 128²", false},
+      {"isnet_832", "diff3f:input.832", "functional_map", "", fmap_dense, "ISNet 256 x 64²", false},
+      {"isnet_740", "diff3f:input.740", "functional_map", "", fmap_dense, "ISNet 512 x 32²", false},
+      {"isnet_656", "diff3f:input.656", "functional_map", "", fmap_dense, "ISNet 512 x 16²", false},
+      {"isnet_mid", "diff3f:input.948+input.832+input.740", "functional_map", "", fmap_dense,
+       "ISNet 128 x 128² + 256 x 64² + 512 x 32²", false},
+      {"shot_isnet_948", "shot+diff3f:input.948", "functional_map", "", fmap_dense, "shot and ISNet 128 x 128²", false},
+      {"shot_isnet_mid", "shot+diff3f:input.948+input.832+input.740", "functional_map", "", fmap_dense,
+       "shot and ISNet's three middle maps", false},
   };
   return m;
 }
@@ -262,7 +295,66 @@ struct Options {
   bool quick = false, self_check = false, symmetric = false;
   std::vector<std::string> methods;
   int threads = 2;
+  fs::path diff3f_card;         ///< --diff3f: the ISNet model card
+  std::vector<std::string> xs;  ///< --x: the X shapes (instead of the selection rule's)
+  int views = 4;                ///< --views E: E elevations × E azimuths
+  int resolution = 512;
 };
+
+// ISNet's decoder maps in the order of the bench card (diff3f_card_text), with their channel counts.
+const std::vector<std::pair<std::string, int>> kIsnetMaps = {{"input.1252", 64}, {"input.1088", 64},
+                                                             {"input.948", 128}, {"input.832", 256},
+                                                             {"input.740", 512}, {"input.656", 512}};
+
+/// The bench's model card: the given ISNet card's model and input, with every decoder map as an output (weight 1),
+/// so that one network pass per shape serves every row.
+fs::path write_all_maps_card(const fs::path& card) {
+  const onnx::ModelCard c = onnx::read_model_card(card);
+  const fs::path out = fs::temp_directory_path() / ("twosq_bench_isnet_all_" + std::to_string(::getpid()) + ".yaml");
+  std::ofstream f(out);
+  const auto list = [&](const auto& values, auto&& text) {
+    std::string s = "[";
+    for (std::size_t i = 0; i < values.size(); ++i) s += (i ? ", " : "") + text(values[i]);
+    return s + "]";
+  };
+  const auto number = [](double v) { return std::to_string(v); };
+  f << "model: " << c.model_file.string() << "\nname: " << c.name << " (all decoder maps)\nlicence: " << c.licence
+    << "\ninput:\n  name: " << c.input.name << "\n  layout: " << to_string(c.input.layout) << "\n  size: ["
+    << c.input.height << ", " << c.input.width
+    << "]\n  channels: " << list(c.input.channels, [](onnx::Channel ch) { return to_string(ch); })
+    << "\n  scale: " << c.input.scale << "\n  mean: " << list(c.input.mean, number)
+    << "\n  std: " << list(c.input.std, number) << "\n  background: " << c.input.background << "\noutputs:\n";
+  for (const auto& [name, channels] : kIsnetMaps) f << "  - {name: " << name << ", weight: 1}\n";
+  return out;
+}
+
+/// Each block of columns L2-normalised per row (so blocks of different descriptors weigh the same).
+FeatureMatrix normalised(const FeatureMatrix& f) {
+  FeatureMatrix out = f;
+  for (Index i = 0; i < out.rows(); ++i)
+    if (const float n = out.row(i).norm(); n > 0) out.row(i) /= n;
+  return out;
+}
+
+/// The columns of the all-maps features that belong to `maps` ("input.948+input.832"), each map's block
+/// normalised per vertex; "shot+diff3f:…" puts shot's (normalised) in front.
+FeatureMatrix diff3f_feature(const FeatureMatrix& all, const std::string& maps) {
+  std::vector<FeatureMatrix> blocks;
+  Index offset = 0, total = 0;
+  for (const auto& [name, channels] : kIsnetMaps) {
+    if (("+" + maps + "+").find("+" + name + "+") != std::string::npos)
+      blocks.push_back(normalised(all.middleCols(offset, channels))), total += channels;
+    offset += channels;
+  }
+  if (offset != all.cols())
+    throw InputError("the all-maps features have " + std::to_string(all.cols()) + " columns, the bench expects " +
+                     std::to_string(offset));
+  if (blocks.empty()) throw InputError("no ISNet map named in '" + maps + "'");
+  FeatureMatrix out(all.rows(), total);
+  Index c = 0;
+  for (const auto& b : blocks) out.middleCols(c, b.cols()) = b, c += b.cols();
+  return out;
+}
 
 struct Timed {
   Features features;
@@ -275,6 +367,7 @@ struct PairResult {
   std::string error;
   Accuracy accuracy;
   std::optional<Accuracy> symmetric;  ///< against the mirrored ground truth (--symmetric)
+  double flipped = NAN;               ///< rows closer to the mirrored ground truth (--symmetric)
   double describe_x = 0, describe_y = 0, match = 0;
   bool x_cached = false, y_cached = false;
   std::map<std::string, double> metrics;
@@ -286,7 +379,8 @@ struct PairResult {
 /// Runs every usable method, caching descriptors per shape.
 class Runner {
  public:
-  Runner(std::vector<const Method*> methods, int threads) : methods_(std::move(methods)), threads_(threads) {
+  Runner(std::vector<const Method*> methods, int threads, std::string diff3f_params = {})
+      : methods_(std::move(methods)), threads_(threads), diff3f_params_(std::move(diff3f_params)) {
     const auto descriptors = testing::registered_types(StageKind::descriptor);
     const auto matchers = testing::registered_types(StageKind::matcher);
     auto has = [](const std::vector<std::string>& v, const std::string& s) {
@@ -294,8 +388,13 @@ class Runner {
     };
     for (const Method* m : methods_) {
       std::string why;
-      if (!has(descriptors, m->descriptor))
-        why = "descriptor type '" + m->descriptor + "' is not registered";
+      const auto parts = parts_of(m->descriptor);
+      if (!parts.maps.empty() && diff3f_params_.empty())
+        why = "needs --diff3f CARD (the ISNet model card)";
+      else if (!parts.maps.empty() && !has(descriptors, "diff3f_onnx"))
+        why = "descriptor type 'diff3f_onnx' is not registered";
+      else if (!parts.plain.empty() && !has(descriptors, parts.plain))
+        why = "descriptor type '" + parts.plain + "' is not registered";
       else if (!has(matchers, m->matcher))
         why = "matcher type '" + m->matcher + "' is not registered";
       else
@@ -309,11 +408,14 @@ class Runner {
             why = e.what();
           }
         }
-      if (why.empty() && !descriptor_.count(m->descriptor)) try {
-          descriptor_[m->descriptor] = create<Descriptor>(m->descriptor);
-        } catch (const Error& e) {
-          why = e.what();
-        }
+      try {
+        if (why.empty() && !parts.plain.empty() && !descriptor_.count(parts.plain))
+          descriptor_[parts.plain] = create<Descriptor>(parts.plain);
+        if (why.empty() && !parts.maps.empty() && !descriptor_.count("diff3f_onnx"))
+          descriptor_["diff3f_onnx"] = create<Descriptor>("diff3f_onnx", diff3f_params_);
+      } catch (const Error& e) {
+        why = e.what();
+      }
       if (why.empty())
         usable_.push_back(m);
       else
@@ -342,7 +444,7 @@ class Runner {
       r.log = context.lines();
       const std::vector<int> predicted = predicted_rows(vertex_map(c, y.mesh.num_vertices()), y, x.vts.size());
       r.accuracy = accuracy(predicted, x.vts, x, g);
-      if (symmetric) r.symmetric = accuracy(predicted, x.sym_vts, x, g);
+      if (symmetric) r.symmetric = accuracy(predicted, x.sym_vts, x, g), r.flipped = flipped_fraction(predicted, x, g);
       r.ok = true;
     } catch (const std::exception& e) {
       r.error = e.what();
@@ -358,21 +460,60 @@ class Runner {
   }
 
  private:
+  /// "shot+diff3f:input.948+input.832" → plain "shot", maps "input.948+input.832"; "diff3f:…" has no plain part.
+  struct Parts {
+    std::string plain, maps;
+  };
+  static Parts parts_of(const std::string& type) {
+    const std::size_t colon = type.find("diff3f:");
+    if (colon == std::string::npos) return {type, ""};
+    Parts p{type.substr(0, colon), type.substr(colon + 7)};
+    if (!p.plain.empty() && p.plain.back() == '+') p.plain.pop_back();
+    return p;
+  }
+
   const Timed& describe(const std::string& type, const Shape& s, bool* cached) {
     const auto key = std::make_pair(type, s.name);
     auto it = features_.find(key);
     *cached = it != features_.end();
     if (*cached) return it->second;
-    BasicContext context({}, 0, threads_);
+    const Parts parts = parts_of(type);
     Timed t;
-    const auto t0 = std::chrono::steady_clock::now();
-    t.features = descriptor_.at(type)->describe(s.mesh, context);
-    t.seconds = bench::seconds_since(t0);
+    if (parts.maps.empty()) {
+      BasicContext context({}, 0, threads_);
+      const auto t0 = std::chrono::steady_clock::now();
+      t.features = descriptor_.at(type)->describe(s.mesh, context);
+      t.seconds = bench::seconds_since(t0);
+      return features_.emplace(key, std::move(t)).first->second;
+    }
+    // One diff3f_onnx pass per shape gives every map (the all-maps card); the rows take their columns.
+    bool base_cached = false;
+    const Timed& all = describe("diff3f_onnx", s, &base_cached);
+    if (!base_cached) diff3f_seconds_.push_back(all.seconds);
+    FeatureMatrix mine = diff3f_feature(all.features.values, parts.maps);
+    t.seconds = all.seconds;
+    if (!parts.plain.empty()) {
+      bool plain_cached = false;
+      const Timed& plain = describe(parts.plain, s, &plain_cached);
+      FeatureMatrix both(mine.rows(), plain.features.dimension() + mine.cols());
+      both << normalised(plain.features.values), mine;
+      mine = std::move(both);
+      t.seconds += plain.seconds;
+    }
+    t.features.descriptor = type;
+    t.features.values = std::move(mine);
     return features_.emplace(key, std::move(t)).first->second;
   }
 
+ public:
+  /// Seconds of each diff3f_onnx pass (one per shape).
+  const std::vector<double>& diff3f_seconds() const { return diff3f_seconds_; }
+
+ private:
   std::vector<const Method*> methods_, usable_;
   int threads_;
+  std::string diff3f_params_;
+  std::vector<double> diff3f_seconds_;
   std::map<std::string, std::unique_ptr<Matcher>> matcher_;
   std::map<std::string, std::string> params_;
   std::map<std::string, std::unique_ptr<Descriptor>> descriptor_;
@@ -510,16 +651,21 @@ std::vector<std::string> split(const std::string& s, char sep) {
 
 int usage(const char* message) {
   if (message) std::fprintf(stderr, "twosq_bench_matching: %s\n", message);
-  std::fprintf(stderr,
-               "usage: twosq_bench_matching [DATA_DIR] [--pairs N] [--quick] [--symmetric] [--methods a,b,...] "
-               "[--threads T]\n"
-               "  DATA_DIR   TOSCA_r5k_isometric folder (default %s/TOSCA_r5k_isometric)\n"
-               "  --pairs N  test pairs averaged (default 20)\n"
-               "  --quick    cat0<-cat1 and cat1<-cat0 only\n"
-               "  --symmetric  also the error against the mirrored ground truth (<shape>.sym.vts): a map that\n"
-               "             swaps left and right scores well there (more geodesic sources per X)\n"
-               "  --methods  rows by id:",
-               TWOSQ_SHARED_DATA);
+  std::fprintf(
+      stderr,
+      "usage: twosq_bench_matching [DATA_DIR] [--pairs N] [--quick] [--symmetric] [--methods a,b,...] "
+      "[--threads T]\n"
+      "  DATA_DIR   TOSCA_r5k_isometric folder (default %s/TOSCA_r5k_isometric)\n"
+      "  --pairs N  test pairs averaged (default 20)\n"
+      "  --quick    cat0<-cat1 and cat1<-cat0 only\n"
+      "  --symmetric  also the error against the mirrored ground truth (<shape>.sym.vts): a map that\n"
+      "             swaps left and right scores well there (more geodesic sources per X)\n"
+      "  --diff3f CARD  the ISNet rows (implies --symmetric; default rows then: shot_fmap and the ISNet rows):\n"
+      "             one diff3f_onnx pass per shape with every decoder map of the network CARD names\n"
+      "  --x A,B    the X shapes (e.g. david0,michael0,victoria0) instead of the selection rule's\n"
+      "  --views E  diff3f_onnx: E elevations x E azimuths (default 4)   --resolution R (default 512)\n"
+      "  --methods  rows by id:",
+      TWOSQ_SHARED_DATA);
   for (const auto& m : all_methods()) std::fprintf(stderr, " %s%s", m.id.c_str(), m.by_default ? "" : "(*)");
   std::fprintf(stderr, "\n             (*: not run by default)\n");
   return 2;
@@ -540,17 +686,27 @@ int main(int argc, char** argv) {
       opt.symmetric = true;
     } else if (arg == "--self-check") {  // hidden: the harness on ground truth
       opt.self_check = true;
-    } else if (arg == "--pairs" || arg == "--threads" || arg == "--methods") {
+    } else if (arg == "--pairs" || arg == "--threads" || arg == "--methods" || arg == "--x" || arg == "--diff3f" ||
+               arg == "--views" || arg == "--resolution") {
       if (i + 1 >= argc) return usage((arg + " needs a value").c_str());
       const std::string v = argv[++i];
-      if (arg == "--methods") {
-        opt.methods = split(v, ',');
+      if (arg == "--methods" || arg == "--x") {
+        (arg == "--x" ? opt.xs : opt.methods) = split(v, ',');
+        continue;
+      }
+      if (arg == "--diff3f") {
+        opt.diff3f_card = v;
+        opt.symmetric = true;
         continue;
       }
       const int n = std::atoi(v.c_str());
       if (n < 1) return usage((arg + " needs a positive integer").c_str());
       if (arg == "--pairs")
         opt.pairs = std::size_t(n);
+      else if (arg == "--views")
+        opt.views = std::min(n, 64);
+      else if (arg == "--resolution")
+        opt.resolution = std::clamp(n, 8, 4096);
       else
         opt.threads = n;
     } else if (arg == "-h" || arg == "--help") {
@@ -564,8 +720,10 @@ int main(int argc, char** argv) {
   }
 
   std::vector<const Method*> methods;
+  const auto diff3f_row = [](const Method& m) { return m.descriptor.find("diff3f:") != std::string::npos; };
   for (const auto& m : all_methods())
-    if (opt.methods.empty() ? m.by_default : std::count(opt.methods.begin(), opt.methods.end(), m.id) > 0)
+    if (opt.methods.empty() ? (opt.diff3f_card.empty() ? m.by_default : diff3f_row(m) || m.id == "shot_fmap")
+                            : std::count(opt.methods.begin(), opt.methods.end(), m.id) > 0)
       methods.push_back(&m);
   for (const auto& id : opt.methods)
     if (std::none_of(all_methods().begin(), all_methods().end(), [&](const Method& m) { return m.id == id; }))
@@ -578,11 +736,12 @@ int main(int argc, char** argv) {
       pairs = {{"cat0", "cat1"}};
       if (opt.quick) pairs.push_back({"cat1", "cat0"});
     } else {
-      pairs = select_pairs(read_test_pairs(opt.data / "test_pairs.txt"), opt.pairs);
+      pairs = select_pairs(read_test_pairs(opt.data / "test_pairs.txt"), opt.pairs, opt.xs);
     }
     std::printf("twosq_bench_matching: %s, %d threads\n", opt.data.c_str(), opt.threads);
     if (!opt.quick && !opt.self_check) {
-      std::printf("pairs (X<-Y, the map is from Y to X): %s\n ", kSelectionRule);
+      std::printf("pairs (X<-Y, the map is from Y to X): %s\n ",
+                  opt.xs.empty() ? kSelectionRule : "the X shapes given by --x, round-robin over test_pairs.txt");
       for (const auto& p : pairs) std::printf(" %s", p.label().c_str());
       std::printf("  (%zu pairs)\n", pairs.size());
       if (pairs.size() < opt.pairs) std::printf("  (only %zu pairs available)\n", pairs.size());
@@ -603,8 +762,16 @@ int main(int argc, char** argv) {
       return self_check(x, y, g) ? 0 : 1;
     }
 
+    std::string diff3f_params;
+    if (!opt.diff3f_card.empty()) {
+      const fs::path card = write_all_maps_card(opt.diff3f_card);
+      diff3f_params = "{model: " + card.string() + ", elevations: " + std::to_string(opt.views) +
+                      ", azimuths: " + std::to_string(opt.views) + ", resolution: " + std::to_string(opt.resolution) +
+                      ", normalise: false}";
+      std::printf("diff3f_onnx: %s (every decoder map in one pass per shape)\n", diff3f_params.c_str());
+    }
     std::printf("\n== methods\n");
-    Runner runner(methods, opt.threads);
+    Runner runner(methods, opt.threads, diff3f_params);
     for (const Method* m : runner.usable())
       std::printf("  %-15s %s + %s %s%s%s\n", m->id.c_str(), m->descriptor.c_str(), m->matcher.c_str(),
                   runner.params(*m).c_str(), m->note.empty() ? "" : "  -- ", m->note.c_str());
@@ -636,7 +803,8 @@ int main(int argc, char** argv) {
           } else {
             std::printf("  %-15s %-20s error %.5f  coverage %.4f", m->id.c_str(), r.label.c_str(),
                         r.accuracy.mean_error, r.accuracy.coverage);
-            if (r.symmetric) std::printf("  vs mirrored gt %.5f", r.symmetric->mean_error);
+            if (r.symmetric)
+              std::printf("  vs mirrored gt %.5f  flipped rows %.3f", r.symmetric->mean_error, r.flipped);
             std::printf("  (%.2f s)\n", r.seconds_per_pair());
           }
           if (detail && r.ok) print_speed(*m, r);
@@ -658,6 +826,7 @@ int main(int argc, char** argv) {
       Accuracy mean, mirrored;
       double seconds = 0;
       std::size_t n = 0;
+      std::size_t flipped_pairs = 0;  ///< pairs with more than kFlipRows of their rows closer to the mirror
     };
     std::map<std::string, Summary> summary;
     for (const Method* m : runner.usable()) {
@@ -680,6 +849,7 @@ int main(int argc, char** argv) {
         s.mean.coverage += r.accuracy.coverage;
         for (int i = 0; i < kCurvePoints; ++i) s.mean.curve[std::size_t(i)] += r.accuracy.curve[std::size_t(i)];
         s.seconds += r.seconds_per_pair();
+        if (r.flipped > kFlipRows) ++s.flipped_pairs;
         if (r.symmetric) {
           s.mirrored.mean_error += r.symmetric->mean_error;
           s.mirrored.coverage += r.symmetric->coverage;
@@ -703,7 +873,7 @@ int main(int argc, char** argv) {
     std::printf("\n== summary (error / sqrt(area); cover; s/pair = descriptors of both meshes + matcher)\n");
     std::printf("  %-15s %10s %7s  %10s %7s %6s %6s %6s %6s %8s%s\n", "method", "cat0<-cat1", "cover",
                 ("mean(" + std::to_string(pairs.size()) + ")").c_str(), "cover", "<=.025", "<=.05", "<=.10", "<=.25",
-                "s/pair", opt.symmetric ? "  mirrored-gt error" : "");
+                "s/pair", opt.symmetric ? "  mirrored-gt error  flip rate" : "");
     for (const Method* m : runner.usable()) {
       const Summary& s = summary[m->id];
       std::printf("  %-15s", m->id.c_str());
@@ -717,8 +887,21 @@ int main(int argc, char** argv) {
       }
       std::printf(" %10.5f %7.4f %6.3f %6.3f %6.3f %6.3f %8.3f", s.mean.mean_error, s.mean.coverage, s.mean.curve[1],
                   s.mean.curve[2], s.mean.curve[4], s.mean.curve[10], s.seconds);
-      if (opt.symmetric) std::printf("  %10.5f", s.mirrored.mean_error);
+      if (opt.symmetric)
+        std::printf("  %10.5f  %5.3f (%zu/%zu)", s.mirrored.mean_error, double(s.flipped_pairs) / double(s.n),
+                    s.flipped_pairs, s.n);
       std::printf("\n");
+    }
+    if (opt.symmetric)
+      std::printf(
+          "  flip rate: the fraction of pairs with more than %.0f %% of their ground-truth rows matched closer "
+          "to the left/right-mirrored truth than to the truth\n",
+          100 * kFlipRows);
+    if (!runner.diff3f_seconds().empty()) {
+      double sum = 0;
+      for (double t : runner.diff3f_seconds()) sum += t;
+      std::printf("  diff3f_onnx: %zu shapes, %.2f s per shape on average\n", runner.diff3f_seconds().size(),
+                  sum / double(runner.diff3f_seconds().size()));
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "twosq_bench_matching: %s\n", e.what());

@@ -167,7 +167,8 @@ ModelCard read_model_card(const fs::path& card_file) {
   card.card_file = card_file;
   const YAML::Node model = root["model"];
   const std::string model_name = r.required(root, "model", "model");
-  card.model_file = fs::path(model_name).is_absolute() ? fs::path(model_name) : card_file.parent_path() / model_name;
+  card.model_file =
+      fs::absolute(fs::path(model_name).is_absolute() ? fs::path(model_name) : card_file.parent_path() / model_name);
   if (const std::string problem = regular_file_problem(card.model_file, "model file"); !problem.empty())
     r.fail(model, "model", problem);
   card.name = r.string(root["name"], "name", false);

@@ -61,7 +61,7 @@ struct OutputSpec {
 
 struct ModelCard {
   std::filesystem::path card_file;   ///< where the card was read from
-  std::filesystem::path model_file;  ///< the .onnx, resolved against the card's folder
+  std::filesystem::path model_file;  ///< the .onnx, resolved against the card's folder (absolute)
   std::string name;
   std::string licence;
   std::string source;
