@@ -12,9 +12,11 @@
 #include "test_support.hpp"
 #include "twosq/closed_loop.hpp"
 #include "twosq/error.hpp"
+#include "twosq/feature_pca.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
 #include "twosq/nearest.hpp"
+#include "twosq/testing/errors.hpp"
 #include "twosq/testing/harness.hpp"
 #include "twosq/vertex_blend.hpp"
 
@@ -314,4 +316,40 @@ TEST(ClosedLoop, RelativeThresholdAndTheNoSurvivorsMessage) {
   EXPECT_EQ(std::string(no_survivors_error("demo", params, none, " or set x: y").what()),
             "demo: no correspondence survived the closed-loop check (δ = 0.5 × √area = 0.5; the smallest loop "
             "distance is 1); loosen 'closed_loop_threshold' or set x: y");
+}
+
+TEST(JointPca, FindsTheSharedPlaneAndExpressesBothSetsInOneBasis) {
+  // Two point sets on the same tilted plane in 4-D (different points, different offsets along it): two
+  // components carry all the variance, distances within and across the sets are kept, and the result does not
+  // depend on which set comes first beyond swapping the outputs.
+  std::mt19937 rng(3);
+  std::normal_distribution<float> normal;
+  Eigen::Matrix<float, 2, 4> plane;
+  plane << 1, 2, 0, -1, 0, 1, 3, 1;
+  auto sample = [&](int n, float shift) {
+    FeatureMatrix p(n, 4);
+    for (int i = 0; i < n; ++i) p.row(i) = (Eigen::RowVector2f(normal(rng) + shift, 2 * normal(rng)) * plane);
+    return p;
+  };
+  const FeatureMatrix a = sample(200, 0.f), b = sample(150, 1.5f);
+  const JointPca pca = joint_pca(a, b, 2);
+  ASSERT_EQ(pca.a.cols(), 2);
+  ASSERT_EQ(pca.b.rows(), 150);
+  EXPECT_NEAR(pca.explained.sum(), 1.0, 1e-6);
+  EXPECT_GE(pca.explained(0), pca.explained(1));
+  EXPECT_NEAR((a.row(3) - b.row(7)).norm(), (pca.a.row(3) - pca.b.row(7)).norm(), 1e-3);
+  EXPECT_NEAR((a.row(10) - a.row(11)).norm(), (pca.a.row(10) - pca.a.row(11)).norm(), 1e-3);
+  const JointPca swapped = joint_pca(b, a, 2);
+  EXPECT_LT((swapped.a - pca.b).cwiseAbs().maxCoeff(), 1e-3f);
+  EXPECT_LT((swapped.b - pca.a).cwiseAbs().maxCoeff(), 1e-3f);
+  // The joint mean is the origin.
+  EXPECT_LT((pca.a.colwise().sum() + pca.b.colwise().sum()).cwiseAbs().maxCoeff(), 1e-2f);
+}
+
+TEST(JointPca, BadSizesAreInputErrors) {
+  const FeatureMatrix a = FeatureMatrix::Random(5, 3), b = FeatureMatrix::Random(5, 4);
+  EXPECT_EQ(twosq::testing::error_text<InputError>([&] { joint_pca(a, b, 2); }),
+            "joint PCA: the features have 3 and 4 columns");
+  EXPECT_EQ(twosq::testing::error_text<InputError>([&] { joint_pca(a, a, 4); }),
+            "joint PCA to 4 dimensions: the features have 3 (the kept dimensions must be 1 to 3)");
 }

@@ -7,7 +7,8 @@
 // weight (or, as Diff3F does, to every vertex within a ball of radius × the shape's diameter); a vertex's feature
 // is the weighted mean of what it received. Vertices no view sees take the feature of the nearest seen vertex
 // along the mesh's edges (Euclidean nearest for vertices in no triangle). Optionally each vertex's feature is
-// L2-normalised.
+// L2-normalised. A PCA of the features to fewer dimensions must be fitted on both meshes of a pair so that the
+// two share one basis: that is functional_map's `feature_pca`, the stage that sees both.
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>

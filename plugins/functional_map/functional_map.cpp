@@ -11,10 +11,12 @@
 #include "fmap_solvers.hpp"
 #include "twosq/closed_loop.hpp"
 #include "twosq/error.hpp"
+#include "twosq/feature_pca.hpp"
 #include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
 #include "twosq/plugin.hpp"
+#include "twosq/resources.hpp"
 #include "twosq/spectral.hpp"
 
 namespace twosq::plugins {
@@ -44,6 +46,8 @@ struct FunctionalMapOptions {
   // Basis.
   int num_eigenvectors = 0;
   int eigen_max_iterations = 1000;
+  // Features.
+  int feature_pca = 0;
   // Initial point maps.
   Initialization initialization = Initialization::similarity;
   Similarity similarity = Similarity::cosine;
@@ -100,6 +104,11 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
              "initial point maps: nearest feature in both directions (the paper), or the point maps of a "
              "descriptor-based functional map");
     s.choice("similarity", &O::similarity, "feature similarity for initialization: similarity");
+    s.integer("feature_pca", &O::feature_pca,
+              "reduce both meshes' features to this many principal components, fitted on the two together so that "
+              "they share one basis (0: off; at most the features' dimension)")
+        .at_least(0)
+        .at_most(4096);
     s.integer("fmap_size", &O::fmap_size, "spectral size of the descriptor-based functional map")
         .at_least(1)
         .at_most(kMaxEigenpairs);
@@ -324,7 +333,20 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     const fmap::Shape s2 = prepare(pt.mesh, "target", k, context);
     times.basis_seconds = since(t0);
 
-    const FeatureMatrix f1 = part_rows(fs->values, ps.original), f2 = part_rows(ft->values, pt.original);
+    FeatureMatrix f1 = part_rows(fs->values, ps.original), f2 = part_rows(ft->values, pt.original);
+    if (o.feature_pca > 0) {
+      const double dim = double(f1.cols());
+      check_memory(8.0 * 3.0 * dim * dim + 4.0 * double(f1.rows() + f2.rows()) * (dim + o.feature_pca),
+                   "functional_map", "feature_pca's scatter matrix and eigenvectors");
+      if (o.feature_pca > f1.cols())
+        throw InputError("functional_map: feature_pca = " + std::to_string(o.feature_pca) + " exceeds the features' " +
+                         std::to_string(f1.cols()) + " dimensions");
+      t0 = Clock::now();
+      JointPca pca = joint_pca(f1, f2, o.feature_pca);
+      f1 = std::move(pca.a), f2 = std::move(pca.b);
+      context.metric("feature_pca_explained", pca.explained.sum());
+      context.metric("feature_pca_seconds", since(t0));
+    }
     t0 = Clock::now();
     fmap::Map p12, p21;
     if (o.initialization == Initialization::similarity) {

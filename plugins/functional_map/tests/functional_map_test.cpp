@@ -126,6 +126,31 @@ TEST(FunctionalMap, ZoomOutFromADescriptorMapImprovesIt) {
   EXPECT_GT(c0.metrics().at("fmap_iterations"), 0);
 }
 
+TEST(FunctionalMap, FeaturePcaFitsBothMeshesInOneBasis) {
+  // Coordinates padded with 5 columns of small noise: 3 joint components keep the
+  // coordinates' information (the map is as good as from the coordinates alone), and the variance they explain
+  // is nearly all of it.
+  const Mesh &s0 = bull("s0"), &s1 = bull("s1");
+  std::mt19937 rng(5);
+  std::normal_distribution<float> noise(0.f, 1e-4f);
+  auto padded = [&](const Mesh& m) {
+    Features f{"padded", FeatureMatrix(m.num_vertices(), 8)};
+    f.values.leftCols(3) = m.vertices.cast<float>();
+    for (Index i = 0; i < m.num_vertices(); ++i)
+      for (int c = 3; c < 8; ++c) f.values(i, c) = noise(rng);
+    return f;
+  };
+  const Features fs = padded(s0), ft = padded(s1);
+  BasicContext context;
+  auto m = create<Matcher>("functional_map", "{refinement: none, closed_loop_check: false, feature_pca: 3}");
+  const Correspondences c = m->match(s0, s1, &fs, &ft, context);
+  EXPECT_GT(context.metrics().at("feature_pca_explained"), 0.999);
+  EXPECT_LT(identity_error(c, s1), 0.005);
+  auto too_many = create<Matcher>("functional_map", "{feature_pca: 9}");
+  EXPECT_EQ(twosq::testing::error_text<InputError>([&] { too_many->match(s0, s1, &fs, &ft, context); }),
+            "functional_map: feature_pca = 9 exceeds the features' 8 dimensions");
+}
+
 TEST(FunctionalMap, ClosedLoopCheckKeepsConsistentMatchesWithThePapersConfidence) {
   const Mesh &s0 = bull("s0"), &s1 = bull("s1");
   const Features fs = noisy_coordinates(s0, 0.03, 1), ft = coordinates(s1);
