@@ -4,7 +4,8 @@
 #   velocity_mlp (six losses, Euler) → ply_sequence
 # The network is ISNet (AGPL-3.0): fetch it first with `bash scripts/install-deps --models`. Any other network
 # runs by pointing `model` at its model card (configs/models/README.md). Diff3F's own views are 10 × 10 at
-# 512²; 4 × 4 here keeps a CPU run to about a minute per mesh (--set nodes.features0.params.elevations=10 …).
+# 512² (about 40 s per mesh on 2 cores, 25 network calls); 4 × 4 here takes about 10 s per mesh
+# (--set nodes.features0.params.elevations=10 … for Diff3F's).
 run:
   seed: 0
   threads: 0          # all cores
