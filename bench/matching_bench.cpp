@@ -298,6 +298,7 @@ struct Options {
   fs::path diff3f_card;         ///< --diff3f: the ISNet model card
   std::vector<std::string> xs;  ///< --x: the X shapes (instead of the selection rule's)
   int views = 4;                ///< --views E: E elevations × E azimuths
+  std::string diff3f_extra;     ///< --diff3f-params: more diff3f_onnx parameters ("unprojection: ball_query")
   int resolution = 512;
 };
 
@@ -662,6 +663,7 @@ int usage(const char* message) {
       "             swaps left and right scores well there (more geodesic sources per X)\n"
       "  --diff3f CARD  the ISNet rows (implies --symmetric; default rows then: shot_fmap and the ISNet rows):\n"
       "             one diff3f_onnx pass per shape with every decoder map of the network CARD names\n"
+      "  --diff3f-params P  more diff3f_onnx parameters, e.g. \"unprojection: ball_query, tile: false\"\n"
       "  --x A,B    the X shapes (e.g. david0,michael0,victoria0) instead of the selection rule's\n"
       "  --views E  diff3f_onnx: E elevations x E azimuths (default 4)   --resolution R (default 512)\n"
       "  --methods  rows by id:",
@@ -687,11 +689,15 @@ int main(int argc, char** argv) {
     } else if (arg == "--self-check") {  // hidden: the harness on ground truth
       opt.self_check = true;
     } else if (arg == "--pairs" || arg == "--threads" || arg == "--methods" || arg == "--x" || arg == "--diff3f" ||
-               arg == "--views" || arg == "--resolution") {
+               arg == "--diff3f-params" || arg == "--views" || arg == "--resolution") {
       if (i + 1 >= argc) return usage((arg + " needs a value").c_str());
       const std::string v = argv[++i];
       if (arg == "--methods" || arg == "--x") {
         (arg == "--x" ? opt.xs : opt.methods) = split(v, ',');
+        continue;
+      }
+      if (arg == "--diff3f-params") {
+        opt.diff3f_extra = v;
         continue;
       }
       if (arg == "--diff3f") {
@@ -767,7 +773,7 @@ int main(int argc, char** argv) {
       const fs::path card = write_all_maps_card(opt.diff3f_card);
       diff3f_params = "{model: " + card.string() + ", elevations: " + std::to_string(opt.views) +
                       ", azimuths: " + std::to_string(opt.views) + ", resolution: " + std::to_string(opt.resolution) +
-                      ", normalise: false}";
+                      ", normalise: false" + (opt.diff3f_extra.empty() ? "" : ", " + opt.diff3f_extra) + "}";
       std::printf("diff3f_onnx: %s (every decoder map in one pass per shape)\n", diff3f_params.c_str());
     }
     std::printf("\n== methods\n");
