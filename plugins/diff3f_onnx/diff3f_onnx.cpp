@@ -81,6 +81,10 @@ struct Layout {
   int gap = 0;
   double scale = 1.0;  // input pixels per view pixel
   int per_call() const { return tiles_x * tiles_y; }
+  /// The input pixel where the cell of the k-th view of a call starts (column, row).
+  std::pair<int, int> origin(std::size_t k) const {
+    return {int(k % std::size_t(tiles_x)) * (cell + gap), int(k / std::size_t(tiles_x)) * (cell + gap)};
+  }
 };
 
 Layout plan_layout(const onnx::InputSpec& in, int resolution, bool tile, int gap) {
@@ -101,21 +105,35 @@ Layout plan_layout(const onnx::InputSpec& in, int resolution, bool tile, int gap
   return l;
 }
 
-float channel_value(const View& view, std::size_t p, onnx::Channel c, double background, float near, float far) {
-  const bool hit = view.triangle[p] >= 0;
+/// A channel's value on the background (grey: the card's; a normal component: that of a zero normal).
+float background_value(onnx::Channel c, double grey_background) {
   switch (c) {
     case onnx::Channel::grey:
-      return hit ? view.grey[p] : float(background);
+      return float(grey_background);
     case onnx::Channel::normal_x:
-      return hit ? 0.5f * (view.normal[p].x() + 1.f) : 0.5f;
     case onnx::Channel::normal_y:
-      return hit ? 0.5f * (view.normal[p].y() + 1.f) : 0.5f;
     case onnx::Channel::normal_z:
-      return hit ? 0.5f * (view.normal[p].z() + 1.f) : 0.5f;
+      return 0.5f;
+    default:
+      return 0.f;
+  }
+}
+
+float channel_value(const View& view, std::size_t p, onnx::Channel c, double background, float near, float far) {
+  if (view.triangle[p] < 0) return background_value(c, background);
+  switch (c) {
+    case onnx::Channel::grey:
+      return view.grey[p];
+    case onnx::Channel::normal_x:
+      return 0.5f * (view.normal[p].x() + 1.f);
+    case onnx::Channel::normal_y:
+      return 0.5f * (view.normal[p].y() + 1.f);
+    case onnx::Channel::normal_z:
+      return 0.5f * (view.normal[p].z() + 1.f);
     case onnx::Channel::depth:
-      return hit ? (far > near ? (far - view.depth[p]) / (far - near) : 1.f) : 0.f;
+      return far > near ? (far - view.depth[p]) / (far - near) : 1.f;
     case onnx::Channel::mask:
-      return hit ? 1.f : 0.f;
+      return 1.f;
     case onnx::Channel::zero:
       return 0.f;
   }
@@ -334,17 +352,11 @@ class Diff3fOnnx final : public WithOptions<Descriptor, Diff3fOptions> {
         const float v = float((value * in.scale - in.mean[c]) / in.std[c]);
         input.values[nchw ? (c * H + y) * W + x : (y * W + x) * C + c] = v;
       };
-      for (std::size_t y = 0; y < H; ++y)
-        for (std::size_t x = 0; x < W; ++x)
-          for (std::size_t c = 0; c < C; ++c) {
-            const onnx::Channel ch = in.channels[c];
-            float bg =
-                ch == onnx::Channel::grey ? float(in.background)
-                : (ch == onnx::Channel::normal_x || ch == onnx::Channel::normal_y || ch == onnx::Channel::normal_z)
-                    ? 0.5f
-                    : 0.f;
-            put(y, x, c, bg);
-          }
+      for (std::size_t c = 0; c < C; ++c) {
+        const float bg = background_value(in.channels[c], in.background);
+        for (std::size_t y = 0; y < H; ++y)
+          for (std::size_t x = 0; x < W; ++x) put(y, x, c, bg);
+      }
       std::vector<std::pair<float, float>> near_far(count);
       for (std::size_t k = 0; k < count; ++k) {
         const View& v = views[k];
@@ -352,8 +364,7 @@ class Diff3fOnnx final : public WithOptions<Descriptor, Diff3fOptions> {
         for (std::size_t p = 0; p < v.depth.size(); ++p)
           if (v.triangle[p] >= 0) near = std::min(near, v.depth[p]), far = std::max(far, v.depth[p]);
         near_far[k] = {near, far};
-        const int ox = int(k % std::size_t(layout.tiles_x)) * (layout.cell + layout.gap);
-        const int oy = int(k / std::size_t(layout.tiles_x)) * (layout.cell + layout.gap);
+        const auto [ox, oy] = layout.origin(k);
         const int R = v.size;
 #pragma omp parallel for schedule(static) num_threads(threads)
         for (int y = 0; y < layout.cell; ++y)
@@ -397,8 +408,7 @@ class Diff3fOnnx final : public WithOptions<Descriptor, Diff3fOptions> {
       for (std::size_t k = 0; k < count; ++k) {
         const View& v = views[k];
         foreground += v.foreground();
-        const int ox = int(k % std::size_t(layout.tiles_x)) * (layout.cell + layout.gap);
-        const int oy = int(k / std::size_t(layout.tiles_x)) * (layout.cell + layout.gap);
+        const auto [ox, oy] = layout.origin(k);
         const int R = v.size;
         std::vector<Index> hits;
         for (std::size_t p = 0; p < v.triangle.size(); ++p)
