@@ -30,6 +30,22 @@ add_library(twosq_meshio SHARED src/mesh_io.cpp src/mesh_io_openmesh.cpp src/mes
 target_link_libraries(twosq_meshio PUBLIC twosquared::sdk PRIVATE OpenMeshCore TinyGLTF::TinyGLTF stb)
 twosq_sdk_library(twosq_meshio meshio)
 
+# twosquared::image — PNG/JPEG in (stb_image; libexif for JPEG orientation), PNG out, foreground masks and the
+# recentring image-to-3D models expect.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(EXIF REQUIRED IMPORTED_TARGET libexif)
+add_library(twosq_image SHARED src/image.cpp)
+target_link_libraries(twosq_image PUBLIC twosquared::sdk PRIVATE stb PkgConfig::EXIF)
+twosq_sdk_library(twosq_image image)
+
+# twosquared::render — Embree renders of a mesh from many cameras (hit triangle, barycentrics, depth, normals,
+# shading): multi-view descriptors, example images, previews.
+find_package(embree 3.13 REQUIRED)
+find_package(OpenMP REQUIRED)
+add_library(twosq_render SHARED src/render.cpp)
+target_link_libraries(twosq_render PUBLIC twosquared::sdk PRIVATE embree OpenMP::OpenMP_CXX)
+twosq_sdk_library(twosq_render render)
+
 # twosquared::spatial — nearest-row and nearest-point search (exact GEMM, FLANN), vertex blending and the
 # closed-loop check, shared by plugins.
 find_package(flann REQUIRED)
@@ -65,11 +81,11 @@ set_target_properties(twosq_onnxruntime PROPERTIES
   IMPORTED_LOCATION "${TWOSQ_ONNXRUNTIME_DIR}/lib/libonnxruntime.so.1" IMPORTED_SONAME "libonnxruntime.so.1"
   INTERFACE_INCLUDE_DIRECTORIES "${TWOSQ_ONNXRUNTIME_DIR}/include")
 add_library(twosq_onnx SHARED src/onnx.cpp)
-target_link_libraries(twosq_onnx PUBLIC twosquared::sdk PRIVATE twosq_onnxruntime yaml-cpp)
+target_link_libraries(twosq_onnx PUBLIC twosquared::sdk twosquared::image PRIVATE twosq_onnxruntime yaml-cpp)
 twosq_sdk_library(twosq_onnx onnx)
 install(FILES "${TWOSQ_ONNXRUNTIME_DIR}/lib/libonnxruntime.so.1" DESTINATION ${CMAKE_INSTALL_LIBDIR})
 
-install(TARGETS twosq_sdk twosq_meshio twosq_spatial twosq_spectral twosq_onnx EXPORT twosquaredTargets
+install(TARGETS twosq_sdk twosq_meshio twosq_image twosq_render twosq_spatial twosq_spectral twosq_onnx EXPORT twosquaredTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(DIRECTORY include/twosq DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp")
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/include/twosq/version.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/twosq)

@@ -24,6 +24,11 @@ add_executable(spectral_test spectral_test.cpp)
 target_link_libraries(spectral_test PRIVATE twosquared::spectral twosquared::testing GTest::gtest_main)
 gtest_discover_tests(spectral_test TEST_PREFIX "spectral." DISCOVERY_TIMEOUT 60)
 
+# twosquared::image: PNG/JPEG reading and its checks, masks, recentring.
+add_executable(image_test image_test.cpp)
+target_link_libraries(image_test PRIVATE twosquared::image twosquared::testing stb GTest::gtest_main)
+gtest_discover_tests(image_test TEST_PREFIX "image.")
+
 # twosquared::onnx: model cards, the model-against-card check, runs of small generated models.
 add_executable(onnx_test onnx_test.cpp)
 target_link_libraries(onnx_test PRIVATE twosquared::onnx GTest::gtest_main)
@@ -71,3 +76,10 @@ if(_have)
   endif()
   gtest_discover_tests(integration_test)
 endif()
+
+# The example images are what scripts/make-example-images renders from the shipped meshes (within the tolerance of
+# other CPUs' ray arithmetic).
+add_test(NAME example_images_reproducible
+  COMMAND twosq_render_images ${CMAKE_CURRENT_BINARY_DIR}/example_images ${PROJECT_SOURCE_DIR}/examples/data/bull_s0.off
+          ${PROJECT_SOURCE_DIR}/examples/data/bull_s1.off --size 512 --azimuth 0 --elevation 10 --fov 30
+          --compare ${PROJECT_SOURCE_DIR}/examples/data)

@@ -126,7 +126,7 @@ TEST_F(Cards, BadCardsAreExactErrors) {
             "3:28: input.size: expected [height, width], integers in [1, 16384], got a list");
   EXPECT_EQ(card_error(model + "input: {name: image, size: [64, 64], channels: [grey, rgb]}\n" + outputs),
             "3:55: input.channels[1]: unknown channel 'rgb' (accepted: grey, normal_x, normal_y, normal_z, depth, "
-            "mask, zero)");
+            "mask, zero, red, green, blue)");
   EXPECT_EQ(card_error(model + "input: {name: image, size: [64, 64], channels: [grey], mean: [1, 2]}\n" + outputs),
             "3:62: input.mean: expected a list of 1 numbers (one per input channel), got a list of 2");
   EXPECT_EQ(card_error(model + "input: {name: image, size: [64, 64], channels: [grey], std: [0]}\n" + outputs),

@@ -21,18 +21,23 @@
 #include <omp.h>
 #endif
 
-#include "render.hpp"
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/nearest.hpp"
 #include "twosq/onnx.hpp"
 #include "twosq/plugin.hpp"
+#include "twosq/render.hpp"
 #include "twosq/resources.hpp"
 
 namespace fs = std::filesystem;
 
 namespace twosq::plugins::diff3f {
+
+using render::Camera;
+using render::Renderer;
+using render::View;
+using render::view_grid;
 
 TWOSQ_ENUM(Unprojection, barycentric, ball_query);
 TWOSQ_ENUM(Provider, cpu, cuda);
@@ -135,6 +140,9 @@ float channel_value(const View& view, std::size_t p, onnx::Channel c, double bac
     case onnx::Channel::mask:
       return 1.f;
     case onnx::Channel::zero:
+    case onnx::Channel::red:  // rejected at configure: not a render's
+    case onnx::Channel::green:
+    case onnx::Channel::blue:
       return 0.f;
   }
   return 0.f;
@@ -272,6 +280,11 @@ class Diff3fOnnx final : public WithOptions<Descriptor, Diff3fOptions> {
     } catch (const InputError& e) {
       throw params.error("model", e.what());
     }
+    for (const onnx::Channel c : card_.input.channels)
+      if (onnx::is_photo_channel(c))
+        throw params.error("model", card_.card_file.string() + ": input channel '" + std::string(to_string(c)) +
+                                        "' is a photograph's; diff3f_onnx feeds renders (grey, normal_x, normal_y, "
+                                        "normal_z, depth, mask, zero)");
   }
 
   const onnx::Model& model(int threads) {

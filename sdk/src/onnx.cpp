@@ -378,4 +378,186 @@ std::vector<Tensor> Model::run(const Tensor& input) const {
   return out;
 }
 
+namespace {
+
+Ort::SessionOptions session_options(const SessionOptions& options, const std::string& who) {
+  Ort::SessionOptions so;
+  so.SetIntraOpNumThreads(std::max(1, options.intra_op_threads));
+  so.SetInterOpNumThreads(1);
+  so.SetExecutionMode(ExecutionMode::ORT_SEQUENTIAL);
+  so.SetGraphOptimizationLevel(options.optimise ? GraphOptimizationLevel::ORT_ENABLE_ALL
+                                                : GraphOptimizationLevel::ORT_DISABLE_ALL);
+  const std::vector<std::string> available = available_providers();
+  for (const std::string& p : options.providers) {
+    const std::string full = p == "cpu" ? "CPUExecutionProvider" : p == "cuda" ? "CUDAExecutionProvider" : p;
+    if (std::find(available.begin(), available.end(), full) == available.end())
+      throw InputError(who + ": execution provider '" + p +
+                       "' is not in this ONNX Runtime (available: " + join(available, ", ") + ")");
+    if (full == "CUDAExecutionProvider") so.AppendExecutionProvider_CUDA(OrtCUDAProviderOptions{});
+  }
+  return so;
+}
+
+void copy_to_float(const Ort::Value& value, Tensor& t) {
+  const auto info = value.GetTensorTypeAndShapeInfo();
+  t.shape = info.GetShape();
+  const std::size_t n = info.GetElementCount();
+  t.values.resize(n);
+  if (info.GetElementType() == ONNX_TENSOR_ELEMENT_DATA_TYPE_FLOAT16) {
+    const Ort::Float16_t* half = value.GetTensorData<Ort::Float16_t>();
+    for (std::size_t i = 0; i < n; ++i) t.values[i] = half[i].ToFloat();
+  } else {
+    const float* f = value.GetTensorData<float>();
+    std::copy(f, f + n, t.values.begin());
+  }
+}
+
+}  // namespace
+
+struct Graph::Impl {
+  std::string who;
+  std::unique_ptr<Ort::Session> session;
+  std::vector<TensorInfo> inputs, outputs;
+  mutable std::mutex mutex;
+};
+
+Graph::Graph(const fs::path& model_file, const SessionOptions& options, std::string who)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& g = *impl_;
+  g.who = std::move(who);
+  require_regular_file(model_file, "model file");
+  const Ort::SessionOptions so = session_options(options, g.who);
+  try {
+    g.session = std::make_unique<Ort::Session>(environment(), model_file.c_str(), so);
+  } catch (const Ort::Exception& e) {
+    throw InputError(g.who + ": ONNX Runtime cannot load it: " + e.what());
+  }
+  Ort::AllocatorWithDefaultOptions allocator;
+  for (std::size_t i = 0; i < g.session->GetInputCount(); ++i) {
+    const Ort::TypeInfo type = g.session->GetInputTypeInfo(i);  // owns what info refers to
+    const auto info = type.GetTensorTypeAndShapeInfo();
+    g.inputs.push_back(
+        {g.session->GetInputNameAllocated(i, allocator).get(), info.GetShape(), type_name(info.GetElementType())});
+  }
+  for (std::size_t i = 0; i < g.session->GetOutputCount(); ++i) {
+    const Ort::TypeInfo type = g.session->GetOutputTypeInfo(i);
+    const auto info = type.GetTensorTypeAndShapeInfo();
+    g.outputs.push_back(
+        {g.session->GetOutputNameAllocated(i, allocator).get(), info.GetShape(), type_name(info.GetElementType())});
+  }
+}
+
+Graph::~Graph() = default;
+const std::vector<TensorInfo>& Graph::inputs() const { return impl_->inputs; }
+const std::vector<TensorInfo>& Graph::outputs() const { return impl_->outputs; }
+
+namespace {
+
+void require_tensor(const std::string& who, const std::vector<TensorInfo>& tensors, const char* role,
+                    const std::string& name, const std::vector<std::int64_t>& dims, const std::string& what,
+                    bool half_ok) {
+  std::vector<std::string> names;
+  for (const TensorInfo& t : tensors) names.push_back(t.name);
+  const auto it = std::find_if(tensors.begin(), tensors.end(), [&](const TensorInfo& t) { return t.name == name; });
+  const std::string head = who + ": " + role + " '" + name + "' (" + what + "): ";
+  if (it == tensors.end())
+    throw InputError(head + "the card names it, the model has no such " + role + " (it has: " + join(names, ", ") +
+                     ")");
+  if (it->type != "float32" && !(half_ok && it->type == "float16"))
+    throw InputError(head + "the card needs float32" + (half_ok ? " or float16" : "") + ", the model has " + it->type);
+  bool fits = it->shape.size() == dims.size();
+  for (std::size_t a = 0; fits && a < dims.size(); ++a)
+    fits = dims[a] < 0 || it->shape[a] < 0 || it->shape[a] == dims[a];
+  if (!fits) throw InputError(head + "the card needs " + shape_text(dims) + ", the model has " + shape_text(it->shape));
+}
+
+}  // namespace
+
+void Graph::require_input(const std::string& name, const std::vector<std::int64_t>& dims,
+                          const std::string& what) const {
+  require_tensor(impl_->who, impl_->inputs, "input", name, dims, what, false);
+}
+
+void Graph::require_output(const std::string& name, const std::vector<std::int64_t>& dims,
+                           const std::string& what) const {
+  require_tensor(impl_->who, impl_->outputs, "output", name, dims, what, true);
+}
+
+std::vector<Tensor> Graph::run(const std::vector<std::pair<std::string, const Tensor*>>& inputs,
+                               const std::vector<std::string>& outputs) const {
+  const Impl& g = *impl_;
+  const Ort::MemoryInfo memory = Ort::MemoryInfo::CreateCpu(OrtArenaAllocator, OrtMemTypeDefault);
+  std::vector<Ort::Value> values;
+  std::vector<const char*> input_names, output_names;
+  for (const auto& [name, tensor] : inputs) {
+    if (std::int64_t(tensor->values.size()) != tensor->size())
+      throw Error(g.who + ": input '" + name + "' has " + std::to_string(tensor->values.size()) +
+                  " values for the shape " + shape_text(tensor->shape));
+    values.push_back(Ort::Value::CreateTensor<float>(memory, const_cast<float*>(tensor->values.data()),
+                                                     tensor->values.size(), tensor->shape.data(),
+                                                     tensor->shape.size()));
+    input_names.push_back(name.c_str());
+  }
+  for (const std::string& name : outputs) output_names.push_back(name.c_str());
+  std::vector<Ort::Value> results;
+  {
+    const std::lock_guard lock(g.mutex);
+    try {
+      results = g.session->Run(Ort::RunOptions{nullptr}, input_names.data(), values.data(), values.size(),
+                               output_names.data(), output_names.size());
+    } catch (const Ort::Exception& e) {
+      throw RunError(g.who + ": ONNX Runtime failed: " + e.what());
+    }
+  }
+  std::vector<Tensor> out(results.size());
+  for (std::size_t k = 0; k < results.size(); ++k) copy_to_float(results[k], out[k]);
+  return out;
+}
+
+bool is_photo_channel(Channel channel) {
+  return channel == Channel::red || channel == Channel::green || channel == Channel::blue;
+}
+
+Mask foreground_probability(const Model& model, const Image& image) {
+  const ModelCard& card = model.card();
+  const InputSpec& in = card.input;
+  const std::string who = "model '" + card.model_file.string() + "' (card " + card.card_file.string() + ")";
+  for (Channel c : in.channels)
+    if (!is_photo_channel(c))
+      throw InputError(who + ": input channel '" + std::string(to_string(c)) +
+                       "' is not a photograph's; foreground extraction needs a card whose channels are red, green, "
+                       "blue");
+  const Image resized = resize(image, in.width, in.height);
+  Tensor input;
+  input.shape = model.input_shape();
+  input.values.resize(std::size_t(input.size()));
+  const std::size_t C = in.channels.size(), plane = std::size_t(in.width) * in.height;
+  for (std::size_t p = 0; p < plane; ++p)
+    for (std::size_t c = 0; c < C; ++c) {
+      const int k = in.channels[c] == Channel::red ? 0 : in.channels[c] == Channel::green ? 1 : 2;
+      const double v = resized.pixels[p * std::size_t(resized.channels) + std::size_t(k)] / 255.0;
+      const float x = float((v * in.scale - in.mean[c]) / in.std[c]);
+      input.values[in.layout == Layout::nchw ? c * plane + p : p * C + c] = x;
+    }
+  const std::vector<Tensor> out = model.run(input);
+  const Tensor& map = out.at(0);
+  if (map.shape[1] != 1)
+    throw InputError(who + ": output '" + card.outputs[0].name + "' has " + std::to_string(map.shape[1]) +
+                     " channels; a foreground map has 1");
+  const int h = int(map.shape[2]), w = int(map.shape[3]);
+  Mask mask{image.width, image.height, std::vector<float>(std::size_t(image.width) * image.height)};
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < image.width; ++x) {
+      const double mx = std::clamp((x + 0.5) * w / image.width - 0.5, 0.0, double(w - 1));
+      const double my = std::clamp((y + 0.5) * h / image.height - 0.5, 0.0, double(h - 1));
+      const int x0 = int(mx), y0 = int(my), x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
+      const double fx = mx - x0, fy = my - y0;
+      const float* m = map.values.data();
+      const double v = (1 - fy) * ((1 - fx) * m[std::size_t(y0) * w + x0] + fx * m[std::size_t(y0) * w + x1]) +
+                       fy * ((1 - fx) * m[std::size_t(y1) * w + x0] + fx * m[std::size_t(y1) * w + x1]);
+      mask.values[std::size_t(y) * image.width + x] = float(std::clamp(std::isfinite(v) ? v : 0.0, 0.0, 1.0));
+    }
+  return mask;
+}
+
 }  // namespace twosq::onnx

@@ -8,16 +8,16 @@
 #include <cmath>
 #include <numbers>
 
-#include "render.hpp"
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
+#include "twosq/render.hpp"
 #include "twosq/testing/conformance.hpp"
 #include "twosq/testing/errors.hpp"
 
 using namespace twosq;
 using twosq::testing::create;
 using twosq::testing::icosphere;
-namespace diff3f = twosq::plugins::diff3f;
+namespace diff3f = twosq::render;
 
 namespace {
 

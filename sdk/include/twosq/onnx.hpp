@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "twosq/enum.hpp"
+#include "twosq/image.hpp"
 
 namespace twosq::onnx {
 
@@ -40,7 +41,10 @@ TWOSQ_ENUM(Layout, nchw, nhwc);
 ///   depth     (far − z) / (far − near) over the view's foreground (near = 1, far = 0), background 0
 ///   mask      1 on the object, 0 on the background
 ///   zero      0 everywhere
-TWOSQ_ENUM(Channel, grey, normal_x, normal_y, normal_z, depth, mask, zero);
+//   red|green|blue  a photograph's colour / 255 (networks run on images, not renders: foreground extraction)
+TWOSQ_ENUM(Channel, grey, normal_x, normal_y, normal_z, depth, mask, zero, red, green, blue);
+/// Whether a channel comes from a photograph (red, green, blue) rather than a render.
+bool is_photo_channel(Channel channel);
 
 struct InputSpec {
   std::string name;
@@ -113,5 +117,45 @@ class Model {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// One input or output of a graph as the model file declares it.
+struct TensorInfo {
+  std::string name;
+  std::vector<std::int64_t> shape;  ///< −1 for a free dimension
+  std::string type;                 ///< "float32", "float16", "int64", ...
+};
+
+/// Any ONNX graph with named float32 inputs and float32/float16 outputs (networks that are not image → feature
+/// maps: conditioners, denoisers, decoders). Callers check the tensors they use against what their card says
+/// with require_input / require_output before the first run.
+class Graph {
+ public:
+  /// `who` starts every message ("model '<file>' (card <card>)").
+  Graph(const std::filesystem::path& model_file, const SessionOptions& options, std::string who);
+  ~Graph();
+  Graph(const Graph&) = delete;
+  Graph& operator=(const Graph&) = delete;
+
+  const std::vector<TensorInfo>& inputs() const;
+  const std::vector<TensorInfo>& outputs() const;
+  /// InputError unless the graph has a float32 input `name` of rank dims.size() whose fixed dimensions equal
+  /// dims (−1 in dims: any size): "<who>: input '<name>': the card needs [1, -1, 3] (<what>), the model has …" or
+  /// "… the model has no such input (it has: a, b)". `what` says what the tensor is.
+  void require_input(const std::string& name, const std::vector<std::int64_t>& dims, const std::string& what) const;
+  /// The same for an output (float32 or float16).
+  void require_output(const std::string& name, const std::vector<std::int64_t>& dims, const std::string& what) const;
+  /// Runs with the named inputs (each float32, any shape the graph accepts); returns the named outputs as float32.
+  std::vector<Tensor> run(const std::vector<std::pair<std::string, const Tensor*>>& inputs,
+                          const std::vector<std::string>& outputs) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// The foreground probability of a photograph from a segmentation network: the card's input channels are red,
+/// green and blue, its first output a [1, 1, h, w] map of probabilities in [0, 1] (ISNet's `output`). The image
+/// is resized to the input size; the map is resized back to the image (bilinear) and clamped to [0, 1].
+Mask foreground_probability(const Model& model, const Image& image);
 
 }  // namespace twosq::onnx

@@ -1,4 +1,4 @@
-#include "render.hpp"
+#include "twosq/render.hpp"
 
 #include <embree3/rtcore.h>
 
@@ -11,7 +11,7 @@
 
 #include "twosq/error.hpp"
 
-namespace twosq::plugins::diff3f {
+namespace twosq::render {
 
 Camera Camera::look_at(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, double fov_degrees) {
   Camera c;
@@ -159,4 +159,4 @@ View Renderer::render(const Camera& camera, int size) const {
   return view;
 }
 
-}  // namespace twosq::plugins::diff3f
+}  // namespace twosq::render

@@ -1,5 +1,6 @@
-// Multi-view rendering of a triangle mesh with Embree: per pixel the hit triangle, its barycentrics, the
-// camera-space depth, the interpolated world-space normal and a Lambert-shaded grey value.
+// Library twosquared::render — multi-view rendering of a triangle mesh with Embree: per pixel the hit triangle,
+// its barycentrics, the camera-space depth, the interpolated world-space normal and a Lambert-shaded grey value
+// (multi-view descriptors, example images, previews).
 #pragma once
 #include <Eigen/Core>
 #include <memory>
@@ -7,7 +8,7 @@
 
 #include "twosq/types.hpp"
 
-namespace twosq::plugins::diff3f {
+namespace twosq::render {
 
 /// A pinhole camera looking at `target` from `eye` with world up (0, 1, 0) (z when looking along y).
 struct Camera {
@@ -53,4 +54,4 @@ class Renderer {
   std::unique_ptr<Impl> impl_;
 };
 
-}  // namespace twosq::plugins::diff3f
+}  // namespace twosq::render
