@@ -71,12 +71,13 @@ endif()
 if(TWOSQ_BUILD_TESTS)
   enable_testing()  # before plugins/: each plugin folder registers its own tests
   # Small ONNX models with known answers (tests/models/make_onnx_models.py, Debian's python3-onnx), written into
-  # TWOSQ_TEST_ONNX_MODELS by the target twosq_test_onnx_models, for the tests of twosquared::onnx and diff3f_onnx.
+  # TWOSQ_TEST_ONNX_MODELS by the target twosq_test_onnx_models, for the tests of twosquared::onnx, diff3f_onnx and image_to_3d.
   set(TWOSQ_TEST_ONNX_MODELS ${PROJECT_BINARY_DIR}/test_models)
-  set(_models normals normals_dyn constant two_maps half flat)
+  set(_models normals normals_dyn constant two_maps half flat i3d_conditioner i3d_denoiser_sphere i3d_denoiser_torus
+      i3d_state i3d_query_sphere i3d_query_torus)
   list(TRANSFORM _models PREPEND ${TWOSQ_TEST_ONNX_MODELS}/)
   list(TRANSFORM _models APPEND .onnx)
-  foreach(c normals normals32 constant two_maps wrong_input)
+  foreach(c normals normals32 constant two_maps wrong_input i3d_sphere i3d_torus i3d_wrong_output)
     list(APPEND _models ${TWOSQ_TEST_ONNX_MODELS}/${c}.yaml)
   endforeach()
   add_custom_command(OUTPUT ${_models}
@@ -86,6 +87,7 @@ if(TWOSQ_BUILD_TESTS)
   add_custom_target(twosq_test_onnx_models DEPENDS ${_models})
 endif()
 add_subdirectory(plugins)
+add_subdirectory(examples/images)  # twosq_render_images: the example image pair
 if(TWOSQ_BUILD_TESTS)
   add_subdirectory(tests)
 endif()

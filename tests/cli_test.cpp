@@ -123,17 +123,19 @@ TEST_F(Cli, OutOfRange) {
 }
 
 TEST_F(Cli, UnknownPluginWithSuggestion) {
-  expect_config_error("nodes:\n  load0:\n    stage: generator\n    plugin: mesh_fil\n",
-                      "twosq: config error: " + config_ +
-                          ":4:13: nodes.load0.plugin: unknown generator plugin 'mesh_fil' (available: mesh_file); did "
-                          "you mean 'mesh_file'?");
+  expect_config_error(
+      "nodes:\n  load0:\n    stage: generator\n    plugin: mesh_fil\n",
+      "twosq: config error: " + config_ +
+          ":4:13: nodes.load0.plugin: unknown generator plugin 'mesh_fil' (available: mesh_file, onnx_image_to_3d, "
+          "silhouette_inflation); did "
+          "you mean 'mesh_file'?");
 }
 
 TEST_F(Cli, PluginOfTheWrongStageKind) {
   expect_config_error("nodes:\n  load0:\n    stage: generator\n    plugin: linear_interpolation\n",
                       "twosq: config error: " + config_ +
                           ":4:13: nodes.load0.plugin: plugin 'linear_interpolation' is a deformer, not a generator "
-                          "(generator plugins: mesh_file)");
+                          "(generator plugins: mesh_file, onnx_image_to_3d, silhouette_inflation)");
 }
 
 TEST_F(Cli, MissingInput) {

@@ -201,7 +201,8 @@ TEST_F(Graph, MissingPluginKey) {
 TEST_F(Graph, UnknownPluginWithSuggestion) {
   EXPECT_EQ(error("nodes:\n  load0:\n    stage: generator\n    plugin: mesh_fil\n"),
             config_ +
-                ":4:13: nodes.load0.plugin: unknown generator plugin 'mesh_fil' (available: mesh_file); did you "
+                ":4:13: nodes.load0.plugin: unknown generator plugin 'mesh_fil' (available: mesh_file, "
+                "onnx_image_to_3d, silhouette_inflation); did you "
                 "mean 'mesh_file'?");
 }
 
@@ -209,7 +210,7 @@ TEST_F(Graph, PluginOfTheWrongStageKind) {
   EXPECT_EQ(error("nodes:\n  load0:\n    stage: generator\n    plugin: ply_sequence\n"),
             config_ +
                 ":4:13: nodes.load0.plugin: plugin 'ply_sequence' is an exporter, not a generator (generator "
-                "plugins: mesh_file)");
+                "plugins: mesh_file, onnx_image_to_3d, silhouette_inflation)");
 }
 
 // ---- inputs -------------------------------------------------------------------------------------------

@@ -87,3 +87,109 @@ card("normals32", "normals_dyn", normal_input % (32, 32))    # the same, one 32 
 card("constant", "constant", "{name: image, size: [64, 64], channels: [grey, depth, mask]}")
 card("two_maps", "two_maps", normal_input % (64, 64), "[{name: full, weight: 1}, {name: half, weight: 0.5}]")
 card("wrong_input", "normals", "{name: img, size: [64, 64], channels: [grey, grey, grey]}")
+
+
+# --- Image-to-3D models (onnx_image_to_3d): a Hunyuan3D-2-shaped pipeline whose result is known in closed form.
+# Latents are [1, 4, 8]. conditioner: image [1,3,32,32] -> condition [1,1,3], the mean of each channel.
+# denoiser: v = (a(c) - x) / (1 - t) with a(c) = B + W c on every token: Euler from t = 0 over t_i = i/(N-1) lands
+#   on a exactly (its last step has length 1 - t), and guidance s gives a_u + s (a_c - a_u) = B + s W c (zeros
+#   unconditional). decoder state: the mean over the tokens of latents / scale_factor, [1, 8] = the shape's
+#   parameters. query: occupancy logits 10 * (signed distance inside) of a sphere (centre p0..2, radius p3) or a
+#   torus (centre p0..2, radii p3 > p4, axis y) at points [1, N, 3] -> [1, N].
+def i3d_const(name, array):
+    return numpy_helper.from_array(np.asarray(array, dtype=np.float32), name)
+
+
+def i64(name, values):
+    return numpy_helper.from_array(np.asarray(values, dtype=np.int64), name)
+
+
+I3D_SCALE = 0.5                                            # the card's scale_factor
+I3D_SPHERE = np.array([0.1, -0.05, 0.02, 0.6, 0.0, 0.0, 0.0, 0.0])
+I3D_TORUS = np.array([0.0, 0.05, -0.03, 0.55, 0.2, 0.0, 0.0, 0.0])
+I3D_W = np.zeros((8, 3))
+I3D_W[3, 0] = 0.05                                         # the radius grows with the image's mean red
+I3D_W[6, 1] = 1.0                                          # an unused channel follows green
+
+save("i3d_conditioner",
+     [helper.make_node("ReduceMean", ["image"], ["m"], axes=[2, 3], keepdims=0),
+      helper.make_node("Unsqueeze", ["m", "ax1"], ["condition"])],
+     [helper.make_tensor_value_info("image", F, [1, 3, 32, 32])],
+     [helper.make_tensor_value_info("condition", F, [1, 1, 3])], [i64("ax1", [1])])
+
+
+def denoiser(name, params):
+    save(name,
+         [helper.make_node("MatMul", ["condition", "wt"], ["wc"]),
+          helper.make_node("Add", ["wc", "b"], ["a"]),
+          helper.make_node("Sub", ["a", "latents"], ["d"]),
+          helper.make_node("Sub", ["one", "timestep"], ["rest"]),
+          helper.make_node("Div", ["d", "rest"], ["velocity"])],
+         [helper.make_tensor_value_info("latents", F, [1, 4, 8]), helper.make_tensor_value_info("timestep", F, [1]),
+          helper.make_tensor_value_info("condition", F, [1, 1, 3])],
+         [helper.make_tensor_value_info("velocity", F, [1, 4, 8])],
+         [i3d_const("wt", (I3D_W * I3D_SCALE).T), i3d_const("b", params * I3D_SCALE), i3d_const("one", [1.0])])
+
+
+denoiser("i3d_denoiser_sphere", I3D_SPHERE)
+denoiser("i3d_denoiser_torus", I3D_TORUS)
+
+save("i3d_state", [helper.make_node("ReduceMean", ["latents"], ["state"], axes=[1], keepdims=0)],
+     [helper.make_tensor_value_info("latents", F, [1, 4, 8])], [helper.make_tensor_value_info("state", F, [1, 8])], [])
+
+
+def query(name, torus):
+    nodes = [helper.make_node("Slice", ["state", "s0", "s3", "ax1"], ["c2"]),
+             helper.make_node("Unsqueeze", ["c2", "ax1"], ["c"]),
+             helper.make_node("Sub", ["points", "c"], ["q"]),
+             helper.make_node("Slice", ["state", "s3", "s4", "ax1"], ["R"])]
+    if not torus:
+        nodes += [helper.make_node("Mul", ["q", "q"], ["q2"]),
+                  helper.make_node("ReduceSum", ["q2", "ax2"], ["d2"], keepdims=0),
+                  helper.make_node("Sqrt", ["d2"], ["d"]),
+                  helper.make_node("Sub", ["R", "d"], ["inside"])]
+    else:
+        nodes += [helper.make_node("Slice", ["state", "s4", "s5", "ax1"], ["r"]),
+                  helper.make_node("Mul", ["q", "q"], ["q2"]),
+                  helper.make_node("Mul", ["q2", "xz"], ["q2xz"]),
+                  helper.make_node("ReduceSum", ["q2xz", "ax2"], ["rho2"], keepdims=0),
+                  helper.make_node("Sqrt", ["rho2"], ["rho"]),
+                  helper.make_node("Sub", ["rho", "R"], ["u"]),
+                  helper.make_node("Mul", ["q2", "yy"], ["q2y"]),
+                  helper.make_node("ReduceSum", ["q2y", "ax2"], ["y2"], keepdims=0),
+                  helper.make_node("Mul", ["u", "u"], ["u2"]),
+                  helper.make_node("Add", ["u2", "y2"], ["t2"]),
+                  helper.make_node("Sqrt", ["t2"], ["t"]),
+                  helper.make_node("Sub", ["r", "t"], ["inside"])]
+    nodes.append(helper.make_node("Mul", ["inside", "ten"], ["logits"]))
+    save(name, nodes,
+         [helper.make_tensor_value_info("state", F, [1, 8]), helper.make_tensor_value_info("points", F, [1, "n", 3])],
+         [helper.make_tensor_value_info("logits", F, [1, "n"])],
+         [i64("s0", [0]), i64("s3", [3]), i64("s4", [4]), i64("s5", [5]), i64("ax1", [1]), i64("ax2", [2]),
+          i3d_const("ten", [10.0]), i3d_const("xz", [1.0, 0.0, 1.0]), i3d_const("yy", [0.0, 1.0, 0.0])])
+
+
+query("i3d_query_sphere", False)
+query("i3d_query_torus", True)
+
+
+def i3d_card(name, shape, denoiser_output="velocity"):
+    text = """name: %s (test)
+licence: CC0-1.0 (made by the tests)
+conditioner: {model: i3d_conditioner.onnx, image: image, size: 32, output: condition}
+denoiser: {model: i3d_denoiser_%s.onnx, latents: latents, timestep: timestep, condition: condition,
+           output: %s, unconditional: zeros}
+decoder: {state_model: i3d_state.onnx, latents: latents, state: state, query_model: i3d_query_%s.onnx,
+          points: points, logits: logits}
+latent_shape: [4, 8]
+scale_factor: %r
+""" % (name, shape, denoiser_output, shape, I3D_SCALE)
+    tmp = os.path.join(out, "." + name + ".yaml.tmp")
+    with open(tmp, "w") as f:
+        f.write(text)
+    os.replace(tmp, os.path.join(out, name + ".yaml"))
+
+
+i3d_card("i3d_sphere", "sphere")
+i3d_card("i3d_torus", "torus")
+i3d_card("i3d_wrong_output", "sphere", "vel")
