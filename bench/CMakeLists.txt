@@ -60,3 +60,14 @@ if(TARGET diff3f_onnx)
                                                         TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(twosq_bench_diff3f diff3f_onnx)
 endif()
+
+# twosq_bench_image_to_3d: coarse-to-fine against dense occupancy decoding (analytic decoder, resolutions 256 and
+# 384) and the iso-surface, VTK's FlyingEdges3D against OpenVDB's volumeToMesh (Debian's libopenvdb-dev).
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+find_package(OpenVDB REQUIRED)
+find_package(VTK 9.1 REQUIRED COMPONENTS CommonCore CommonDataModel FiltersCore)
+set(_image3d ${PROJECT_SOURCE_DIR}/plugins/image_to_3d)
+add_executable(twosq_bench_image_to_3d image_to_3d_bench.cpp ${_image3d}/hunyuan.cpp ${_image3d}/meshing.cpp)
+target_include_directories(twosq_bench_image_to_3d PRIVATE ${_image3d})
+target_link_libraries(twosq_bench_image_to_3d PRIVATE twosquared::image OpenVDB::openvdb VTK::CommonCore
+                      VTK::CommonDataModel VTK::FiltersCore OpenMeshCore OpenMeshTools)
