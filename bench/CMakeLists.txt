@@ -69,5 +69,5 @@ find_package(VTK 9.1 REQUIRED COMPONENTS CommonCore CommonDataModel FiltersCore)
 set(_image3d ${PROJECT_SOURCE_DIR}/plugins/image_to_3d)
 add_executable(twosq_bench_image_to_3d image_to_3d_bench.cpp ${_image3d}/hunyuan.cpp ${_image3d}/meshing.cpp)
 target_include_directories(twosq_bench_image_to_3d PRIVATE ${_image3d})
-target_link_libraries(twosq_bench_image_to_3d PRIVATE twosquared::image OpenVDB::openvdb VTK::CommonCore
+target_link_libraries(twosq_bench_image_to_3d PRIVATE twosquared::image twosquared::onnx OpenVDB::openvdb VTK::CommonCore
                       VTK::CommonDataModel VTK::FiltersCore OpenMeshCore OpenMeshTools)

@@ -3,7 +3,9 @@
 // 384 (queries, seconds, peak memory), then the iso-surface: VTK's FlyingEdges3D against OpenVDB's volumeToMesh
 // on the same grid (seconds, vertices, distance of the vertices to the sphere).
 //
-// usage: twosq_bench_image_to_3d [--resolutions 256,384] [--chunk 8000]
+// usage: twosq_bench_image_to_3d [--resolutions 256,384] [--chunk 8000] [--onnx-query FILE]
+//        --onnx-query: decode through an ONNX query graph (state [1, 8], points [1, N, 3] -> logits [1, N]) on ONNX
+//        Runtime instead of the C++ function, e.g. build/test_models/i3d_query_sphere.onnx (the same sphere)
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Dense.h>
 #include <openvdb/tools/VolumeToMesh.h>
@@ -18,6 +20,7 @@
 #include "bench_common.hpp"
 #include "hunyuan.hpp"
 #include "meshing.hpp"
+#include "twosq/onnx.hpp"
 
 using namespace twosq;
 using namespace twosq::plugins::image3d;
@@ -48,6 +51,7 @@ double sphere_error(const Points& v) {
 int main(int argc, char** argv) {
   std::vector<int> resolutions{256, 384};
   std::int64_t chunk = 8000;
+  std::string onnx_query;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--resolutions") {
@@ -56,14 +60,34 @@ int main(int argc, char** argv) {
       for (std::string item; std::getline(s, item, ',');) resolutions.push_back(std::stoi(item));
     } else if (a == "--chunk") {
       chunk = std::stoll(argv[i + 1]);
+    } else if (a == "--onnx-query") {
+      onnx_query = argv[i + 1];
     } else {
-      std::fprintf(stderr, "usage: twosq_bench_image_to_3d [--resolutions 256,384] [--chunk 8000]\n");
+      std::fprintf(stderr,
+                   "usage: twosq_bench_image_to_3d [--resolutions 256,384] [--chunk 8000] [--onnx-query FILE]\n");
       return 2;
     }
   }
   openvdb::initialize();
-  std::printf("Occupancy decoding of an analytic sphere (r = %.2f) on [-1.01, 1.01]^3, chunks of %lld points\n", kR,
-              static_cast<long long>(chunk));
+  Logits logits = sphere_logits;
+  std::unique_ptr<onnx::Graph> graph;
+  onnx::Tensor state, points;
+  if (!onnx_query.empty()) {
+    onnx::SessionOptions so;
+    so.intra_op_threads = 2;
+    graph = std::make_unique<onnx::Graph>(onnx_query, so, onnx_query);
+    state.shape = {1, 8};
+    state.values = {float(kCx), float(kCy), float(kCz), float(kR), 0, 0, 0, 0};
+    logits = [&](const float* p, std::int64_t n, float* out) {
+      points.shape = {1, n, 3};
+      points.values.assign(p, p + 3 * n);
+      const onnx::Tensor t = graph->run({{"state", &state}, {"points", &points}}, {"logits"}).at(0);
+      std::copy(t.values.begin(), t.values.end(), out);
+    };
+  }
+  std::printf("Occupancy decoding of an analytic sphere (r = %.2f) on [-1.01, 1.01]^3, chunks of %lld points, %s\n", kR,
+              static_cast<long long>(chunk),
+              onnx_query.empty() ? "C++ decoder" : ("ONNX Runtime decoder " + onnx_query).c_str());
   std::printf("%-6s %-13s %14s %9s %9s %10s %12s\n", "res", "decoding", "queries", "share", "seconds", "peak MiB",
               "levels");
   for (const int res : resolutions) {
@@ -73,7 +97,7 @@ int main(int argc, char** argv) {
       reset_peak_rss();
       const double before = peak_rss_mb();
       const auto t0 = std::chrono::steady_clock::now();
-      DecodedGrid g = decode_grid(d, sphere_logits);
+      DecodedGrid g = decode_grid(d, logits);
       const double seconds = seconds_since(t0), peak = peak_rss_mb();
       std::string levels;
       for (const int l : decoding_levels(d)) {

@@ -66,13 +66,17 @@ set(_integration_plugins pcl_descriptors nearest_neighbour ceres_arap spectral_d
 twosq_have_plugins(_have ${_integration_plugins})
 if(_have)
   add_executable(integration_test integration_test.cpp)
-  target_link_libraries(integration_test PRIVATE twosquared::testing twosquared::meshio GTest::gtest_main)
+  target_link_libraries(integration_test PRIVATE twosquared::testing twosquared::meshio twosquared::image
+                        GTest::gtest_main)
   target_compile_definitions(integration_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>"
                              TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(integration_test twosq ${TWOSQ_BUILTIN_PLUGINS} ${_integration_plugins})
   if(TARGET diff3f_onnx)  # the diff3f graph with the tests' identity network
     target_compile_definitions(integration_test PRIVATE TWOSQ_TEST_ONNX_MODELS="${TWOSQ_TEST_ONNX_MODELS}")
     add_dependencies(integration_test diff3f_onnx twosq_test_onnx_models)
+  endif()
+  if(TARGET image_to_3d)
+    add_dependencies(integration_test image_to_3d)
   endif()
   gtest_discover_tests(integration_test)
 endif()

@@ -8,6 +8,7 @@
 
 #include "test_support.hpp"
 #include "twosq/geometry.hpp"
+#include "twosq/image.hpp"
 #include "twosq/io.hpp"
 #include "twosq/mesh_io.hpp"
 
@@ -102,6 +103,50 @@ TEST(Integration, Diff3fGraphRunsWithAnotherModelCardAsAConfigEdit) {
   const Correspondences c = read_correspondences_csv(out / "match" / "correspondences.csv");
   EXPECT_GT(c.size(), 0);
   EXPECT_TRUE(fs::exists(out / "export" / "frame_0001.ply"));
+  fs::remove_all(out.parent_path());
+}
+
+TEST(Integration, ImagesGraphTurnsTheTwoPicturesIntoASequence) {
+  // configs/graphs/images.yaml as shipped but with straight-line in-betweens (velocity_mlp trains for minutes):
+  // two PNGs → silhouette_inflation → shot → functional_map → frames. Each keyframe's outline is its image's: the
+  // mesh's width-to-height ratio is that of the mask's box.
+  const fs::path out = twosq::test::scratch_dir("integration") / "images";
+  ASSERT_EQ(run("run '" + std::string(TWOSQ_SOURCE_DIR) + "/configs/graphs/images.yaml' --out '" + out.string() +
+                "' --set nodes.deform.plugin=linear_interpolation --set nodes.deform.params={}"
+                " --set nodes.export.params.frames=3"),
+            0);
+  for (const char* node : {"source", "target"}) {
+    const Image mask = read_image(out / node / "mask.png");
+    int x0 = mask.width, x1 = -1, y0 = mask.height, y1 = -1;
+    for (int y = 0; y < mask.height; ++y)
+      for (int x = 0; x < mask.width; ++x)
+        if (mask.pixels[(std::size_t(y) * mask.width + x) * std::size_t(mask.channels)] >= 128)
+          x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+    const Mesh m = read_mesh(out / node / "mesh.ply");
+    const Eigen::RowVector3d extent = m.vertices.colwise().maxCoeff() - m.vertices.colwise().minCoeff();
+    EXPECT_NEAR(extent.x() / extent.y(), double(x1 - x0 + 1) / (y1 - y0 + 1), 0.03) << node;
+    EXPECT_NEAR(extent.x(), 2.0 * (x1 - x0 + 1) / mask.width, 0.03) << node;  // the square is [-1, 1]^2
+    EXPECT_EQ(m.colours.rows(), m.num_vertices()) << node;
+  }
+  EXPECT_TRUE(fs::exists(out / "export" / "frame_0002.ply"));
+  EXPECT_GT(read_correspondences_csv(out / "match" / "correspondences.csv").size(), 0);
+
+  // The same graph with onnx_image_to_3d is a plugin edit (and its card): the tests' sphere network.
+  const fs::path out2 = out.parent_path() / "images_onnx";
+  std::string set;
+  for (const char* node : {"source", "target"})
+    set += std::string(" --set nodes.") + node + ".plugin=onnx_image_to_3d --set nodes." + node + ".params.model='" +
+           TWOSQ_TEST_ONNX_MODELS + "/i3d_sphere.yaml' --set nodes." + node + ".params.steps=3 --set nodes." + node +
+           ".params.resolution=48";
+  ASSERT_EQ(
+      run("run '" + std::string(TWOSQ_SOURCE_DIR) + "/configs/graphs/images.yaml' --out '" + out2.string() + "'" + set +
+          " --set nodes.match.plugin=nearest_neighbour --set nodes.deform.plugin=linear_interpolation"
+          " --set nodes.deform.params={} --set nodes.export.params.frames=2"),
+      0);
+  const Mesh sphere = read_mesh(out2 / "source" / "mesh.ply");
+  const Eigen::RowVector3d centre(0.1, -0.05, 0.02);
+  const Eigen::VectorXd r = (sphere.vertices.rowwise() - centre).rowwise().norm();
+  EXPECT_LT(r.maxCoeff() - r.minCoeff(), 0.02);
   fs::remove_all(out.parent_path());
 }
 #endif

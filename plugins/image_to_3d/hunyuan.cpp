@@ -43,29 +43,32 @@ std::vector<int> decoding_levels(const GridDecoding& d) {
 double decoding_bytes(const GridDecoding& d) {
   const double fine = std::pow(d.resolution + 1.0, 3);
   const double coarse = d.hierarchical ? std::pow(d.resolution / 2 + 1.0, 3) : 0.0;
-  // Per finest node: its logit, its refinement mark and (at most) its id in the list of nodes to decode.
-  return fine * (sizeof(float) + 1 + (d.hierarchical ? sizeof(std::int64_t) : 0)) + coarse * (sizeof(float) + 1) +
-         4.0 * double(d.chunk) * sizeof(float);
+  // Per finest node its logit and (coarse to fine) its refinement mark; the previous level's logits and band; one
+  // chunk of points, ids and logits.
+  return fine * (sizeof(float) + (d.hierarchical ? 1 : 0)) + coarse * (sizeof(float) + 1) +
+         double(d.chunk) * (4 * sizeof(float) + sizeof(std::int64_t));
 }
 
 namespace {
 
 using Mask3 = std::vector<std::uint8_t>;
 
-/// 3×3×3 dilation of a binary grid of n³ nodes (separable: one pass per axis).
+/// 3×3×3 dilation of a binary grid of n³ nodes, in place (separable: one pass per axis, a line at a time).
 void dilate(Mask3& m, int n) {
-  Mask3 tmp(m.size());
   const std::size_t stride[3] = {1, std::size_t(n), std::size_t(n) * n};
+  std::vector<std::uint8_t> line(std::size_t(n) + 2, 0);
   for (int axis = 0; axis < 3; ++axis) {
     const std::size_t s = stride[axis];
-    for (int k = 0; k < n; ++k)
-      for (int j = 0; j < n; ++j)
-        for (int i = 0; i < n; ++i) {
-          const int c = axis == 0 ? i : axis == 1 ? j : k;
-          const std::size_t p = (std::size_t(k) * n + j) * n + i;
-          tmp[p] = m[p] | (c > 0 ? m[p - s] : 0) | (c + 1 < n ? m[p + s] : 0);
-        }
-    m.swap(tmp);
+    // The lines along `axis` start at the nodes whose coordinate along it is 0.
+    for (int b = 0; b < n; ++b)
+      for (int a = 0; a < n; ++a) {
+        const std::size_t start = axis == 0   ? (std::size_t(b) * n + a) * n
+                                  : axis == 1 ? std::size_t(b) * n * n + std::size_t(a)
+                                              : std::size_t(b) * n + std::size_t(a);
+        for (int c = 0; c < n; ++c) line[std::size_t(c) + 1] = m[start + std::size_t(c) * s];
+        for (int c = 0; c < n; ++c)
+          m[start + std::size_t(c) * s] = line[std::size_t(c)] | line[std::size_t(c) + 1] | line[std::size_t(c) + 2];
+      }
   }
 }
 
@@ -103,7 +106,6 @@ DecodedGrid decode_grid(const GridDecoding& d, const Logits& logits, const std::
   for (std::size_t l = 0; l < levels.size(); ++l) {
     const int r = levels[l], n = r + 1;
     const std::size_t nodes = std::size_t(n) * n * n;
-    std::vector<std::int64_t> todo;
     std::vector<float> next(nodes, 0.f);
     std::int64_t q = 0;
     if (l == 0) {
@@ -136,13 +138,22 @@ DecodedGrid decode_grid(const GridDecoding& d, const Logits& logits, const std::
           for (int i = 0; i < m; ++i)
             if (band[(std::size_t(k) * m + j) * m + i]) mark[(std::size_t(2 * k) * n + 2 * j) * n + 2 * i] = 1;
       for (int pass = 0; pass < (last ? 2 : 1); ++pass) dilate(mark, n);
-      // Every node: decoded when marked, else the previous level's trilinear value.
+      // Every node: decoded when marked (streamed to the decoder a chunk at a time), else the previous level's
+      // trilinear value.
+      std::vector<std::int64_t> todo;
+      todo.reserve(std::size_t(std::min<std::int64_t>(d.chunk, std::int64_t(nodes))));
+      auto flush = [&] {
+        q += decode_nodes(
+            todo.size(), [&](std::size_t t) { return todo[t]; }, r, d.box, d.chunk, logits, next);
+        todo.clear();
+      };
       for (int k = 0; k < n; ++k)
         for (int j = 0; j < n; ++j)
           for (int i = 0; i < n; ++i) {
             const std::size_t p = (std::size_t(k) * n + j) * n + i;
             if (mark[p]) {
               todo.push_back(std::int64_t(p));
+              if (std::int64_t(todo.size()) == d.chunk) flush();
               continue;
             }
             const int i0 = std::min(i / 2, m - 2), j0 = std::min(j / 2, m - 2), k0 = std::min(k / 2, m - 2);
@@ -155,8 +166,7 @@ DecodedGrid decode_grid(const GridDecoding& d, const Logits& logits, const std::
             }
             next[p] = float(v);
           }
-      q = decode_nodes(
-          todo.size(), [&](std::size_t t) { return todo[t]; }, r, d.box, d.chunk, logits, next);
+      flush();
     }
     out.queries += q;
     out.queries_per_level.push_back(q);
