@@ -30,12 +30,14 @@ add_library(twosq_meshio SHARED src/mesh_io.cpp src/mesh_io_openmesh.cpp src/mes
 target_link_libraries(twosq_meshio PUBLIC twosquared::sdk PRIVATE OpenMeshCore TinyGLTF::TinyGLTF stb)
 twosq_sdk_library(twosq_meshio meshio)
 
-# twosquared::image — PNG/JPEG in (stb_image; libexif for JPEG orientation), PNG out, foreground masks and the
+# twosquared::image — PNG/JPEG in (libpng, libjpeg-turbo; libexif for JPEG orientation), PNG out, foreground masks and the
 # recentring image-to-3D models expect.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(EXIF REQUIRED IMPORTED_TARGET libexif)
+pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
+find_package(PNG REQUIRED)
 add_library(twosq_image SHARED src/image.cpp)
-target_link_libraries(twosq_image PUBLIC twosquared::sdk PRIVATE stb PkgConfig::EXIF)
+target_link_libraries(twosq_image PUBLIC twosquared::sdk PRIVATE stb PNG::PNG PkgConfig::TURBOJPEG PkgConfig::EXIF)
 twosq_sdk_library(twosq_image image)
 
 # twosquared::render — Embree renders of a mesh from many cameras (hit triangle, barycentrics, depth, normals,

@@ -1,10 +1,12 @@
-// twosquared::image: stb_image (decoding), libexif (JPEG orientation), stb_image_write and stb_image_resize.
+// twosquared::image: libpng and libjpeg-turbo (decoding), libexif (JPEG orientation), stb_image_write and
+// stb_image_resize (writing and resampling the project's own images).
 #include "twosq/image.hpp"
 
 #include <libexif/exif-data.h>
-#include <stb/stb_image.h>
+#include <png.h>
 #include <stb/stb_image_resize.h>
 #include <stb/stb_image_write.h>
+#include <turbojpeg.h>
 
 #include <algorithm>
 #include <cmath>
@@ -24,6 +26,14 @@ constexpr std::uintmax_t kMaxImageFileBytes = std::uintmax_t(1) << 30;
 
 bool starts_with(const std::string& bytes, std::string_view prefix) {
   return bytes.size() >= prefix.size() && std::equal(prefix.begin(), prefix.end(), bytes.begin());
+}
+
+void check_pixels(const std::string& name, int width, int height, std::int64_t max_pixels, unsigned w, unsigned h) {
+  const std::int64_t pixels = std::int64_t(w) * std::int64_t(h);
+  if (width < 1 || height < 1 || pixels > max_pixels)
+    throw InputError(name + ": the image is " + std::to_string(w) + " x " + std::to_string(h) + " = " +
+                     std::to_string(pixels) + " pixels, more than the bound of " + std::to_string(max_pixels) +
+                     " pixels");
 }
 
 }  // namespace
@@ -83,6 +93,53 @@ Image apply_orientation(const Image& in, int orientation) {
   return out;
 }
 
+namespace {
+
+/// The decoders of untrusted files are libpng and libjpeg-turbo (both fuzzed upstream); stb_image, which states
+/// that it is not meant for untrusted input, crashed on a fuzzed JPEG here.
+Image decode_png(const std::string& bytes, const std::string& name, std::int64_t max_pixels) {
+  png_image png{};
+  png.version = PNG_IMAGE_VERSION;
+  if (!png_image_begin_read_from_memory(&png, bytes.data(), bytes.size())) {
+    const std::string reason = png.message;
+    png_image_free(&png);
+    throw InputError(name + ": cannot read the PNG header (" + reason + ")");
+  }
+  check_pixels(name, int(png.width), int(png.height), max_pixels, png.width, png.height);
+  const bool alpha = (png.format & PNG_FORMAT_FLAG_ALPHA) != 0;
+  png.format = alpha ? PNG_FORMAT_RGBA : PNG_FORMAT_RGB;
+  Image image;
+  image.width = int(png.width), image.height = int(png.height), image.channels = alpha ? 4 : 3;
+  image.pixels.resize(PNG_IMAGE_SIZE(png));
+  if (!png_image_finish_read(&png, nullptr, image.pixels.data(), 0, nullptr)) {
+    const std::string reason = png.message;
+    png_image_free(&png);
+    throw InputError(name + ": cannot decode the PNG (" + reason + "; is the file truncated?)");
+  }
+  return image;
+}
+
+Image decode_jpeg(const std::string& bytes, const std::string& name, std::int64_t max_pixels) {
+  const std::unique_ptr<void, int (*)(tjhandle)> handle(tjInitDecompress(), tjDestroy);
+  if (!handle) throw Error(name + ": libjpeg-turbo did not initialise");
+  const auto* data = reinterpret_cast<const unsigned char*>(bytes.data());
+  const auto size = static_cast<unsigned long>(bytes.size());
+  int width = 0, height = 0, subsampling = 0, colourspace = 0;
+  if (tjDecompressHeader3(handle.get(), data, size, &width, &height, &subsampling, &colourspace) != 0)
+    throw InputError(name + ": cannot read the JPEG header (" + tjGetErrorStr2(handle.get()) + ")");
+  check_pixels(name, width, height, max_pixels, unsigned(width), unsigned(height));
+  Image image;
+  image.width = width, image.height = height, image.channels = 3;
+  image.pixels.resize(std::size_t(width) * std::size_t(height) * 3);
+  // Warnings (a truncated or corrupt stream that libjpeg would patch over) fail too: no half-grey keyframes.
+  if (tjDecompress2(handle.get(), data, size, image.pixels.data(), width, 0, height, TJPF_RGB, TJFLAG_STOPONWARNING) !=
+      0)
+    throw InputError(name + ": cannot decode the JPEG (" + tjGetErrorStr2(handle.get()) + "; is the file truncated?)");
+  return image;
+}
+
+}  // namespace
+
 Image read_image(const fs::path& path, std::int64_t max_pixels) {
   const std::string name = path.string();
   const std::string bytes = read_whole_file(path, "image file", kMaxImageFileBytes);
@@ -93,29 +150,8 @@ Image read_image(const fs::path& path, std::int64_t max_pixels) {
         name + ": not a PNG or JPEG image (" +
         (bytes.empty() ? std::string("the file is empty") : "its first bytes are no PNG or JPEG signature") +
         "; accepted: PNG, JPEG)");
-  if (bytes.size() > std::size_t(INT32_MAX)) throw InputError(name + ": image file too large to decode");
-  const auto* data = reinterpret_cast<const stbi_uc*>(bytes.data());
-  const int length = int(bytes.size());
-  int width = 0, height = 0, channels = 0;
-  if (!stbi_info_from_memory(data, length, &width, &height, &channels))
-    throw InputError(name + ": cannot read the " + (png ? "PNG" : "JPEG") + " header (" + stbi_failure_reason() + ")");
-  if (width < 1 || height < 1 || std::int64_t(width) * height > max_pixels)
-    throw InputError(name + ": the image is " + std::to_string(width) + " x " + std::to_string(height) + " = " +
-                     std::to_string(std::int64_t(width) * height) + " pixels, more than the bound of " +
-                     std::to_string(max_pixels) + " pixels");
-  const bool alpha = channels == 2 || channels == 4;
-  const int want = alpha ? 4 : 3;
-  int w = 0, h = 0, c = 0;
-  const std::unique_ptr<stbi_uc, void (*)(void*)> pixels(stbi_load_from_memory(data, length, &w, &h, &c, want),
-                                                         stbi_image_free);
-  if (!pixels)
-    throw InputError(name + ": cannot decode the " + (png ? "PNG" : "JPEG") + " (" + stbi_failure_reason() +
-                     "; is the file truncated?)");
-  Image image;
-  image.width = w, image.height = h, image.channels = want;
-  image.pixels.assign(pixels.get(), pixels.get() + std::size_t(w) * h * want);
-  if (jpeg) image = apply_orientation(image, exif_orientation(bytes));
-  return image;
+  if (png) return decode_png(bytes, name, max_pixels);
+  return apply_orientation(decode_jpeg(bytes, name, max_pixels), exif_orientation(bytes));
 }
 
 void write_png(const fs::path& path, const Image& image) {

@@ -10,7 +10,7 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const auto path = twosq::fuzz::as_file(data, size, "input.png");
   try {
-    const twosq::Image image = twosq::read_image(path, std::int64_t(1) << 20);
+    const twosq::Image image = twosq::read_image(path, std::int64_t(1) << 14);  // 128², keeps executions fast
     const twosq::Mask mask = twosq::has_transparency(image)
                                  ? twosq::alpha_mask(image)
                                  : twosq::colour_mask(image, twosq::border_colour(image), 24);
