@@ -100,22 +100,18 @@ namespace {
 Image decode_png(const std::string& bytes, const std::string& name, std::int64_t max_pixels) {
   png_image png{};
   png.version = PNG_IMAGE_VERSION;
-  if (!png_image_begin_read_from_memory(&png, bytes.data(), bytes.size())) {
-    const std::string reason = png.message;
-    png_image_free(&png);
-    throw InputError(name + ": cannot read the PNG header (" + reason + ")");
-  }
+  // Freed on every way out (png_image_free is a no-op on an image libpng has freed already).
+  const std::unique_ptr<png_image, void (*)(png_image*)> guard(&png, png_image_free);
+  if (!png_image_begin_read_from_memory(&png, bytes.data(), bytes.size()))
+    throw InputError(name + ": cannot read the PNG header (" + std::string(png.message) + ")");
   check_pixels(name, int(png.width), int(png.height), max_pixels, png.width, png.height);
   const bool alpha = (png.format & PNG_FORMAT_FLAG_ALPHA) != 0;
   png.format = alpha ? PNG_FORMAT_RGBA : PNG_FORMAT_RGB;
   Image image;
   image.width = int(png.width), image.height = int(png.height), image.channels = alpha ? 4 : 3;
   image.pixels.resize(PNG_IMAGE_SIZE(png));
-  if (!png_image_finish_read(&png, nullptr, image.pixels.data(), 0, nullptr)) {
-    const std::string reason = png.message;
-    png_image_free(&png);
-    throw InputError(name + ": cannot decode the PNG (" + reason + "; is the file truncated?)");
-  }
+  if (!png_image_finish_read(&png, nullptr, image.pixels.data(), 0, nullptr))
+    throw InputError(name + ": cannot decode the PNG (" + std::string(png.message) + "; is the file truncated?)");
   return image;
 }
 
