@@ -22,14 +22,6 @@ target_link_libraries(twosq_sdk PUBLIC Eigen3::Eigen)
 target_compile_features(twosq_sdk PUBLIC cxx_std_20)  # the headers use concepts: every user compiles as C++20
 twosq_sdk_library(twosq_sdk sdk)
 
-# twosquared::meshio — mesh files via OpenMesh (OBJ/PLY/OFF/STL) and tinygltf (glTF/GLB), one reader/writer per
-# format behind one registry.
-find_package(TinyGLTF REQUIRED)  # Debian ships the implementation (with stb_image) as libtinygltf.so
-add_library(twosq_meshio SHARED src/mesh_io.cpp src/mesh_io_openmesh.cpp src/mesh_io_gltf.cpp src/mesh_io_obj.cpp)
-# stb: stb_image_write for OBJ textures (libstb.so, which libtinygltf also uses).
-target_link_libraries(twosq_meshio PUBLIC twosquared::sdk PRIVATE OpenMeshCore TinyGLTF::TinyGLTF stb)
-twosq_sdk_library(twosq_meshio meshio)
-
 # twosquared::image — PNG/JPEG in (libpng, libjpeg-turbo; libexif for JPEG orientation), PNG out, foreground masks and the
 # recentring image-to-3D models expect.
 find_package(PkgConfig REQUIRED)
@@ -39,6 +31,14 @@ find_package(PNG REQUIRED)
 add_library(twosq_image SHARED src/image.cpp)
 target_link_libraries(twosq_image PUBLIC twosquared::sdk PRIVATE stb PNG::PNG PkgConfig::TURBOJPEG PkgConfig::EXIF)
 twosq_sdk_library(twosq_image image)
+
+# twosquared::meshio — mesh files via OpenMesh (OBJ/PLY/OFF/STL) and tinygltf (glTF/GLB), one reader/writer per
+# format behind one registry.
+find_package(TinyGLTF REQUIRED)  # Debian ships the implementation (with stb_image) as libtinygltf.so
+add_library(twosq_meshio SHARED src/mesh_io.cpp src/mesh_io_openmesh.cpp src/mesh_io_gltf.cpp src/mesh_io_obj.cpp)
+# stb: stb_image_write for OBJ textures (libstb.so, which libtinygltf also uses).
+target_link_libraries(twosq_meshio PUBLIC twosquared::sdk PRIVATE twosq_image OpenMeshCore TinyGLTF::TinyGLTF stb)
+twosq_sdk_library(twosq_meshio meshio)
 
 # twosquared::render — Embree renders of a mesh from many cameras (hit triangle, barycentrics, depth, normals,
 # shading): multi-view descriptors, example images, previews.

@@ -137,8 +137,10 @@ Image decode_jpeg(const std::string& bytes, const std::string& name, std::int64_
 }  // namespace
 
 Image read_image(const fs::path& path, std::int64_t max_pixels) {
-  const std::string name = path.string();
-  const std::string bytes = read_whole_file(path, "image file", kMaxImageFileBytes);
+  return decode_image(read_whole_file(path, "image file", kMaxImageFileBytes), path.string(), max_pixels);
+}
+
+Image decode_image(const std::string& bytes, const std::string& name, std::int64_t max_pixels) {
   const bool png = starts_with(bytes, "\x89PNG\r\n\x1a\n");
   const bool jpeg = starts_with(bytes, "\xff\xd8\xff");
   if (!png && !jpeg)

@@ -1,5 +1,6 @@
-// glTF and GLB through tinygltf (Debian ships its implementation, with stb_image, as libtinygltf): positions,
-// normals, UVs and the base-colour texture of every triangle primitive, with the node transforms applied.
+// glTF and GLB through tinygltf (Debian ships its implementation as libtinygltf; textures are decoded by
+// twosquared::image instead of its stb_image): positions, normals, UVs and the base-colour texture of every
+// triangle primitive, with the node transforms applied.
 #include <tiny_gltf.h>
 
 #include <Eigen/Geometry>
@@ -10,6 +11,8 @@
 #include <optional>
 
 #include "mesh_io_formats.hpp"
+#include "twosq/error.hpp"
+#include "twosq/image.hpp"
 
 namespace twosq::meshio {
 
@@ -250,10 +253,38 @@ class GltfReader {
   Image texture_;
 };
 
+/// tinygltf's image callback: textures are decoded by twosquared::image (libpng, libjpeg-turbo), not by the
+/// stb_image inside libtinygltf, which is not meant for untrusted input.
+bool decode_texture(tinygltf::Image* image, const int index, std::string* error, std::string*, int, int,
+                    const unsigned char* bytes, int size, void*) {
+  try {
+    const Image decoded =
+        decode_image(std::string(reinterpret_cast<const char*>(bytes), std::size_t(std::max(size, 0))),
+                     "image " + std::to_string(index));
+    // RGBA, as tinygltf's own loader gives every texture.
+    image->width = decoded.width;
+    image->height = decoded.height;
+    image->component = 4;
+    image->bits = 8;
+    image->pixel_type = TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE;
+    const std::size_t n = std::size_t(decoded.width) * std::size_t(decoded.height);
+    image->image.resize(4 * n);
+    for (std::size_t p = 0; p < n; ++p)
+      for (int k = 0; k < 4; ++k)
+        image->image[4 * p + std::size_t(k)] =
+            k < decoded.channels ? decoded.pixels[p * std::size_t(decoded.channels) + std::size_t(k)] : 255;
+    return true;
+  } catch (const Error& e) {
+    if (error) *error += e.what();
+    return false;
+  }
+}
+
 }  // namespace
 
 Mesh read_gltf(const fs::path& path, const std::string& extension) {
   tinygltf::TinyGLTF loader;
+  loader.SetImageLoader(decode_texture, nullptr);
   tinygltf::Model model;
   std::string error, warning;
   const bool ok = extension == "glb" ? loader.LoadBinaryFromFile(&model, &error, &warning, path.string())

@@ -21,6 +21,8 @@ inline constexpr std::int64_t kDefaultMaxImagePixels = std::int64_t(1) << 26;
 /// file (the decoder's reason), more than max_pixels pixels (the dimensions and the bound; checked before
 /// decoding).
 Image read_image(const std::filesystem::path& path, std::int64_t max_pixels = kDefaultMaxImagePixels);
+/// The same for PNG or JPEG data in memory (`name` starts the messages): glTF textures, for one.
+Image decode_image(const std::string& bytes, const std::string& name, std::int64_t max_pixels = kDefaultMaxImagePixels);
 /// The EXIF orientation (1–8) of JPEG data, 1 when there is none. Exposed for tests.
 int exif_orientation(const std::string& jpeg_bytes);
 /// Applies an EXIF orientation (1–8) to an image: 6 rotates 90° clockwise, 8 counter-clockwise, 3 by 180°,
