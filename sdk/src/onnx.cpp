@@ -241,6 +241,28 @@ std::string shape_text(const std::vector<std::int64_t>& shape) {
 
 std::vector<std::string> available_providers() { return Ort::GetAvailableProviders(); }
 
+namespace {
+
+Ort::SessionOptions session_options(const SessionOptions& options, const std::string& who) {
+  Ort::SessionOptions so;
+  so.SetIntraOpNumThreads(std::max(1, options.intra_op_threads));
+  so.SetInterOpNumThreads(1);
+  so.SetExecutionMode(ExecutionMode::ORT_SEQUENTIAL);
+  so.SetGraphOptimizationLevel(options.optimise ? GraphOptimizationLevel::ORT_ENABLE_ALL
+                                                : GraphOptimizationLevel::ORT_DISABLE_ALL);
+  const std::vector<std::string> available = available_providers();
+  for (const std::string& p : options.providers) {
+    const std::string full = p == "cpu" ? "CPUExecutionProvider" : p == "cuda" ? "CUDAExecutionProvider" : p;
+    if (std::find(available.begin(), available.end(), full) == available.end())
+      throw InputError(who + ": execution provider '" + p +
+                       "' is not in this ONNX Runtime (available: " + join(available, ", ") + ")");
+    if (full == "CUDAExecutionProvider") so.AppendExecutionProvider_CUDA(OrtCUDAProviderOptions{});
+  }
+  return so;
+}
+
+}  // namespace
+
 struct Model::Impl {
   ModelCard card;
   std::unique_ptr<Ort::Session> session;
@@ -256,20 +278,7 @@ Model::Model(ModelCard card, const SessionOptions& options) : impl_(std::make_un
   m.card = std::move(card);
   const std::string model = "model '" + m.card.model_file.string() + "' (card " + m.card.card_file.string() + ")";
   require_regular_file(m.card.model_file, "model file");
-  Ort::SessionOptions so;
-  so.SetIntraOpNumThreads(std::max(1, options.intra_op_threads));
-  so.SetInterOpNumThreads(1);
-  so.SetExecutionMode(ExecutionMode::ORT_SEQUENTIAL);
-  so.SetGraphOptimizationLevel(options.optimise ? GraphOptimizationLevel::ORT_ENABLE_ALL
-                                                : GraphOptimizationLevel::ORT_DISABLE_ALL);
-  const std::vector<std::string> available = available_providers();
-  for (const std::string& p : options.providers) {
-    const std::string full = p == "cpu" ? "CPUExecutionProvider" : p == "cuda" ? "CUDAExecutionProvider" : p;
-    if (std::find(available.begin(), available.end(), full) == available.end())
-      throw InputError(model + ": execution provider '" + p +
-                       "' is not in this ONNX Runtime (available: " + join(available, ", ") + ")");
-    if (full == "CUDAExecutionProvider") so.AppendExecutionProvider_CUDA(OrtCUDAProviderOptions{});
-  }
+  const Ort::SessionOptions so = session_options(options, model);
   try {
     m.session = std::make_unique<Ort::Session>(environment(), m.card.model_file.c_str(), so);
   } catch (const Ort::Exception& e) {
@@ -379,24 +388,6 @@ std::vector<Tensor> Model::run(const Tensor& input) const {
 }
 
 namespace {
-
-Ort::SessionOptions session_options(const SessionOptions& options, const std::string& who) {
-  Ort::SessionOptions so;
-  so.SetIntraOpNumThreads(std::max(1, options.intra_op_threads));
-  so.SetInterOpNumThreads(1);
-  so.SetExecutionMode(ExecutionMode::ORT_SEQUENTIAL);
-  so.SetGraphOptimizationLevel(options.optimise ? GraphOptimizationLevel::ORT_ENABLE_ALL
-                                                : GraphOptimizationLevel::ORT_DISABLE_ALL);
-  const std::vector<std::string> available = available_providers();
-  for (const std::string& p : options.providers) {
-    const std::string full = p == "cpu" ? "CPUExecutionProvider" : p == "cuda" ? "CUDAExecutionProvider" : p;
-    if (std::find(available.begin(), available.end(), full) == available.end())
-      throw InputError(who + ": execution provider '" + p +
-                       "' is not in this ONNX Runtime (available: " + join(available, ", ") + ")");
-    if (full == "CUDAExecutionProvider") so.AppendExecutionProvider_CUDA(OrtCUDAProviderOptions{});
-  }
-  return so;
-}
 
 void copy_to_float(const Ort::Value& value, Tensor& t) {
   const auto info = value.GetTensorTypeAndShapeInfo();
