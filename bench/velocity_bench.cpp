@@ -5,7 +5,8 @@
 //
 // --speed: per preset (cpu 4×64 batch 512, paper 8×256 batch 8192) a few optimiser steps of
 // twosq::velocity::train on Sumner's cat reference → cat-01 (the plugin's normalisation and sampling), the time
-// per step, the projected time for the preset's step count, the share per loss term (TrainReport::term_seconds),
+// per step (with L_o's nearest points from the dense sampled matrix and from the k-d trees: chamfer_search), the
+// projected time for the preset's step count, the share per loss term (TrainReport::term_seconds),
 // and the achieved GFLOP/s under a stated FLOP model against the sgemm peak (torch::mm 4096×256 · 256×256) measured
 // in the same process at the same thread count. The BLAS line is the plugin's own log line.
 //
@@ -137,36 +138,38 @@ void run_speed(const Options& opt) {
 
   const std::vector<Preset> presets = {{"cpu", 64, 4, 2000, 512},
                                        {"paper", 256, 8, 20000, 8192}};  // = velocity_mlp.cpp
-  for (const auto& p : presets) {
-    vf::TrainOptions o;
-    o.network.width = p.width;
-    o.network.depth = p.depth;
-    o.batch_size = p.batch;
-    o.euler_steps = T;
-    o.steps = p.name == "cpu" ? opt.speed_steps_cpu : opt.speed_steps_paper;
-    o.threads = opt.threads;
-    vf::TrainReport report;
-    vf::VelocityField field = vf::train(data, o, &report);
-    std::int64_t params = 0;
-    for (const auto& t : field->parameters()) params += t.numel();
-    const double per_step = report.seconds / std::max(1, report.steps);
-    const double flop = 2.0 * double(params) * 2.0 * p.batch * fe;
-    std::printf(
-        "\n  preset %-5s %d×%d, batch %d, %lld parameters: %d steps in %.2f s → %.1f ms/step, "
-        "projected %d steps: %.0f s (%.1f min)\n",
-        p.name.c_str(), p.depth, p.width, p.batch, static_cast<long long>(params), report.steps, report.seconds,
-        1e3 * per_step, p.steps, per_step * p.steps, per_step * p.steps / 60);
-    std::printf("    model %.1f GFLOP/step → %.1f GFLOP/s achieved = %.0f%% of the sgemm peak; skipped %d\n",
-                flop * 1e-9, flop / per_step * 1e-9, 100 * flop / per_step * 1e-9 / peak, report.skipped_steps);
-    std::printf("    %-12s %10s %7s\n", "term", "ms/step", "share");
-    double accounted = 0;
-    for (const auto& [name, s] : report.term_seconds) {
-      accounted += s;
-      std::printf("    %-12s %10.2f %6.1f%%\n", name.c_str(), 1e3 * s / report.steps, 100 * s / report.seconds);
+  for (const auto& p : presets)
+    for (const vf::ChamferSearch search : {vf::ChamferSearch::sampled, vf::ChamferSearch::kdtree}) {
+      vf::TrainOptions o;
+      o.chamfer_search = search;
+      o.network.width = p.width;
+      o.network.depth = p.depth;
+      o.batch_size = p.batch;
+      o.euler_steps = T;
+      o.steps = p.name == "cpu" ? opt.speed_steps_cpu : opt.speed_steps_paper;
+      o.threads = opt.threads;
+      vf::TrainReport report;
+      vf::VelocityField field = vf::train(data, o, &report);
+      std::int64_t params = 0;
+      for (const auto& t : field->parameters()) params += t.numel();
+      const double per_step = report.seconds / std::max(1, report.steps);
+      const double flop = 2.0 * double(params) * 2.0 * p.batch * fe;
+      std::printf(
+          "\n  preset %-5s %d×%d, batch %d, chamfer_search %s, %lld parameters: %d steps in %.2f s → %.1f ms/step, "
+          "projected %d steps: %.0f s (%.1f min)\n",
+          p.name.c_str(), p.depth, p.width, p.batch, to_string(search).c_str(), static_cast<long long>(params),
+          report.steps, report.seconds, 1e3 * per_step, p.steps, per_step * p.steps, per_step * p.steps / 60);
+      std::printf("    model %.1f GFLOP/step → %.1f GFLOP/s achieved = %.0f%% of the sgemm peak; skipped %d\n",
+                  flop * 1e-9, flop / per_step * 1e-9, 100 * flop / per_step * 1e-9 / peak, report.skipped_steps);
+      std::printf("    %-12s %10s %7s\n", "term", "ms/step", "share");
+      double accounted = 0;
+      for (const auto& [name, s] : report.term_seconds) {
+        accounted += s;
+        std::printf("    %-12s %10.2f %6.1f%%\n", name.c_str(), 1e3 * s / report.steps, 100 * s / report.seconds);
+      }
+      std::printf("    %-12s %10.2f %6.1f%%\n", "(untimed)", 1e3 * (report.seconds - accounted) / report.steps,
+                  100 * (report.seconds - accounted) / report.seconds);
     }
-    std::printf("    %-12s %10.2f %6.1f%%\n", "(untimed)", 1e3 * (report.seconds - accounted) / report.steps,
-                100 * (report.seconds - accounted) / report.seconds);
-  }
 }
 
 // ---------------------------------------------------------------------------------------------- quality

@@ -7,7 +7,7 @@ add_library(twosq_velocity_core STATIC ${CMAKE_CURRENT_LIST_DIR}/velocity_field.
             ${CMAKE_CURRENT_LIST_DIR}/training_data.cpp)
 set_target_properties(twosq_velocity_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(twosq_velocity_core PUBLIC ${CMAKE_CURRENT_LIST_DIR})
-target_link_libraries(twosq_velocity_core PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen twosquared::sdk)
+target_link_libraries(twosq_velocity_core PUBLIC ${TORCH_LIBRARIES} Eigen3::Eigen twosquared::sdk twosquared::spatial)
 
 if(TWOSQ_BUILD_TESTS)
   include(GoogleTest)

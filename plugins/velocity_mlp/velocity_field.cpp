@@ -9,6 +9,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "twosq/nearest.hpp"
+
 namespace twosq::velocity {
 
 namespace {
@@ -20,6 +22,17 @@ double seconds_since(Clock::time_point start) { return std::chrono::duration<dou
 torch::Tensor to_tensor(const RowPoints& m) {
   if (m.rows() == 0) return torch::zeros({0, 3}, torch::kFloat);
   return torch::from_blob(const_cast<float*>(m.data()), {static_cast<long>(m.rows()), 3}, torch::kFloat).clone();
+}
+
+/// Nearest-row indices as a long tensor (for index_select).
+torch::Tensor nearest_tensor(const PointIndex& index, const torch::Tensor& points) {
+  const torch::Tensor c = points.detach().to(torch::kDouble).contiguous();
+  const Points query = Eigen::Map<const Points>(c.data_ptr<double>(), c.size(0), 3);
+  const NearestPoints nearest = index.nearest(query, 1);
+  torch::Tensor out = torch::empty({c.size(0)}, torch::kLong);
+  auto* ids = out.data_ptr<std::int64_t>();
+  for (std::size_t i = 0; i < nearest.ids.size(); ++i) ids[i] = std::int64_t(nearest.ids[i]);
+  return out;
 }
 
 RowPoints to_points(const torch::Tensor& t) {
@@ -138,6 +151,11 @@ torch::Tensor chamfer(const torch::Tensor& a, const torch::Tensor& b, long rever
   return std::get<0>(d2.min(1)).mean() + std::get<0>(back.min(0)).mean();
 }
 
+torch::Tensor chamfer_pairs(const torch::Tensor& a, const torch::Tensor& b, const torch::Tensor& ab,
+                            const torch::Tensor& c, const torch::Tensor& ca) {
+  return (a - b.index_select(0, ab)).pow(2).sum(1).mean() + (c - a.index_select(0, ca)).pow(2).sum(1).mean();
+}
+
 torch::Tensor normal(const torch::Tensor& transported, const torch::Tensor& target) {
   const torch::Tensor r = safe_normalize(transported) - target;
   return (r * r).sum(1).mean();
@@ -240,6 +258,9 @@ VelocityField train(const TrainingData& data, const TrainOptions& o, TrainReport
           : torch::ones({n_matched}, torch::kFloat);
 
   const LossWeights& w = o.weights;
+  const bool tree = o.chamfer_search == ChamferSearch::kdtree;
+  std::unique_ptr<PointIndex> target_index;  // P1, fixed: built once
+  if (tree && w.chamfer > 0) target_index = std::make_unique<PointIndex>(data.target_points.cast<double>());
   torch::optim::Adam adam(field->parameters(), torch::optim::AdamOptions(o.learning_rate));
   const double dt = 1.0 / o.euler_steps;
   const long B = o.batch_size;
@@ -261,9 +282,12 @@ VelocityField train(const TrainingData& data, const TrainOptions& o, TrainReport
 
     auto t0 = Clock::now();
     const torch::Tensor i0 = torch::randint(0, P0.size(0), {B}, gen, torch::kLong);
-    // L_o's targets: 4× denser than the batch, so the batch → P1 distances are not floored by P1's sampling
-    // (a Chamfer between two sparse random samples of one surface is not 0 and jitters the field).
-    const torch::Tensor i1 = torch::randint(0, P1.size(0), {std::min<long>(P1.size(0), 4 * B)}, gen, torch::kLong);
+    // L_o's targets. sampled: 4× denser than the batch, so the batch → P1 distances are not floored by P1's
+    // sampling (a Chamfer between two sparse random samples of one surface is not 0 and jitters the field);
+    // kdtree: the batch → P1 direction searches all of P1, and B samples are matched back.
+    const long target_samples = tree ? B : 4 * B;
+    const torch::Tensor i1 =
+        torch::randint(0, P1.size(0), {std::min<long>(P1.size(0), target_samples)}, gen, torch::kLong);
     torch::Tensor xk = P0.index_select(0, i0), nk = N0.index_select(0, i0);
     torch::Tensor im, ym, cm, nym;
     if (n_matched > 0) {
@@ -318,7 +342,14 @@ VelocityField train(const TrainingData& data, const TrainOptions& o, TrainReport
     }
     t0 = Clock::now();
     torch::Tensor Lo = torch::zeros({}), Lm = torch::zeros({}), Ln = torch::zeros({});
-    if (wo > 0) Lo = loss::chamfer(xk.slice(0, 0, B), y1, std::min<long>(B, y1.size(0)));
+    if (wo > 0 && tree) {
+      const torch::Tensor moved = xk.slice(0, 0, B);
+      const torch::Tensor moved_rows = moved.detach().to(torch::kDouble).contiguous();
+      const PointIndex batch_index(Eigen::Map<const Points>(moved_rows.data_ptr<double>(), B, 3));
+      Lo = loss::chamfer_pairs(moved, P1, nearest_tensor(*target_index, moved), y1, nearest_tensor(batch_index, y1));
+    } else if (wo > 0) {
+      Lo = loss::chamfer(xk.slice(0, 0, B), y1, std::min<long>(B, y1.size(0)));
+    }
     tsec["chamfer"] += seconds_since(t0);
     t0 = Clock::now();
     if (wm > 0 && n_matched > 0) Lm = loss::match(xk.slice(0, B), ym, cm);

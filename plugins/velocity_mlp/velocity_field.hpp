@@ -66,6 +66,12 @@ torch::Tensor smoothness(const torch::Tensor& v, const torch::Tensor& laplacian_
 /// L_o: symmetric Chamfer distance (mean squared nearest distance, both ways) between point sets a and b;
 /// with reverse_rows > 0 only the first reverse_rows points of b are matched back to a.
 torch::Tensor chamfer(const torch::Tensor& a, const torch::Tensor& b, long reverse_rows = 0);
+/// L_o from given nearest pairs: mean ‖a_i − b_{ab_i}‖² + mean ‖c_j − a_{ca_j}‖² (ab: for every row of a the index
+/// of its nearest row of b; ca: for every row of c, the index of its nearest row of a). The indices come from a
+/// search without gradient; the gradient flows through the pairs' distances (the nearest pairs do not move under
+/// an infinitesimal change, except at ties).
+torch::Tensor chamfer_pairs(const torch::Tensor& a, const torch::Tensor& b, const torch::Tensor& ab,
+                            const torch::Tensor& c, const torch::Tensor& ca);
 /// L_n: normals transported by n′ ∝ F⁻ᵀ n (F = I + Δt J per step), compared with target normals:
 /// mean ‖n′/‖n′‖ − n_target‖².
 torch::Tensor normal(const torch::Tensor& transported, const torch::Tensor& target);
@@ -77,6 +83,13 @@ torch::Tensor match(const torch::Tensor& x_end, const torch::Tensor& y, const to
 /// L_d: distortion (½ tr(D²) − ⅙ tr(D)²)², D = ½(J + Jᵀ).
 torch::Tensor distortion(const torch::Tensor& J);
 }  // namespace loss
+
+/// How L_o finds nearest points. kdtree: each advected batch point's nearest point of all of P1 (an exact k-d tree
+/// over P1, built once: the target cloud is fixed) and each of as many P1 samples' nearest batch point (a k-d tree
+/// over the batch, built per step), the gradient flowing through those pairs' distances only; O((B + B) log)
+/// per step. sampled: the dense B × 4B distance matrix between the batch and 4B random P1 samples (the first B
+/// of them matched back), O(B²).
+TWOSQ_ENUM(ChamferSearch, kdtree, sampled);
 
 /// Weights (0 disables a term; that is how the ablations run). Defaults: see the plugin's documentation.
 struct LossWeights {
@@ -105,7 +118,8 @@ struct TrainOptions {
   int decay_every = 2000;  ///< lr × decay_factor every this many steps
   double decay_factor = 0.5;
   double min_learning_rate = 5e-6;
-  int warmup_steps = 0;               ///< steps with only L_m and L_v (matching and smoothness) before the others join
+  int warmup_steps = 0;  ///< steps with only L_m and L_v (matching and smoothness) before the others join
+  ChamferSearch chamfer_search = ChamferSearch::kdtree;
   double max_skipped_fraction = 0.1;  ///< abort (RunError) when more steps than this had a NaN loss/gradient
   std::uint64_t seed = 0;
   int threads = 1;

@@ -153,6 +153,10 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
     t.real("decay_factor", &T::decay_factor, "learning-rate factor per decay").greater_than(0).at_most(1);
     t.real("min_learning_rate", &T::min_learning_rate, "learning-rate floor").greater_than(0);
     t.integer("warmup_steps", &T::warmup_steps, "steps with only the matching and smoothness terms").at_least(0);
+    t.choice("chamfer_search", &T::chamfer_search,
+             "L_o's nearest points: kdtree = every batch point's nearest of all of P1 (a k-d tree built once) and "
+             "the batch point nearest to each of as many P1 samples; sampled = a dense batch × 4·batch distance "
+             "matrix to random P1 samples (O(batch²))");
     OptionSpecs<W> w = t.group(&T::weights);
     w.real("smoothness_weight", &W::smoothness, "L_v: ‖(I − αΔ)V‖² (4Deform's laplacian = 20)").at_least(0);
     w.real("alpha", &W::alpha, "α of L_v").at_least(0);

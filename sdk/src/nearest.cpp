@@ -65,27 +65,7 @@ std::vector<int> nearest_rows(const FeatureMatrix& data, const FeatureMatrix& qu
 
 NearestPoints nearest_points(const Points& sites, const Points& points, int k, int threads) {
   if (sites.rows() == 0) throw InputError("nearest-point search: no sites");
-  NearestPoints out;
-  out.k = int(std::min<Index>(std::max(1, k), sites.rows()));
-  Points site_copy = sites, query = points;  // FLANN wants non-const storage
-  flann::Matrix<double> data(site_copy.data(), std::size_t(site_copy.rows()), 3);
-  flann::Index<flann::L2_Simple<double>> index(data, flann::KDTreeSingleIndexParams(10));
-  index.buildIndex();
-  flann::Matrix<double> q(query.data(), std::size_t(query.rows()), 3);
-  std::vector<std::vector<std::size_t>> ids;
-  std::vector<std::vector<double>> d2;
-  flann::SearchParams search(flann::FLANN_CHECKS_UNLIMITED);
-  search.cores = std::max(1, threads);
-  index.knnSearch(q, ids, d2, std::size_t(out.k), search);
-  const std::size_t kk = std::size_t(out.k);
-  out.ids.resize(std::size_t(points.rows()) * kk);
-  out.squared_distances.resize(out.ids.size());
-  for (std::size_t i = 0; i < std::size_t(points.rows()); ++i)
-    for (std::size_t j = 0; j < kk; ++j) {
-      out.ids[i * kk + j] = Index(ids[i][j]);
-      out.squared_distances[i * kk + j] = d2[i][j];
-    }
-  return out;
+  return PointIndex(sites).nearest(points, k, threads);
 }
 
 struct PointIndex::Impl {
@@ -120,6 +100,30 @@ PointIndex::Balls PointIndex::within(const Points& points, double radius, int ma
   out.ids.reserve(std::size_t(out.offsets.back()));
   for (const auto& row : ids)
     for (std::size_t id : row) out.ids.push_back(int(id));
+  return out;
+}
+
+Index PointIndex::size() const { return impl_->sites.rows(); }
+
+NearestPoints PointIndex::nearest(const Points& points, int k, int threads) const {
+  NearestPoints out;
+  out.k = int(std::min<Index>(std::max(1, k), size()));
+  out.ids.resize(std::size_t(points.rows()) * std::size_t(out.k));
+  out.squared_distances.resize(out.ids.size());
+  if (points.rows() == 0) return out;
+  Points query = points;  // FLANN wants non-const storage
+  flann::Matrix<double> q(query.data(), std::size_t(query.rows()), 3);
+  std::vector<std::vector<std::size_t>> ids;
+  std::vector<std::vector<double>> d2;
+  flann::SearchParams search(flann::FLANN_CHECKS_UNLIMITED);
+  search.cores = std::max(1, threads);
+  impl_->index->knnSearch(q, ids, d2, std::size_t(out.k), search);
+  const std::size_t kk = std::size_t(out.k);
+  for (std::size_t i = 0; i < std::size_t(points.rows()); ++i)
+    for (std::size_t j = 0; j < kk; ++j) {
+      out.ids[i * kk + j] = Index(ids[i][j]);
+      out.squared_distances[i * kk + j] = d2[i][j];
+    }
   return out;
 }
 

@@ -9,6 +9,8 @@
 #include <random>
 #include <string>
 
+#include "twosq/nearest.hpp"
+
 namespace tv = twosq::velocity;
 
 namespace {
@@ -201,6 +203,28 @@ TEST(Losses, ChamferSelfIsZeroShiftedSinglePointIsTwiceSquaredDistance) {
   const torch::Tensor p = torch::tensor({{0.1f, 0.2f, 0.3f}});
   // Convention: mean squared nearest distance a→b plus b→a (sum, not average) → d² + d².
   EXPECT_NEAR(tv::loss::chamfer(p, p + torch::tensor({{0.f, float(d), 0.f}})).item<double>(), 2 * d * d, 1e-6);
+}
+
+// The k-d tree Chamfer (pairs from twosq::PointIndex, gradient through their distances) is the dense Chamfer: the
+// same value and the same gradient with respect to the moving points (away from ties).
+TEST(Losses, ChamferFromNearestPairsEqualsTheDenseChamferAndItsGradient) {
+  torch::manual_seed(3);
+  const torch::Tensor b = torch::randn({300, 3});
+  const torch::Tensor a0 = torch::randn({60, 3});
+  auto nearest = [](const torch::Tensor& sites, const torch::Tensor& points) {
+    const torch::Tensor s = sites.detach().to(torch::kDouble).contiguous(), p = points.to(torch::kDouble).contiguous();
+    const twosq::PointIndex index(Eigen::Map<const twosq::Points>(s.data_ptr<double>(), s.size(0), 3));
+    const auto found = index.nearest(Eigen::Map<const twosq::Points>(p.data_ptr<double>(), p.size(0), 3), 1);
+    torch::Tensor out = torch::empty({p.size(0)}, torch::kLong);
+    for (std::size_t i = 0; i < found.ids.size(); ++i) out[long(i)] = long(found.ids[i]);
+    return out;
+  };
+  const torch::Tensor a = a0.clone().requires_grad_(true), a_dense = a0.clone().requires_grad_(true);
+  const torch::Tensor pairs = tv::loss::chamfer_pairs(a, b, nearest(b, a), b, nearest(a, b));
+  const torch::Tensor dense = tv::loss::chamfer(a_dense, b);
+  EXPECT_NEAR(pairs.item<double>(), dense.item<double>(), 1e-5 * dense.item<double>());
+  pairs.backward(), dense.backward();
+  EXPECT_LT((a.grad() - a_dense.grad()).abs().max().item<double>(), 1e-5);
 }
 
 TEST(Losses, MatchIsConfidenceWeighted) {

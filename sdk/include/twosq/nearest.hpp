@@ -51,6 +51,9 @@ class PointIndex {
     std::vector<int> ids;
   };
   Balls within(const Points& points, double radius, int max_k, int threads = 1) const;
+  /// The k nearest sites of every point, exactly, nearest first (as nearest_points, without rebuilding the tree).
+  NearestPoints nearest(const Points& points, int k, int threads = 1) const;
+  Index size() const;
 
  private:
   struct Impl;
