@@ -71,3 +71,15 @@ add_executable(twosq_bench_image_to_3d image_to_3d_bench.cpp ${_image3d}/hunyuan
 target_include_directories(twosq_bench_image_to_3d PRIVATE ${_image3d})
 target_link_libraries(twosq_bench_image_to_3d PRIVATE twosquared::image twosquared::onnx OpenVDB::openvdb VTK::CommonCore
                       VTK::CommonDataModel VTK::FiltersCore OpenMeshCore OpenMeshTools)
+
+# twosq_bench_fidelity: in-betweens against a real animation's true in-between frames (the flamingo wing-flap):
+# linear_interpolation, ceres_arap (both in-between modes), velocity_mlp (full, w/o L_s), true and estimated matches.
+add_executable(twosq_bench_fidelity fidelity_bench.cpp)
+target_link_libraries(twosq_bench_fidelity PRIVATE twosquared::harness twosquared::meshio)
+target_compile_definitions(twosq_bench_fidelity PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+add_dependencies(twosq_bench_fidelity ceres_arap linear_interpolation pcl_descriptors)
+foreach(plugin IN ITEMS functional_map velocity_mlp)
+  if(TARGET ${plugin})
+    add_dependencies(twosq_bench_fidelity ${plugin})
+  endif()
+endforeach()

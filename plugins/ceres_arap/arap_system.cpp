@@ -9,6 +9,7 @@
 #include <numeric>
 
 #include "twosq/error.hpp"
+#include "twosq/geometry.hpp"
 
 namespace twosq::plugins::arap {
 
@@ -392,6 +393,174 @@ FrameResult ArapSystem::solve_frame(double t, Points& x, Rotations& R, const Sol
     previous = r.energy;
   }
   return r;
+}
+
+}  // namespace twosq::plugins::arap
+
+namespace twosq::plugins::arap {
+
+namespace {
+constexpr int kRobustIterations = 10;  // reweighted Procrustes fits of the end pose's rigid part
+}  // namespace
+
+ArapInterpolation::ArapInterpolation(const ArapSystem& system, const Points& end, const Rotations& end_rotations,
+                                     double target_weight, int threads)
+    : system_(system), end_(end), threads_(threads) {
+  const Index n = system.num_vertices();
+  const Points& p = system.rest_;
+
+  // λ Σ_k c_k per vertex (several targets on one vertex add up; they all start at p_s and end at x¹_s); scaled by
+  // target_weight and the rigidity weight below.
+  pull_weight_ = Eigen::VectorXd::Zero(n);
+  for (const auto& target : system.targets_) pull_weight_[target.vertex] += target.weight;
+  for (Index i = 0; i < n; ++i)
+    if (pull_weight_[i] > 0) pulled_.push_back(i);
+
+  // Q, a, b: the rigid motion of the part of the shape that moves rigidly from p to x¹, by iteratively
+  // reweighted Procrustes (Cauchy weights 1/(1 + (r/σ)²) on each vertex's residual r after the fit, σ their
+  // weighted median). A limb that turns against the body gets a low weight: its targets' rigid path is a chord
+  // through its arc, and pulling the in-betweens towards it (or centring the shape on it) would shift the body.
+  const Index m = Index(pulled_.size());
+  Points start(m, 3), finish(m, 3);
+  Eigen::VectorXd confidence(m), w(m);
+  for (Index k = 0; k < m; ++k) {
+    const Index i = pulled_[std::size_t(k)];
+    start.row(k) = p.row(i), finish.row(k) = end.row(i), confidence[k] = pull_weight_[i];
+  }
+  w = confidence;
+  const double size = m > 0 ? bounding_box_diagonal(start) : 0.0;
+  RigidMotion motion;
+  for (int iteration = 0; iteration < kRobustIterations; ++iteration) {
+    motion = best_rigid_motion(start, finish, w);
+    const Eigen::VectorXd r =
+        (((start.rowwise() - motion.from) * motion.rotation.transpose()).rowwise() + motion.to - finish)
+            .rowwise()
+            .norm();
+    std::vector<Index> order{};
+    order.resize(std::size_t(m));
+    std::iota(order.begin(), order.end(), Index(0));
+    std::sort(order.begin(), order.end(), [&](Index x, Index y) { return r[x] < r[y]; });
+    double half = 0.5 * confidence.sum(), sigma = 0;
+    for (Index k : order)
+      if ((half -= confidence[k]) <= 0) {
+        sigma = r[k];
+        break;
+      }
+    // Half of it moves rigidly to rounding (a rigid motion, or a rigid body with moving limbs): keep this fit.
+    if (!(sigma > 1e-9 * size)) break;
+    w = confidence.array() / (1 + (r.array() / sigma).square());
+  }
+  for (Index k = 0; k < m; ++k) pull_weight_[pulled_[std::size_t(k)]] = target_weight * w[k];
+  global_ = Eigen::Quaterniond(motion.rotation).normalized();
+  from_ = motion.from, to_ = motion.to;
+  aligned_end_ = (finish.rowwise() - to_) * motion.rotation;  // rows: Qᵀ (x¹ − b)
+
+  // log R'_i = log(Qᵀ R¹_i) and u_ij = R¹_iᵀ (x¹_i − x¹_j).
+  const Eigen::Matrix3d qt = motion.rotation.transpose();
+  log_rotation_.resize(std::size_t(n));
+  end_edge_.resize(system.neighbour_.size());
+  reverse_.resize(system.neighbour_.size());
+  for (Index i = 0; i < n; ++i) {
+    const Eigen::AngleAxisd relative(qt * end_rotations[std::size_t(i)]);
+    log_rotation_[std::size_t(i)] = relative.angle() * relative.axis();
+    const Eigen::Matrix3d rt = end_rotations[std::size_t(i)].transpose();
+    for (Index a = system.offsets_[std::size_t(i)]; a < system.offsets_[std::size_t(i + 1)]; ++a) {
+      const Index j = system.neighbour_[std::size_t(a)];
+      end_edge_[std::size_t(a)] = rt * (end.row(i) - end.row(j)).transpose();
+      // The slot of j → i: neighbours of j are few (the CSR row is the mesh's 1-ring).
+      for (Index b = system.offsets_[std::size_t(j)]; b < system.offsets_[std::size_t(j + 1)]; ++b)
+        if (system.neighbour_[std::size_t(b)] == i) reverse_[std::size_t(a)] = b;
+    }
+  }
+
+  // A rotation's log is defined up to turns of 2π about its axis: θn and (θ − 2π)n are the same rotation, and
+  // near θ = π two neighbouring vertices can take opposite ones (179° one way, 179° the other), which would tear
+  // the in-betweens apart. Unwrap them along the mesh: breadth first from the most rigid vertex of each connected
+  // component, every vertex takes the branch nearest to the vertex it was reached from.
+  {
+    std::vector<Index> order{};
+    order.resize(std::size_t(n));
+    std::iota(order.begin(), order.end(), Index(0));
+    std::sort(order.begin(), order.end(), [&](Index x, Index y) {
+      return log_rotation_[std::size_t(x)].norm() < log_rotation_[std::size_t(y)].norm();
+    });
+    std::vector<char> done(std::size_t(n), 0);
+    std::vector<Index> queue;
+    for (Index seed : order) {
+      if (done[std::size_t(seed)]) continue;
+      done[std::size_t(seed)] = 1;
+      queue.assign(1, seed);
+      for (std::size_t head = 0; head < queue.size(); ++head) {
+        const Index j = queue[head];
+        for (Index a = system.offsets_[std::size_t(j)]; a < system.offsets_[std::size_t(j + 1)]; ++a) {
+          const Index i = system.neighbour_[std::size_t(a)];
+          if (done[std::size_t(i)]) continue;
+          done[std::size_t(i)] = 1;
+          queue.push_back(i);
+          Eigen::Vector3d& omega = log_rotation_[std::size_t(i)];
+          const double angle = omega.norm();
+          if (!(angle > 0)) continue;
+          const Eigen::Vector3d turn = (2 * M_PI / angle) * omega;  // one full turn about the axis
+          const Eigen::Vector3d& reference = log_rotation_[std::size_t(j)];
+          Eigen::Vector3d best = omega;
+          for (const Eigen::Vector3d& candidate : {Eigen::Vector3d(omega - turn), Eigen::Vector3d(omega + turn)})
+            if ((candidate - reference).squaredNorm() < (best - reference).squaredNorm()) best = candidate;
+          omega = best;
+        }
+      }
+    }
+  }
+
+  // A = 2L + diag(μ Σ c + ε): the system's matrix with the interpolation's target stiffness.
+  std::vector<Eigen::Triplet<double>> entries;
+  entries.reserve(std::size_t(n) + 2 * system.edges_.size());
+  Eigen::VectorXd degree = Eigen::VectorXd::Zero(n);
+  for (const Edge& e : system.edges_) degree[e.i] += e.weight, degree[e.j] += e.weight;
+  for (Index i = 0; i < n; ++i) entries.emplace_back(i, i, 2 * degree[i] + pull_weight_[i] + system.regulariser_[i]);
+  for (const Edge& e : system.edges_)
+    entries.emplace_back(e.i, e.j, -2 * e.weight), entries.emplace_back(e.j, e.i, -2 * e.weight);
+  Eigen::SparseMatrix<double> matrix(n, n);
+  matrix.setFromTriplets(entries.begin(), entries.end());
+  const auto t0 = std::chrono::steady_clock::now();
+  factor_.compute(matrix);
+  factorisation_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (factor_.info() != Eigen::Success)
+    throw InputError("ceres_arap: factorising the " + std::to_string(n) + "×" + std::to_string(n) +
+                     " interpolation matrix 2L + μ·diag(c) failed: the end pose or the weights are not finite");
+}
+
+Points ArapInterpolation::frame(double t) const {
+  if (t <= 0) return system_.rest_;
+  if (t >= 1) return end_;
+  const Index n = system_.num_vertices();
+  const Eigen::Matrix3d q = Eigen::Quaterniond::Identity().slerp(t, global_).toRotationMatrix();
+  // d_ij(t) per directed slot.
+  std::vector<Eigen::Vector3d> d(system_.neighbour_.size());
+#pragma omp parallel for num_threads(threads_) if (threads_ > 1) schedule(static)
+  for (Index i = 0; i < n; ++i) {
+    const Eigen::Vector3d& omega = log_rotation_[std::size_t(i)];
+    const double angle = omega.norm();
+    const Eigen::Matrix3d r =
+        angle > 0 ? Eigen::Matrix3d(q * Eigen::AngleAxisd(t * angle, omega / angle).toRotationMatrix()) : q;
+    for (Index a = system_.offsets_[std::size_t(i)]; a < system_.offsets_[std::size_t(i + 1)]; ++a)
+      d[std::size_t(a)] = r * ((1 - t) * system_.rest_edge_[std::size_t(a)] + t * end_edge_[std::size_t(a)]);
+  }
+  // b_i = Σ_j w_ij (d_ij − d_ji) + μ c y_i + ε p_i.
+  Eigen::MatrixXd b(n, 3);
+#pragma omp parallel for num_threads(threads_) if (threads_ > 1) schedule(static)
+  for (Index i = 0; i < n; ++i) {
+    Eigen::Vector3d acc = Eigen::Vector3d::Zero();
+    for (Index a = system_.offsets_[std::size_t(i)]; a < system_.offsets_[std::size_t(i + 1)]; ++a)
+      acc.noalias() += system_.weight_[std::size_t(a)] * (d[std::size_t(a)] - d[std::size_t(reverse_[std::size_t(a)])]);
+    b.row(i) = acc.transpose() + system_.regulariser_[i] * system_.rest_.row(i);
+  }
+  const Eigen::RowVector3d centre = from_ + t * (to_ - from_);
+  for (std::size_t k = 0; k < pulled_.size(); ++k) {
+    const Index i = pulled_[k];
+    const Eigen::RowVector3d local = (1 - t) * (system_.rest_.row(i) - from_) + t * aligned_end_.row(Index(k));
+    b.row(i) += pull_weight_[i] * (local * q.transpose() + centre);
+  }
+  return factor_.solve(b);
 }
 
 }  // namespace twosq::plugins::arap

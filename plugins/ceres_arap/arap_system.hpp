@@ -136,6 +136,7 @@ class ArapSystem {
   FrameResult energy(const Points& x, const Rotations& R, double t) const;
 
  private:
+  friend class ArapInterpolation;
   /// Σ_k λ c_k y_k + ε p per vertex: the constant part of the global step's right-hand side for targets y.
   Points pull_of(const Points& y) const;
   void global_step(const Rotations& R, const Points& pull, Points& x, int threads) const;
@@ -167,6 +168,51 @@ class ArapSystem {
   // CHOLMOD's simplicial LDLᵀ: its solve takes the three coordinate columns in one pass over the factor
   // (0.32 ms on the 7207-vertex cat vs 0.81 ms for Eigen's SimplicialLDLT, factorisation 9–14 ms vs 8–20 ms;
   // CholmodSupernodalLLT: 50 ms and 0.9 ms). Its solve is not reentrant: one solve at a time per system.
+  Eigen::CholmodSimplicialLDLT<Eigen::SparseMatrix<double>> factor_;
+};
+
+/// As-rigid-as-possible interpolation between the rest shape (t = 0) and a solved end pose (x¹, R¹) at t = 1
+/// (gradient-domain shape interpolation: Alexa et al. 2000, Xu et al. 2005, on ARAP's per-vertex frames).
+///
+/// The end pose's global rotation Q (centroids a → b) is the rigid motion of the part of the shape that moves
+/// rigidly (iteratively reweighted Procrustes of the matched vertices p_s → x¹_s, Cauchy weights on the
+/// residuals), factored out of every vertex rotation: R¹_i = Q R'_i. The logs of the R'_i are unwrapped along the
+/// mesh (each takes the 2π branch nearest its neighbour's, so rotations near π do not split). Each directed
+/// edge's end is written in its vertex's rotated frame, u_ij = R¹_iᵀ (x¹_i − x¹_j) (= e_ij = p_i − p_j where vertex
+/// i only turned). At time t every edge gets the interpolated rotation applied to the linearly interpolated
+/// stretch,
+///   d_ij(t) = Q(t) exp(t log R'_i) ((1 − t) e_ij + t u_ij),   Q(t) = slerp(I, Q, t),
+/// and the frame is the one global solve
+///   x(t) = argmin Σ_i Σ_j w_ij ‖(x_i − x_j) − d_ij(t)‖² + Σ_s μ_s ‖x_s − y_s(t)‖² (+ ε ‖x_i − p_i‖² unpinned)
+/// with the matched vertices' rigid-path positions y_s(t) = Q(t)((1 − t)(p − a) + t Qᵀ(x¹ − b)) + a + t (b − a)
+/// as soft targets, μ_s = target_weight · λ Σ c · (the vertex's rigidity weight): they place the shape by its
+/// rigidly moving part (the edges fix it up to a translation), and a limb that turns against the body, whose
+/// rigid path is a chord through its arc, barely pulls. Rotations are interpolated, stretch linearly, so a rigid
+/// motion gives rigid frames at every t and a bent limb turns about its joint instead of shortening along the
+/// chord. x(0) = rest and x(1) = x¹ exactly (the edges and targets agree there). One back-substitution per frame;
+/// not reentrant (the factor's solve): one frame() at a time.
+class ArapInterpolation {
+ public:
+  ArapInterpolation(const ArapSystem& system, const Points& end, const Rotations& end_rotations, double target_weight,
+                    int threads);
+  Points frame(double t) const;
+  /// Q: the end pose's global rotation.
+  const Eigen::Quaterniond& global_rotation() const { return global_; }
+  double factorisation_seconds() const { return factorisation_seconds_; }
+
+ private:
+  const ArapSystem& system_;
+  Points end_;
+  int threads_ = 1;
+  Eigen::Quaterniond global_ = Eigen::Quaterniond::Identity();
+  Eigen::RowVector3d from_ = Eigen::RowVector3d::Zero(), to_ = Eigen::RowVector3d::Zero();
+  std::vector<Eigen::Vector3d> log_rotation_;  // log R'_i (axis · angle) per vertex
+  std::vector<Eigen::Vector3d> end_edge_;      // u_ij per directed edge slot
+  std::vector<Index> reverse_;                 // slot of j → i for the slot of i → j
+  std::vector<Index> pulled_;                  // vertices with a target (λ Σ c > 0)
+  Eigen::VectorXd pull_weight_;                // μ_s per vertex
+  Points aligned_end_;                         // Qᵀ (x¹_i − b) per pulled vertex (rows in pulled_ order)
+  double factorisation_seconds_ = 0;
   Eigen::CholmodSimplicialLDLT<Eigen::SparseMatrix<double>> factor_;
 };
 

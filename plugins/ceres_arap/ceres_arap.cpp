@@ -2,14 +2,20 @@
 // confidence-weighted targets that move in time: on straight lines, y_k(t) = (1 − t) p_{s_k} + t q_{t_k}, or
 // (target_path: rigid) along the targets' best common rigid motion, interpolated rigidly (arap_system.hpp).
 //
-// Each frame minimises the ARAP energy plus the target energy (arap_system.hpp) by local/global iterations
-// with a matrix factorised once per deformation (Anderson-accelerated by default), optionally refined by Ceres
-// with a robust loss on the targets (ceres_refinement.hpp). Frames are solved in increasing t, each warm-started
-// from the previous one; frame 0 is S0 itself (x = p, R = I is the exact minimiser at t = 0: every target then
-// sits on its own vertex).
+// Each solved frame minimises the ARAP energy plus the target energy (arap_system.hpp) by local/global
+// iterations with a matrix factorised once per deformation (Anderson-accelerated by default), optionally refined
+// by Ceres with a robust loss on the targets (ceres_refinement.hpp). Frames are solved in increasing t, each
+// warm-started from the previous one; frame 0 is S0 itself (x = p, R = I is the exact minimiser at t = 0: every
+// target then sits on its own vertex). The `frames` sequence is solved this way up to t = 1 in both modes.
 //
-// Sequences are cached per frame count. positions(t) interpolates linearly in time between the frames of the
-// `frames` count (the one deform() solves and reports metrics for): exact at t = 0, 1 and every k/(frames − 1).
+// In-betweens (in_betweens):
+// - arap_interpolation (default): the t = 1 pose (x¹, R¹) of that solve is interpolated as-rigidly-as-possible
+//   (arap::ArapInterpolation: per-vertex rotations by log/exp, stretch linearly, one global solve per frame), so
+//   a turning limb keeps its length. positions(t) is exact at every t (one back-substitution).
+// - target_path: every in-between is the ARAP solve towards the moving targets, so the in-betweens follow
+//   target_path (with linear targets, nearly the straight-line blend). Sequences are cached per frame count;
+//   positions(t) interpolates linearly in time between the frames of the `frames` count (the one deform()
+//   solves and reports metrics for): exact at t = 0, 1 and every k/(frames − 1).
 // Points that are not S0's vertices move by the inverse-distance-weighted displacement of their `neighbours`
 // nearest source vertices (twosq::VertexBlend: FLANN kd-tree, exact search).
 #include <chrono>
@@ -35,10 +41,14 @@ using arap::ArapSystem;
 using arap::FrameResult;
 using arap::Rotations;
 
+TWOSQ_ENUM(InBetweens, arap_interpolation, target_path);
+
 struct Settings {
   arap::SolveOptions solve;
   bool refine = false;
   arap::RefineOptions refinement;
+  InBetweens in_betweens = InBetweens::arap_interpolation;
+  double interpolation_target_weight = 1e-4;  // μ / λ
   int neighbours = 4;
   int frames = 10;
 };
@@ -50,6 +60,8 @@ struct Trajectory {
   std::vector<arap::RefineResult> refinements;
   int iterations = 0;  // local/global iterations over all frames
   double seconds = 0;
+  Points end;  // the t = 1 pose and its rotations (kept for arap_interpolation)
+  Rotations end_rotations;
 };
 
 constexpr int anderson_depth = 5;  // history of Anderson acceleration (Peng et al. use 5 for ARAP)
@@ -59,20 +71,47 @@ class ArapDeformation final : public Deformation {
   ArapDeformation(std::shared_ptr<const ArapSystem> system, Settings settings)
       : system_(std::move(system)), settings_(settings) {}
 
-  /// The sequence of `count` frames (solved on first use, then cached; thread-safe).
+  /// The sequence of `count` frames (solved on first use, then cached; thread-safe). Under arap_interpolation,
+  /// deform()'s `frames` solve up to t = 1, keeping only its end pose.
   std::shared_ptr<const Trajectory> solved(int count) const {
     std::lock_guard<std::mutex> lock(mutex_);
-    auto& slot = cache_[count];
-    if (!slot) slot = solve(count, nullptr);
-    return slot;
+    return solved_locked(count);
+  }
+
+  bool interpolating() const { return settings_.in_betweens == InBetweens::arap_interpolation; }
+
+  /// The interpolation of the end pose (built on first use). The caller holds mutex_.
+  const arap::ArapInterpolation& interpolation_locked() const {
+    if (!interpolation_) {
+      const auto end = solved_locked(settings_.frames);
+      interpolation_ = std::make_unique<arap::ArapInterpolation>(
+          *system_, end->end, end->end_rotations, settings_.interpolation_target_weight, settings_.solve.threads);
+    }
+    return *interpolation_;
+  }
+  double interpolation_factorisation_seconds() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return interpolation_locked().factorisation_seconds();
   }
 
   /// Bytes the frames of a `count` sequence take when kept.
   double frame_bytes(int count) const { return double(count) * double(system_->num_vertices()) * 3 * sizeof(double); }
 
  private:
+  std::shared_ptr<const Trajectory> solved_locked(int count) const {
+    auto& slot = cache_[count];
+    if (!slot) {
+      if (interpolating() && count == settings_.frames)
+        slot = solve(count, [](Index, const Points&) {});  // only the end pose is kept
+      else
+        slot = solve(count, nullptr);
+    }
+    return slot;
+  }
+
   /// Solves `count` frames in increasing t. With `sink`, each frame goes to it as soon as it is solved and the
-  /// returned trajectory keeps none (streaming); without, it keeps them all. The caller holds mutex_.
+  /// returned trajectory keeps none (streaming); without, it keeps them all. Either way it keeps the last
+  /// frame's pose and rotations. The caller holds mutex_.
   std::shared_ptr<Trajectory> solve(int count, const std::function<void(Index, const Points&)>& sink) const {
     const auto start = std::chrono::steady_clock::now();
     auto out = std::make_shared<Trajectory>();
@@ -107,11 +146,22 @@ class ArapDeformation final : public Deformation {
       out->results.push_back(r);
       out->refinements.push_back(refined);
     }
+    out->end = std::move(x);
+    out->end_rotations = std::move(R);
     out->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return out;
   }
 
   Points do_positions(const Points& points, double t) const override {
+    if (interpolating()) {
+      Points frame;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        frame = interpolation_locked().frame(t);
+      }
+      if (is_rest(points)) return frame;
+      return points + blend_for(points).apply(frame - system_->rest());
+    }
     const auto trajectory = solved(settings_.frames);
     const auto& f = trajectory->frames;
     double u = t * double(f.size() - 1);
@@ -130,6 +180,17 @@ class ArapDeformation final : public Deformation {
     auto emit = [&](Index k, const Points& x) {
       sink(k, times[std::size_t(k)], blend ? Points(points + blend->apply(x - system_->rest())) : x);
     };
+    if (interpolating()) {  // each frame is one back-substitution: streamed, nothing kept
+      for (Index k = 0; k < Index(times.size()); ++k) {
+        Points frame;
+        {
+          std::lock_guard<std::mutex> lock(mutex_);
+          frame = interpolation_locked().frame(times[std::size_t(k)]);
+        }
+        emit(k, frame);
+      }
+      return;
+    }
     std::shared_ptr<const Trajectory> cached;
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -161,6 +222,7 @@ class ArapDeformation final : public Deformation {
   Settings settings_;
   mutable std::mutex mutex_;
   mutable std::map<int, std::shared_ptr<const Trajectory>> cache_;
+  mutable std::unique_ptr<arap::ArapInterpolation> interpolation_;
 };
 
 }  // namespace
@@ -173,6 +235,8 @@ struct CeresArapOptions {
   double constraint_weight = 1;
   arap::Weighting weights = arap::Weighting::cotangent;
   arap::TargetPath target_path = arap::TargetPath::linear;
+  InBetweens in_betweens = InBetweens::arap_interpolation;
+  double interpolation_target_weight = 1e-4;
   Refinement refine = Refinement::none;
   arap::RobustLoss robust_loss = arap::RobustLoss::cauchy;
   double robust_scale = 1;
@@ -219,6 +283,16 @@ class CeresArap final : public WithOptions<Deformer, CeresArapOptions> {
     s.choice("target_path", &O::target_path,
              "how a target moves in time: straight line (1-t) p + t q, or the best rigid motion of all targets "
              "interpolated rigidly (slerp) plus a straight line of the rest (a turned target stays unshrunk)");
+    s.choice("in_betweens", &O::in_betweens,
+             "how the frames between t = 0 and 1 are made: arap_interpolation = solve t = 1, then interpolate every "
+             "vertex's rotation (log/exp) and stretch (linearly) with one global solve per frame (a turning limb "
+             "keeps its length); target_path = solve every frame towards the targets moving along target_path");
+    s.real("interpolation_target_weight", &O::interpolation_target_weight,
+           "arap_interpolation: stiffness of the in-betweens' targets (the matched vertices on the rigid path from "
+           "rest to the t = 1 pose) relative to constraint_weight; small values leave the form to the interpolated "
+           "edges and use the targets to place the shape")
+        .greater_than(0)
+        .at_most(1e6);
     s.choice("refine", &O::refine,
              "after each frame's local/global solve: nothing, or a Ceres (Levenberg-Marquardt) refinement with "
              "robust_loss on the targets (for correspondences with gross outliers)");
@@ -246,8 +320,9 @@ class CeresArap final : public WithOptions<Deformer, CeresArapOptions> {
         .at_least(1)
         .at_most(64);
     s.integer("frames", &O::frames,
-              "frames solved by deform() (metrics) and interpolated in time by positions(t); trajectory() solves "
-              "and caches any other count on demand")
+              "frames solved by deform() on the way to t = 1 (metrics). target_path: positions(t) interpolates "
+              "them in time, trajectory() solves and caches any other count on demand; arap_interpolation: every "
+              "t is interpolated from their end pose")
         .at_least(2)
         .at_most(100000);
   }
@@ -256,6 +331,9 @@ class CeresArap final : public WithOptions<Deformer, CeresArapOptions> {
     for (const char* name : {"robust_loss", "robust_scale", "ceres_iterations", "ceres_linear_solver"})
       if (o.refine != Refinement::ceres && params.is_set(name))
         throw params.error(name, std::string(name) + " has no effect unless refine: ceres");
+    if (o.in_betweens != InBetweens::arap_interpolation && params.is_set("interpolation_target_weight"))
+      throw params.error("interpolation_target_weight",
+                         "interpolation_target_weight has no effect unless in_betweens: arap_interpolation");
   }
 
   Settings settings(const Mesh& source, int threads) const {
@@ -272,6 +350,8 @@ class CeresArap final : public WithOptions<Deformer, CeresArapOptions> {
     s.refinement.linear_solver = o.ceres_linear_solver;
     s.refinement.threads = threads;
     s.refinement.scale = o.robust_scale * mean_edge_length(source);
+    s.in_betweens = o.in_betweens;
+    s.interpolation_target_weight = o.interpolation_target_weight;
     s.neighbours = o.neighbours;
     s.frames = o.frames;
     return s;
@@ -284,10 +364,11 @@ class CeresArap final : public WithOptions<Deformer, CeresArapOptions> {
         std::make_shared<const ArapSystem>(source, target.vertices, c, o.weights, o.constraint_weight, o.target_path);
     const Settings settings = this->settings(source, resolve_threads(0, context));
     auto deformation = std::make_shared<ArapDeformation>(system, settings);
-    check_memory(deformation->frame_bytes(settings.frames), "ceres_arap",
-                 "keeping " + std::to_string(settings.frames) + " frames of " + std::to_string(source.num_vertices()) +
-                     " vertices",
-                 "; lower `frames` (positions(t) interpolates between them; exporters stream any count)");
+    if (settings.in_betweens == InBetweens::target_path)
+      check_memory(deformation->frame_bytes(settings.frames), "ceres_arap",
+                   "keeping " + std::to_string(settings.frames) + " frames of " +
+                       std::to_string(source.num_vertices()) + " vertices",
+                   "; lower `frames` (positions(t) interpolates between them; exporters stream any count)");
 
     // Solve the `frames` sequence now: positions(t) interpolates it, and it gives the metrics.
     const auto trajectory = deformation->solved(settings.frames);
@@ -321,6 +402,13 @@ class CeresArap final : public WithOptions<Deformer, CeresArapOptions> {
                 format_number(trajectory->seconds, 4) + " s (factorisation " +
                 format_number(system->factorisation_seconds(), 4) + " s, " + std::to_string(trajectory->iterations) +
                 " local/global iterations), final energy " + format_number(last.energy, 4));
+    if (settings.in_betweens == InBetweens::arap_interpolation) {
+      // Built now, so that a bad end pose fails here and the first frame costs one back-substitution.
+      const double seconds = deformation->interpolation_factorisation_seconds();
+      context.metric("interpolation_factorisation_seconds", seconds);
+      context.log("ceres_arap: in-betweens by ARAP interpolation of the t = 1 pose (factorisation " +
+                  format_number(seconds, 4) + " s)");
+    }
     return deformation;
   }
 };

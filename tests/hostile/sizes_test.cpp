@@ -54,12 +54,13 @@ TEST(Sizes, VelocityRefusesAStepBeyondTheMemoryBudget) {
       << e;
 }
 
+// in_betweens: target_path keeps its `frames` solved frames (arap_interpolation keeps only the end pose).
 TEST(Sizes, ArapRefusesToKeepMoreFramesThanTheBudget) {
   const Budget budget("10k");
   const Mesh s = icosphere(2);
   BasicContext context;
   EXPECT_EQ(twosq::test::error_text<InputError>([&] {
-              create<Deformer>("ceres_arap", "{frames: 1000}")
+              create<Deformer>("ceres_arap", "{frames: 1000, in_betweens: target_path}")
                   ->deform(s, s, identity_correspondences(s.num_vertices()), context);
             }),
             "ceres_arap: keeping 1000 frames of 162 vertices needs about 3.89 MB; the memory budget is 10 kB "
@@ -67,15 +68,17 @@ TEST(Sizes, ArapRefusesToKeepMoreFramesThanTheBudget) {
             "count)");
 }
 
+// in_betweens: target_path (each frame a solve); arap_interpolation always streams (one back-substitution a frame).
 TEST(Sizes, ArapStreamsATrajectoryTooLongToKeep) {
   const Mesh s = icosphere(2),
              t = twosq::testing::transformed(s, Eigen::Matrix3d::Identity() * 1.2, Eigen::Vector3d(0.1, 0, 0));
   BasicContext context;
-  const auto kept = create<Deformer>("ceres_arap")->deform(s, t, identity_correspondences(s.num_vertices()), context);
+  const auto kept = create<Deformer>("ceres_arap", "{in_betweens: target_path}")
+                        ->deform(s, t, identity_correspondences(s.num_vertices()), context);
   const std::vector<Points> reference = kept->trajectory(s.vertices, 60);
   const Budget budget("200k");  // 60 frames × 162 vertices × 24 B = 233 kB: more than a quarter of it
-  const auto streamed =
-      create<Deformer>("ceres_arap")->deform(s, t, identity_correspondences(s.num_vertices()), context);
+  const auto streamed = create<Deformer>("ceres_arap", "{in_betweens: target_path}")
+                            ->deform(s, t, identity_correspondences(s.num_vertices()), context);
   Index seen = 0;
   streamed->for_each_frame(s.vertices, 60, [&](Index k, double, const Points& p) {
     EXPECT_EQ(k, seen++);

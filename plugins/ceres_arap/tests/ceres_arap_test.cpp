@@ -68,7 +68,7 @@ const Eigen::Matrix3d quarter_turn_z = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector
 // ARAP minimiser); the global rigid step and Anderson acceleration make the weakly held shape converge there
 // within the default 10 iterations: asserted to 1e-6 of the diagonal (measured 1.6e-7).
 TEST(CeresArap, RigidTargetGivesRigidFramesAndTurnsInsteadOfBlending) {
-  auto d = create<Deformer>("ceres_arap", "{constraint_weight: 1e-6, frames: 5}");
+  auto d = create<Deformer>("ceres_arap", "{constraint_weight: 1e-6, frames: 5, in_betweens: target_path}");
   BasicContext context;
   const Mesh s = ellipsoid();
   const Mesh t = transformed(s, quarter_turn_z, Eigen::Vector3d(0, 0, 0.4));
@@ -97,7 +97,7 @@ TEST(CeresArap, RigidTargetGivesRigidFramesAndTurnsInsteadOfBlending) {
 // (a′) The same screw motion with target_path: rigid and the default (soft) λ: the targets' common rigid motion
 // is interpolated rigidly, so every frame is rigid to rounding and the middle frame is the half screw.
 TEST(CeresArap, RigidTargetPathKeepsEveryFrameRigidAtAnyWeight) {
-  auto d = create<Deformer>("ceres_arap", "{target_path: rigid, frames: 5}");
+  auto d = create<Deformer>("ceres_arap", "{target_path: rigid, frames: 5, in_betweens: target_path}");
   BasicContext context;
   const Mesh s = ellipsoid();
   const Mesh t = transformed(s, quarter_turn_z, Eigen::Vector3d(0, 0, 0.4));
@@ -159,9 +159,10 @@ TEST(CeresArap, RobustRefinementResistsWrongMatches) {
 }
 
 // (e) Two frames: frame 0 is S0 itself (the exact minimiser at t = 0), frame 1 the solve at t = 1. A second call
-// for the same count returns the cached frames bit for bit; positions(t) is exact at t = 0 and at the frames.
+// for the same count returns the cached frames bit for bit; positions(t) is exact at t = 0 and at the frames
+// (in_betweens: target_path, whose positions(t) interpolates the solved frames in time).
 TEST(CeresArap, TwoFramesAndCachedTrajectories) {
-  auto d = create<Deformer>("ceres_arap", "{frames: 3}");
+  auto d = create<Deformer>("ceres_arap", "{frames: 3, in_betweens: target_path}");
   BasicContext context;
   const Mesh s = ellipsoid();
   const Mesh t = transformed(s, quarter_turn_z, Eigen::Vector3d(0.1, 0.2, 0.3));
@@ -177,6 +178,124 @@ TEST(CeresArap, TwoFramesAndCachedTrajectories) {
   EXPECT_EQ(deformation->positions(s.vertices, 0.5), three[1]);
   EXPECT_EQ(deformation->positions(s.vertices, 1.0), three[2]);
   EXPECT_EQ(deformation->positions(s.vertices, 0.25), Points(0.5 * three[0] + 0.5 * three[1]));
+}
+
+// (f) ARAP interpolation (the default in-betweens) of a rigid motion: a 2-radian turn about a tilted axis plus a
+// shift. The t = 1 pose is the turned shape, and every in-between must be the shape turned by t · 2 rad about the
+// matched vertices' centroid (which moves on a straight line): rotations are interpolated, not positions.
+// Asserted to 1e-6 of the diagonal, the surface area constant to 1e-6, exact at t = 0 and 1.
+TEST(CeresArap, InterpolationOfARigidMotionIsTheRotatedShape) {
+  auto d = create<Deformer>("ceres_arap");
+  BasicContext context;
+  const Mesh s = ellipsoid();
+  const Eigen::Vector3d axis = Eigen::Vector3d(1, -2, 0.5).normalized(), shift(0.4, -0.1, 0.3);
+  const Mesh t = transformed(s, Eigen::AngleAxisd(2.0, axis).toRotationMatrix(), shift);
+  const auto deformation = d->deform(s, t, identity_correspondences(s.num_vertices()), context);
+  const Eigen::RowVector3d centre = s.vertices.colwise().mean();
+  const double area = surface_area(s);
+  const std::vector<Points> frames = deformation->trajectory(s.vertices, 9);
+  ASSERT_EQ(frames.size(), 9u);
+  EXPECT_EQ(frames[0], s.vertices);
+  for (int k = 1; k < 9; ++k) {
+    const double u = k / 8.0;
+    const Eigen::Matrix3d r = Eigen::AngleAxisd(2.0 * u, axis).toRotationMatrix();
+    // The centroid c moves to R c + shift on a straight line while the shape turns about it.
+    const Eigen::RowVector3d c_end =
+        (centre * Eigen::AngleAxisd(2.0, axis).toRotationMatrix().transpose()) + shift.transpose();
+    const Points expected =
+        ((s.vertices.rowwise() - centre) * r.transpose()).rowwise() + (centre + u * (c_end - centre));
+    EXPECT_LT(mean_error(frames[std::size_t(k)], expected), 1e-6) << "t = " << u;
+    Mesh m = s;
+    m.vertices = frames[std::size_t(k)];
+    EXPECT_NEAR(surface_area(m) / area, 1.0, 1e-6) << "t = " << u;
+  }
+  EXPECT_LT(mean_error(deformation->positions(s.vertices, 1.0), t.vertices), 1e-6);
+  EXPECT_EQ(deformation->positions(s.vertices, 0.375), frames[3]);  // positions(t) is the same solve
+}
+
+namespace {
+
+// An open tube of radius 0.1 along z from 0 to 2 (41 rings of 16 vertices), and the same tube bent by 90° about
+// the x axis through (0, 0, 1): the angle grows smoothly from 0 at z = 0.9 to 90° at z = 1.1 (a knee), so the
+// upper half turns rigidly and every length along the tube is kept.
+Mesh tube() {
+  Mesh m;
+  const int rings = 41, around = 16;
+  m.vertices.resize(rings * around, 3);
+  for (int r = 0; r < rings; ++r)
+    for (int a = 0; a < around; ++a) {
+      const double phi = 2 * M_PI * a / around;
+      m.vertices.row(r * around + a) << 0.1 * std::cos(phi), 0.1 * std::sin(phi), 2.0 * r / (rings - 1);
+    }
+  std::vector<Eigen::Vector3i> faces;
+  for (int r = 0; r + 1 < rings; ++r)
+    for (int a = 0; a < around; ++a) {
+      const int i = r * around + a, j = r * around + (a + 1) % around;
+      faces.emplace_back(i, j, j + around), faces.emplace_back(i, j + around, i + around);
+    }
+  m.triangles.resize(Index(faces.size()), 3);
+  for (std::size_t f = 0; f < faces.size(); ++f) m.triangles.row(Index(f)) = faces[f].transpose();
+  return m;
+}
+
+Mesh bent(const Mesh& straight) {
+  Mesh m = straight;
+  // Bending a centre line z ↦ arc: the tube's axis follows a circle of radius ρ over the knee.
+  const double z0 = 0.9, length = 0.2, total = M_PI / 2, rho = length / total;
+  for (Index i = 0; i < m.vertices.rows(); ++i) {
+    const double x = straight.vertices(i, 0), y = straight.vertices(i, 1), z = straight.vertices(i, 2);
+    if (z <= z0) continue;
+    const double s = std::min(z - z0, length), angle = total * s / length;
+    // Point on the bent axis and its frame (tangent turning in the y-z plane about the x axis).
+    const Eigen::Vector3d axis_point(0, -rho * (1 - std::cos(angle)), z0 + rho * std::sin(angle));
+    const Eigen::Matrix3d turn = Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitX()).toRotationMatrix();
+    const Eigen::Vector3d p = axis_point + turn * Eigen::Vector3d(x, y, std::max(0.0, z - z0 - length));
+    m.vertices.row(i) = p.transpose();
+  }
+  return m;
+}
+
+// The length of the tube's centre line (the polyline through its rings' centres).
+double centre_line_length(const Points& x) {
+  double length = 0;
+  for (Index r = 0; r + 1 < x.rows() / 16; ++r)
+    length += (x.middleRows(16 * r, 16).colwise().mean() - x.middleRows(16 * (r + 1), 16).colwise().mean()).norm();
+  return length;
+}
+
+}  // namespace
+
+// (g) A bent limb: the tube's upper half turns 90° about a knee. The straight-line blend cuts the corner: its
+// centre line is 14 % shorter at t = ½, and in_betweens: target_path follows it (also 14 %). ARAP interpolation
+// turns the limb about the knee: its centre line and surface area stay within 1 % (measured: 0.5 %) at every
+// in-between.
+TEST(CeresArap, InterpolationTurnsABentLimbAboutItsKnee) {
+  const Mesh s = tube(), t = bent(s);
+  const Correspondences c = identity_correspondences(s.num_vertices());
+  BasicContext context;
+  const auto interpolated = create<Deformer>("ceres_arap")->deform(s, t, c, context);
+  const auto along_path = create<Deformer>("ceres_arap", "{in_betweens: target_path}")->deform(s, t, c, context);
+  const double length = centre_line_length(s.vertices), area = surface_area(s);
+  EXPECT_NEAR(centre_line_length(t.vertices) / length, 1.0, 0.01);  // the bend itself keeps the length
+  EXPECT_LT(centre_line_length(Points(0.5 * s.vertices + 0.5 * t.vertices)) / length, 0.92);
+  for (double u : {0.25, 0.5, 0.75}) {
+    Mesh m = s;
+    m.vertices = interpolated->positions(s.vertices, u);
+    EXPECT_NEAR(centre_line_length(m.vertices) / length, 1.0, 0.01) << "t = " << u;
+    EXPECT_NEAR(surface_area(m) / area, 1.0, 0.01) << "t = " << u;
+  }
+  const Points half = interpolated->positions(s.vertices, 0.5), half_path = along_path->positions(s.vertices, 0.5);
+  EXPECT_LT(centre_line_length(half_path) / length, 0.95);
+  std::cout << "[ bent limb ] centre line at t = 0.5 / rest: blend "
+            << centre_line_length(Points(0.5 * s.vertices + 0.5 * t.vertices)) / length << ", interpolation "
+            << centre_line_length(half) / length << ", target_path " << centre_line_length(half_path) / length << "\n";
+}
+
+TEST(CeresArap, InterpolationTargetWeightNeedsInterpolation) {
+  EXPECT_EQ(
+      error_text([] { create<Deformer>("ceres_arap", "{in_betweens: target_path, interpolation_target_weight: 1}"); }),
+      "<test>:1:57: params.interpolation_target_weight: interpolation_target_weight has no effect unless "
+      "in_betweens: arap_interpolation");
 }
 
 TEST(CeresArap, ConcurrentCallsShareOneSolve) {
