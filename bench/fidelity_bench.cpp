@@ -1,7 +1,7 @@
 // Fidelity of the in-betweens: deformers against a real animation's true in-between frames.
 //
-//   twosq_bench_fidelity [--gaps 4,6] [--matches true,estimated] [--methods a,b,...] [--velocity-every K]
-//                        [--steps N] [--threads T] [--data DIR]
+//   twosq_bench_fidelity [--gaps 4,6] [--matches true,estimated] [--methods a,b,...] [--every K]
+//                        [--steps N] [--velocity-params "k: v, ..."] [--no-camel] [--threads T] [--data DIR]
 //
 // The flamingo wing-flap (flamingo_fly_morph/: 14 frames, one connectivity) is deformed from frame k to frame
 // k + m for every k (m: each of --gaps), and every frame in between (k + j at t = j / m) is compared with the
@@ -12,7 +12,10 @@
 // truth's. Correspondences: the true ones (identity) or estimated by shot + functional_map (default parameters).
 // Rows (--methods): linear = linear_interpolation; arap = ceres_arap (default: arap_interpolation); arap_path =
 // ceres_arap with in_betweens: target_path (the previous default); velocity / velocity_no_ls = velocity_mlp (cpu
-// preset, --steps) with the full loss and without L_s, on every --velocity-every-th pair (training takes minutes).
+// preset, --steps) with the full loss and without L_s. --every K: only the pairs with k % K = 0 (velocity_mlp's
+// training takes minutes per pair).
+// Then (unless --no-camel) the camel gallop: frame i → i + 2 (remeshed independently, estimated correspondences),
+// the midpoint's Chamfer and Hausdorff distance to frame i + 1 and the area σ over 11 frames.
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -35,23 +38,25 @@ struct Options {
   std::vector<int> gaps = {4, 6};
   std::vector<std::string> matches = {"true", "estimated"};
   std::vector<std::string> methods = {"linear", "arap", "arap_path", "velocity", "velocity_no_ls"};
-  int velocity_every = 3, steps = 2000, threads = 1;
+  int every = 1, steps = 2000, threads = 1;
+  std::string velocity_params;
+  bool camel = true;  ///< more velocity_mlp parameters, "a: 1, b: 2"
   fs::path data = TWOSQ_SHARED_DATA;
 };
 
 struct Method {
   std::string id, deformer, params;
-  bool slow = false;
 };
 
 std::vector<Method> methods(const Options& o) {
-  const std::string velocity =
-      "preset: cpu, steps: " + std::to_string(o.steps) + ", threads: " + std::to_string(o.threads);
+  const std::string velocity = "preset: cpu, steps: " + std::to_string(o.steps) +
+                               ", threads: " + std::to_string(o.threads) +
+                               (o.velocity_params.empty() ? "" : ", " + o.velocity_params);
   return {{"linear", "linear_interpolation", "{}"},
           {"arap", "ceres_arap", "{}"},
           {"arap_path", "ceres_arap", "{in_betweens: target_path}"},
-          {"velocity", "velocity_mlp", "{" + velocity + "}", true},
-          {"velocity_no_ls", "velocity_mlp", "{" + velocity + ", stretching_weight: 0}", true}};
+          {"velocity", "velocity_mlp", "{" + velocity + "}"},
+          {"velocity_no_ls", "velocity_mlp", "{" + velocity + ", stretching_weight: 0}"}};
 }
 
 /// Sums over in-betweens (and pairs) of the figures of one row.
@@ -74,8 +79,8 @@ int usage(const std::string& message) {
   if (!message.empty()) std::fprintf(stderr, "twosq_bench_fidelity: %s\n", message.c_str());
   std::fprintf(stderr,
                "usage: twosq_bench_fidelity [--gaps 4,6] [--matches true,estimated] [--methods "
-               "linear,arap,arap_path,velocity,velocity_no_ls] [--velocity-every K (3)] [--steps N (2000)] "
-               "[--threads T] [--data SHARED_DATA_DIR]\n");
+               "linear,arap,arap_path,velocity,velocity_no_ls] [--every K (1)] [--steps N (2000)] [--no-camel] "
+               "[--velocity-params \"k: v, ...\"] [--threads T] [--data SHARED_DATA_DIR]\n");
   return 2;
 }
 
@@ -97,8 +102,12 @@ int main(int argc, char** argv) {
         o.matches = split(value());
       } else if (arg == "--methods") {
         o.methods = split(value());
-      } else if (arg == "--velocity-every") {
-        o.velocity_every = std::max(1, std::stoi(value()));
+      } else if (arg == "--every") {
+        o.every = std::max(1, std::stoi(value()));
+      } else if (arg == "--no-camel") {
+        o.camel = false;
+      } else if (arg == "--velocity-params") {
+        o.velocity_params = value();
       } else if (arg == "--steps") {
         o.steps = std::stoi(value());
       } else if (arg == "--threads") {
@@ -161,7 +170,7 @@ int main(int argc, char** argv) {
         if (!method) return usage("unknown method " + id);
         Tally tally;
         for (int k = 0; k + m < int(frames.size()); ++k) {
-          if (method->slow && k % o.velocity_every != 0) continue;
+          if (k % o.every != 0) continue;
           const Mesh& s0 = frames[std::size_t(k)];
           const Mesh& s1 = frames[std::size_t(k + m)];
           const Correspondences c = correspondences(k, k + m, kind);
@@ -202,6 +211,59 @@ int main(int argc, char** argv) {
       if (matched_pairs > 0)
         std::printf("  (estimated matches: mean distance of the matched vertex to the true one %.4f of the diagonal)\n",
                     mean_match_error / matched_pairs);
+    }
+  }
+
+  // The camel gallop: frames remeshed independently, so no vertex ground truth; frame i → i + 2 with estimated
+  // correspondences, the midpoint against frame i + 1 by Chamfer and Hausdorff distance.
+  if (o.camel) {
+    const fs::path camel = o.data / "camel_gallop";
+    std::vector<Mesh> gallop;
+    for (int k = 1; k <= 10; ++k) {
+      char name[40];
+      std::snprintf(name, sizeof name, "camel-gallop-%02d.off", k);
+      if (!fs::exists(camel / name)) break;
+      gallop.push_back(read_mesh(camel / name));
+      gallop.back().name = name;
+      gallop.back().normals = vertex_normals(gallop.back());
+    }
+    std::printf(
+        "\n camel gallop i -> i+2 (%zu frames, ~%lld vertices, remeshed per frame), shot + functional_map "
+        "correspondences; the midpoint vs frame i+1\n",
+        gallop.size(), gallop.empty() ? 0LL : static_cast<long long>(gallop[0].num_vertices()));
+    std::printf("  %-15s %5s  %9s  %7s  %8s  %7s\n", "row", "pairs", "mid CD", "mid HD", "area sig", "s/pair");
+    std::vector<Correspondences> matches;
+    for (std::size_t i = 0; i + 2 < gallop.size(); ++i) {
+      BasicContext context({}, 0, o.threads);
+      auto shot = create<Descriptor>("shot");
+      const Features fa = shot->describe(gallop[i], context), fb = shot->describe(gallop[i + 2], context);
+      matches.push_back(create<Matcher>("functional_map")->match(gallop[i], gallop[i + 2], &fa, &fb, context));
+    }
+    for (const auto& id : o.methods) {
+      const Method* method = nullptr;
+      for (const auto& candidate : all)
+        if (candidate.id == id) method = &candidate;
+      double chamfer = 0, hausdorff = 0, sigma = 0, seconds = 0;
+      int pairs = 0;
+      for (std::size_t i = 0; i < matches.size(); ++i) {
+        if (i % std::size_t(o.every) != 0) continue;
+        BasicContext context({}, 0, o.threads);
+        const auto t0 = std::chrono::steady_clock::now();
+        const auto deformation =
+            create<Deformer>(method->deformer, method->params)->deform(gallop[i], gallop[i + 2], matches[i], context);
+        std::vector<Points> sequence;
+        for (int j = 0; j <= 10; ++j) sequence.push_back(deformation->positions(gallop[i].vertices, j / 10.0));
+        seconds += bench::seconds_since(t0);
+        const double diag = bounding_box_diagonal(gallop[i + 1].vertices);
+        const auto d = bench::surface_distance(sequence[5], gallop[i + 1].vertices);
+        chamfer += d.chamfer / diag, hausdorff += d.hausdorff / diag;
+        sigma += bench::relative_area_std(gallop[i], sequence);
+        ++pairs;
+      }
+      if (pairs > 0)
+        std::printf("  %-15s %5d  %9.3e  %7.4f  %8.4f  %7.2f\n", id.c_str(), pairs, chamfer / pairs, hausdorff / pairs,
+                    sigma / pairs, seconds / pairs);
+      std::fflush(stdout);
     }
   }
   std::printf("\n  total %.0f s\n", bench::seconds_since(t_all));

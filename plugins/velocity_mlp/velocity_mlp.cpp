@@ -95,12 +95,20 @@ TWOSQ_ENUM(Preset, cpu, paper);
 
 struct PresetSizes {
   int width, depth, steps, batch;
+  double smoothness, distortion;  // L_v's and L_d's weights
 };
 // cpu: 4×64, batch 512: 44–96 ms/step on 2 cores (1 thread), 2000 steps in 1.5–3 min; on the bull example the
 // matched points converge (the field then fits to ~0.1 % of the diagonal). 4×128 at batch 1024 costs 358 ms/step.
-// paper: 8×256 as 4Deform, batch 8192, 20000 steps (a GPU's budget).
-constexpr PresetSizes kCpu{64, 4, 2000, 512};
-constexpr PresetSizes kPaper{256, 8, 20000, 8192};
+// Its L_v and L_d weights are lower than 4Deform's (measured on the flamingo's flap, frames 2 → 6, true matches, 2000
+// steps; end = mean vertex error of the last frame, mid = of the midpoint against the true frame 4, both relative to
+// the diagonal; linear interpolation's mid: 3.13 %): 4Deform's L_v 20 and L_d 30 end 8.8 % and mid 5.3 %; L_d 0: 2.0 %
+// / 3.0 %; L_d 3: 4.4 % / 3.7 %; L_d 0.1 and L_v 2: 1.0 % / 2.3 %; L_d 0 and L_v 2: 0.77 % / 2.1 %; L_d 0 and L_v 0.5:
+// 0.61 % / 1.5 %; L_d 0 and L_v 0.1: 0.61 % / 1.3 %. L_d (the squared second invariant of the strain rate, quartic in
+// ∇V) holds back any fast non-rigid motion, and L_v (= ‖V‖² for a ReLU field: a kinetic energy) shortens the path
+// against L_m. Width 128, a faster learning-rate decay (every 500 steps) or L_s 0 did not help.
+// paper: 8×256 as 4Deform, batch 8192, 20000 steps (a GPU's budget), 4Deform's weights.
+constexpr PresetSizes kCpu{64, 4, 2000, 512, 0.5, 0.0};
+constexpr PresetSizes kPaper{256, 8, 20000, 8192, 20.0, 30.0};
 
 /// The training options with the preset-controlled sizes at 0 ("the preset's").
 vf::TrainOptions preset_controlled() {
@@ -125,10 +133,11 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
   using T = vf::TrainOptions;
   using W = vf::LossWeights;
   void declare(OptionSpecs<O>& s) const override {
-    s.choice("preset", &O::preset,
-             "defaults for width, depth, steps and batch_size: cpu = 4×64, 2000 steps, batch 512 (a 5k-vertex pair "
-             "in under 3 minutes on 2 cores); paper = 8×256, 20000 steps, batch 8192 (the paper's network, meant for "
-             "a GPU)");
+    s.choice(
+        "preset", &O::preset,
+        "defaults for width, depth, steps, batch_size, smoothness_weight and distortion_weight: cpu = 4×64, 2000 "
+        "steps, batch 512, L_v 0.5, L_d 0 (a 5k-vertex pair in under 3 minutes on 2 cores); paper = "
+        "8×256, 20000 steps, batch 8192, L_v 20, L_d 30 (the paper's network and 4Deform's weights, meant for a GPU)");
     OptionSpecs<T> t = s.group(&O::train);
     OptionSpecs<vf::NetworkOptions> n = t.group(&T::network);
     n.integer("width", &vf::NetworkOptions::width, "hidden width (0: the preset's)").at_least(0).at_most(4096);
@@ -158,7 +167,9 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
              "the batch point nearest to each of as many P1 samples; sampled = a dense batch × 4·batch distance "
              "matrix to random P1 samples (O(batch²))");
     OptionSpecs<W> w = t.group(&T::weights);
-    w.real("smoothness_weight", &W::smoothness, "L_v: ‖(I − αΔ)V‖² (4Deform's laplacian = 20)").at_least(0);
+    w.real("smoothness_weight", &W::smoothness,
+           "L_v: ‖(I − αΔ)V‖² (unset: the preset's, cpu 0.5, paper 20 = 4Deform's laplacian)")
+        .at_least(0);
     w.real("alpha", &W::alpha, "α of L_v").at_least(0);
     w.choice("laplacian", &W::laplacian,
              "ΔV for L_v: Hutchinson's unbiased estimate (3 extra backward passes) or exact autograd (9)");
@@ -171,7 +182,8 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
     w.real("stretching_weight", &W::stretching, "L_s: ‖Pᵀ(FᵀF − I)P‖_F, P = I − nnᵀ (4Deform: 0.7)").at_least(0);
     w.real("match_weight", &W::match, "L_m: confidence-weighted ‖x_T − y‖² on the correspondences (4Deform: 100–200)")
         .at_least(0);
-    w.real("distortion_weight", &W::distortion, "L_d: (½ tr D² − ⅙ (tr D)²)², D = sym ∇V (4Deform: 30–100)")
+    w.real("distortion_weight", &W::distortion,
+           "L_d: (½ tr D² − ⅙ (tr D)²)², D = sym ∇V (unset: the preset's, cpu 0, paper 30; 4Deform: 20–100)")
         .at_least(0);
     t.real("max_skipped_fraction", &T::max_skipped_fraction,
            "abort when more than this fraction of steps had a NaN loss or gradient")
@@ -199,6 +211,8 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
     or_preset(o.train.network.depth, preset.depth);
     or_preset(o.train.steps, preset.steps);
     or_preset(o.train.batch_size, preset.batch);
+    if (!p.is_set("smoothness_weight")) o.train.weights.smoothness = preset.smoothness;
+    if (!p.is_set("distortion_weight")) o.train.weights.distortion = preset.distortion;
     if (o.train.min_learning_rate > o.train.learning_rate)
       throw p.error("min_learning_rate", "min_learning_rate = " + format_number(o.train.min_learning_rate, 4) +
                                              " exceeds learning_rate = " + format_number(o.train.learning_rate, 4));
@@ -269,12 +283,14 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
 
   /// Memory one training step takes, fitted to peak RSS measured on the bull example (batch 512–8192, width
   /// 64–256, depth 4–8, T = 5; within 10 %): activations and the autograd graph of the Jacobian and Laplacian
-  /// terms through T Euler steps (~52 B per point, unit, layer and step), the Chamfer matrices of the batch
-  /// against the target points (~8.3 B per pair) and against itself (~21.6 B per pair).
+  /// terms through T Euler steps (~52 B per point, unit, layer and step) and, for chamfer_search: sampled, the
+  /// Chamfer matrices of the batch against the target points (~8.3 B per pair) and against itself (~21.6 B per
+  /// pair). The k-d tree search holds no matrix: its pairs are O(batch).
   static double step_bytes(const vf::TrainOptions& o, Index target_points) {
     const double b = o.batch_size;
-    return 52.0 * b * o.network.width * o.network.depth * o.euler_steps + 8.3 * b * double(target_points) +
-           21.6 * b * b;
+    const double network = 52.0 * b * o.network.width * o.network.depth * o.euler_steps;
+    if (o.chamfer_search == vf::ChamferSearch::kdtree) return network + 64.0 * double(target_points);
+    return network + 8.3 * b * double(target_points) + 21.6 * b * b;
   }
 
   // field.pt: LibTorch's archive of the module's parameters plus the network shape, T and the normalisation,
