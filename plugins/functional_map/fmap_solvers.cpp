@@ -2,6 +2,7 @@
 
 #include <Eigen/SparseCholesky>
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 
@@ -79,6 +80,14 @@ Shape make_shape(const Mesh& mesh, int k, int max_iterations) {
   s.mass = s.basis->mass.diagonal();
   s.stiffness = s.basis->stiffness;
   s.points = (mesh.vertices.rowwise() - area_centroid(mesh)) * s.basis->scale;
+  s.triangles = mesh.triangles;
+  double volume = 0;  // 6 × the signed volume enclosed, about the area centroid
+  for (Index f = 0; f < mesh.num_triangles(); ++f) {
+    const Eigen::Vector3d a = s.points.row(mesh.triangles(f, 0)), b = s.points.row(mesh.triangles(f, 1)),
+                          c = s.points.row(mesh.triangles(f, 2));
+    volume += a.dot(b.cross(c));
+  }
+  s.outward = volume < 0 ? -1.0 : 1.0;
   s.neighbours.resize(std::size_t(mesh.num_vertices()));
   for (Index f = 0; f < mesh.num_triangles(); ++f)
     for (int a = 0; a < 3; ++a) {
@@ -89,6 +98,90 @@ Shape make_shape(const Mesh& mesh, int k, int max_iterations) {
       }
     }
   return s;
+}
+
+namespace {
+
+// Per triangle: the gradients of the three hat functions (n × e_a / 2A, e_a the edge opposite corner a, n the
+// winding normal: the gradient is intrinsic), the outward unit normal, and the area.
+struct TriangleGeometry {
+  std::vector<std::array<Eigen::Vector3d, 3>> hat_gradients;
+  std::vector<Eigen::Vector3d> normals;  ///< outward (winding normal × Shape::outward)
+  VectorXd areas;
+  explicit TriangleGeometry(const Shape& s)
+      : hat_gradients(std::size_t(s.triangles.rows())),
+        normals(std::size_t(s.triangles.rows())),
+        areas(s.triangles.rows()) {
+    for (Index t = 0; t < s.triangles.rows(); ++t) {
+      const Eigen::Vector3d p0 = s.points.row(s.triangles(t, 0)), p1 = s.points.row(s.triangles(t, 1)),
+                            p2 = s.points.row(s.triangles(t, 2));
+      const Eigen::Vector3d cross = (p1 - p0).cross(p2 - p0);
+      const double twice_area = cross.norm();
+      areas[t] = twice_area / 2;
+      auto& g = hat_gradients[std::size_t(t)];
+      if (twice_area <= 0) {  // degenerate: no gradient, no area
+        g.fill(Eigen::Vector3d::Zero());
+        normals[std::size_t(t)].setZero();
+        continue;
+      }
+      const Eigen::Vector3d n = cross / twice_area;
+      g[0] = n.cross(p2 - p1) / twice_area;
+      g[1] = n.cross(p0 - p2) / twice_area;
+      g[2] = n.cross(p1 - p0) / twice_area;
+      normals[std::size_t(t)] = s.outward * n;
+    }
+  }
+  // n_t × ∇f_t: the gradient of f turned by a quarter in the tangent plane, counterclockwise seen from outside.
+  Eigen::Vector3d turned_gradient(const Shape& s, const VectorXd& f, Index t) const {
+    const auto& g = hat_gradients[std::size_t(t)];
+    const Eigen::Vector3d grad =
+        f[s.triangles(t, 0)] * g[0] + f[s.triangles(t, 1)] * g[1] + f[s.triangles(t, 2)] * g[2];
+    return normals[std::size_t(t)].cross(grad);
+  }
+};
+
+// The orientation operators of the columns of f in Φ_k (see orientation_operator).
+std::vector<MatrixXd> orientation_operators(const Shape& s, const MatrixXd& f, int k) {
+  const TriangleGeometry geo(s);
+  const auto phi = s.phi(k);
+  const Index m = s.triangles.rows();
+  MatrixXd weighted_mean(m, k);  // row t: A_t · mean of Φ over t's corners
+  for (Index t = 0; t < m; ++t)
+    weighted_mean.row(t) =
+        geo.areas[t] / 3 * (phi.row(s.triangles(t, 0)) + phi.row(s.triangles(t, 1)) + phi.row(s.triangles(t, 2)));
+  std::vector<MatrixXd> out;
+  MatrixXd turned(m, k);  // row t: ⟨n_t × ∇f_t, ∇φ_j,t⟩ over j
+  for (Index c = 0; c < f.cols(); ++c) {
+    const VectorXd fc = f.col(c);
+    for (Index t = 0; t < m; ++t) {
+      const Eigen::Vector3d r = geo.turned_gradient(s, fc, t);
+      const auto& g = geo.hat_gradients[std::size_t(t)];
+      turned.row(t) = r.dot(g[0]) * phi.row(s.triangles(t, 0)) + r.dot(g[1]) * phi.row(s.triangles(t, 1)) +
+                      r.dot(g[2]) * phi.row(s.triangles(t, 2));
+    }
+    out.push_back(weighted_mean.transpose() * turned);
+  }
+  return out;
+}
+
+}  // namespace
+
+MatrixXd orientation_operator(const Shape& s, const VectorXd& f, int k) {
+  return orientation_operators(s, f, k).front();
+}
+
+VectorXd apply_orientation(const Shape& s, const VectorXd& f, const VectorXd& g) {
+  const TriangleGeometry geo(s);
+  VectorXd out = VectorXd::Zero(s.size());
+  for (Index t = 0; t < s.triangles.rows(); ++t) {
+    const Eigen::Vector3d r = geo.turned_gradient(s, f, t);
+    const auto& h = geo.hat_gradients[std::size_t(t)];
+    const double value = r.dot(g[s.triangles(t, 0)] * h[0] + g[s.triangles(t, 1)] * h[1] + g[s.triangles(t, 2)] * h[2]);
+    for (int a = 0; a < 3; ++a) out[s.triangles(t, a)] += geo.areas[t] / 3 * value;
+  }
+  for (Index v = 0; v < s.size(); ++v)
+    if (s.mass[v] > 0) out[v] /= s.mass[v];
+  return out;
 }
 
 Map most_similar(const FeatureMatrix& a, const FeatureMatrix& b, bool cosine, int threads) {
@@ -131,6 +224,24 @@ MatrixXd descriptor_functional_map(const Shape& s1, const Shape& s2, const Matri
     for (Index j = 0; j < k; ++j) sq(i, j) = (l1[j] - l2[i]) * (l1[j] - l2[i]);
   if (sq.norm() > 0) sq /= sq.norm();
 
+  // Orientation operators of the descriptors projected on Φ_k, and the term's relative scale: the ratio of
+  // the multiplication operators' squared norms to the orientation operators', so that w_o = w_c gives the
+  // two commutativity terms equal strength for any units of length and of the descriptors. (pyFM scales by
+  // the other terms' energy over this term's at C = I instead; that depends on the eigenvectors' arbitrary
+  // signs, and vanishes for a shape and its mirror image with one basis, where C = I is the mirror map.)
+  std::vector<MatrixXd> o1, o2;
+  double wo = 0;
+  if (e.orientation_weight > 0 && p > 0) {
+    o1 = orientation_operators(s1, phi1 * a, k);
+    o2 = orientation_operators(s2, phi2 * b, k);
+    double d_norm = 0, o_norm = 0;
+    for (Index f = 0; f < p; ++f) {
+      d_norm += d1[std::size_t(f)].squaredNorm() + d2[std::size_t(f)].squaredNorm();
+      o_norm += o1[std::size_t(f)].squaredNorm() + o2[std::size_t(f)].squaredNorm();
+    }
+    if (o_norm > 0) wo = e.orientation_weight * d_norm / o_norm;
+  }
+
   const MatrixXd gram = a * a.transpose();
   const double wd = e.descriptor_weight, wl = e.laplacian_weight, wc = e.commutativity_weight;
   auto apply = [&](const MatrixXd& c) {  // the Hessian of the energy applied to C
@@ -139,6 +250,11 @@ MatrixXd descriptor_functional_map(const Shape& s1, const Shape& s2, const Matri
       for (Index f = 0; f < p; ++f) {
         const MatrixXd r = c * d1[std::size_t(f)] - d2[std::size_t(f)] * c;
         h += wc * (r * d1[std::size_t(f)] - d2[std::size_t(f)] * r);
+      }
+    if (wo > 0)  // the orientation operators are not symmetric
+      for (Index f = 0; f < p; ++f) {
+        const MatrixXd r = c * o1[std::size_t(f)] - o2[std::size_t(f)] * c;
+        h += wo * (r * o1[std::size_t(f)].transpose() - o2[std::size_t(f)].transpose() * r);
       }
     return h;
   };
@@ -151,6 +267,14 @@ MatrixXd descriptor_functional_map(const Shape& s1, const Shape& s2, const Matri
       const VectorXd xx = (x * x).diagonal(), yy = (y * y).diagonal();
       for (Index i = 0; i < k; ++i)
         for (Index j = 0; j < k; ++j) precond(i, j) += wc * (xx[j] + yy[i] - 2 * x(j, j) * y(i, i));
+    }
+  if (wo > 0)  // the diagonal of C ↦ (C X − Y C) Xᵀ − Yᵀ (C X − Y C): (X Xᵀ)_jj + (Yᵀ Y)_ii − 2 X_jj Y_ii
+    for (Index f = 0; f < p; ++f) {
+      const MatrixXd& x = o1[std::size_t(f)];
+      const MatrixXd& y = o2[std::size_t(f)];
+      const VectorXd xx = x.rowwise().squaredNorm(), yy = y.colwise().squaredNorm().transpose();
+      for (Index i = 0; i < k; ++i)
+        for (Index j = 0; j < k; ++j) precond(i, j) += wo * (xx[j] + yy[i] - 2 * x(j, j) * y(i, i));
     }
   const double floor = std::max(1e-12, 1e-12 * precond.maxCoeff());
   precond = precond.cwiseMax(floor).cwiseInverse();

@@ -22,8 +22,13 @@ using MatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::Row
 /// scaled like the basis (unit area), which the smooth (primal) refinement embeds.
 struct Shape {
   std::shared_ptr<const spectral::Basis> basis;
-  Eigen::VectorXd mass;                      ///< lumped mass diagonal of the scaled mesh
-  Eigen::MatrixXd points;                    ///< n×3, centred at the area centroid, scaled by basis->scale
+  Eigen::VectorXd mass;    ///< lumped mass diagonal of the scaled mesh
+  Eigen::MatrixXd points;  ///< n×3, centred at the area centroid, scaled by basis->scale
+  Triangles triangles;     ///< the mesh's triangles (ids into points)
+  /// +1 when the triangles' winding gives outward normals (non-negative signed volume about the area
+  /// centroid), −1 when inward: the orientation terms multiply every normal by it, so that they do not
+  /// depend on the winding convention of either mesh.
+  double outward = 1;
   Eigen::SparseMatrix<double> stiffness;     ///< W of the scaled mesh
   std::vector<std::vector<int>> neighbours;  ///< one-ring of every vertex (for the local search)
   Index size() const { return points.rows(); }
@@ -49,16 +54,35 @@ Map local_descent(const MatrixXf& data, const MatrixXf& queries, const Map& star
 /// Cosine (rows L2-normalised first) or L2 nearest neighbour of every row of a in b, exact.
 Map most_similar(const FeatureMatrix& a, const FeatureMatrix& b, bool cosine, int threads);
 
+/// The orientation operator of a function f (Ren et al. 2018, BCICP; pyFM's get_orientation_op) in the
+/// basis Φ_k: O_f = Φ_kᵀ M Op_f Φ_k (k×k), where (Op_f g)(v) = ⟨n, ∇f × ∇g⟩ per triangle (gradients of the
+/// piecewise-linear interpolants, n the outward unit normal), averaged over the triangles around v with
+/// weights A_t/3 and divided by the lumped mass of v. As M is that same lumped mass,
+/// (O_f)_ij = Σ_t A_t · mean_t(φ_i) · ⟨n_t × ∇f_t, ∇φ_j,t⟩.
+Eigen::MatrixXd orientation_operator(const Shape& s, const Eigen::VectorXd& f, int k);
+/// Op_f g at every vertex (the full-resolution operator applied to g; for tests and diagnostics).
+Eigen::VectorXd apply_orientation(const Shape& s, const Eigen::VectorXd& f, const Eigen::VectorXd& g);
+
 /// Descriptor-based functional map (Ovsjanikov et al. 2012 with the Nogneng & Ovsjanikov 2017
-/// descriptor-commutativity term), pyFM's energy:
+/// descriptor-commutativity term and the Ren et al. 2018 orientation-preserving term), pyFM's energy:
 ///   w_d ½‖C A − B‖² + w_l ½ Σ_ij C_ij² (λ1_j − λ2_i)² / ‖(λ1_j − λ2_i)²‖ + w_c ½ Σ_f ‖C D1_f − D2_f C‖²
-/// with A = Φ1ᵀM1F1, B = Φ2ᵀM2F2 (descriptor columns of unit M-norm) and D_f = Φᵀ M diag(f) Φ. The energy
-/// is quadratic, so it is minimised exactly by Jacobi-preconditioned conjugate gradients on its normal
-/// equations.
+///   + w_o s ½ Σ_f ‖C O1_f − O2_f C‖²
+/// with A = Φ1ᵀM1F1, B = Φ2ᵀM2F2 (descriptor columns of unit M-norm), D_f = Φᵀ M diag(f) Φ and O_f the
+/// orientation operator of the descriptor projected on Φ_k (Φ_k Φ_kᵀ M f: its gradient is that of a smooth
+/// function). As in pyFM, the orientation weight is relative: s = E_rest(I) / E_orient(I), the other terms'
+/// energy over the orientation term's at C = I. A map that reverses orientation maps O1_f to −O2_f, so the
+/// term separates a map from its mirror image, which the other terms cannot tell apart on a symmetric shape.
+/// The energy is quadratic, so it is minimised exactly by Jacobi-preconditioned conjugate gradients on its
+/// normal equations.
 struct DescriptorEnergy {
   double descriptor_weight = 1;
   double laplacian_weight = 1e-2;
   double commutativity_weight = 1e-1;
+  /// 0.3, measured with SHOT, functional-map initialization and smooth_discrete on the TOSCA human pairs:
+  /// pairs with more than 20 % of their points closer to the mirrored truth 12 of 22 without the term, 7 with
+  /// it (mean error 0.158 → 0.149). On 9 of those pairs, weights 0, 0.3, 1, 3, 10, 100 flipped 4, 2, 2, 2, 3,
+  /// 4 (mean error 0.126, 0.122, 0.131, 0.140, 0.154, 0.165).
+  double orientation_weight = 0.3;
   int max_iterations = 2000;
   double tolerance = 1e-10;  ///< relative residual
 };

@@ -123,6 +123,12 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
         .real("descriptor_commutativity_weight", &fmap::DescriptorEnergy::commutativity_weight,
               "descriptor commutativity Σ_f ‖C D1_f − D2_f C‖²")
         .at_least(0);
+    energy
+        .real("orientation_weight", &fmap::DescriptorEnergy::orientation_weight,
+              "orientation preservation Σ_f ‖C O1_f − O2_f C‖² (Ren et al. 2018; O_f: ⟨n, ∇f × ∇g⟩ of descriptor f), "
+              "relative to the descriptor commutativity's scale; tells a map from its mirror image")
+        .at_least(0)
+        .at_most(1e6);
     s.integer("num_descriptors", &O::num_descriptors,
               "feature columns used by the functional map, evenly spaced (0: all; pyFM subsamples WKS 100 → 20)")
         .at_least(0)
@@ -347,32 +353,31 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
       context.metric("feature_pca_explained", pca.explained.sum());
       context.metric("feature_pca_seconds", since(t0));
     }
-    t0 = Clock::now();
-    fmap::Map p12, p21;
-    if (o.initialization == Initialization::similarity) {
-      const bool cosine = o.similarity == Similarity::cosine;
-      p12 = fmap::most_similar(f1, f2, cosine, threads);
-      p21 = fmap::most_similar(f2, f1, cosine, threads);
-    } else {
-      const int kf = std::min(o.fmap_size, k);
-      const Eigen::MatrixXd d1 = descriptors(f1, s1, lm_s, k), d2 = descriptors(f2, s2, lm_t, k);
-      fmap::SolveReport r12, r21;
-      const Eigen::MatrixXd c12 = fmap::descriptor_functional_map(s1, s2, d1, d2, kf, o.energy, &r12);
-      const Eigen::MatrixXd c21 = fmap::descriptor_functional_map(s2, s1, d2, d1, kf, o.energy, &r21);
-      for (const auto* r : {&r12, &r21})
-        if (!r->converged)
-          context.log("functional_map: the functional-map solve stopped after " + std::to_string(r->iterations) +
-                      " iterations at relative residual " + format_number(r->relative_residual, 3) +
-                      " (raise fmap_max_iterations for an exact minimiser)");
-      context.metric("fmap_iterations", double(std::max(r12.iterations, r21.iterations)));
-      p21 = fmap::point_map_21(s1, s2, c12, search);
-      p12 = fmap::point_map_21(s2, s1, c21, search);
-    }
-    pin(p12, p21);
-    times.initialization_seconds = since(t0);
-
-    t0 = Clock::now();
-    if (o.refinement != Refinement::none) {
+    // The initial point maps of one initialization (landmarks pinned).
+    auto initialize = [&](Initialization init, fmap::Map& p12, fmap::Map& p21) {
+      if (init == Initialization::similarity) {
+        const bool cosine = o.similarity == Similarity::cosine;
+        p12 = fmap::most_similar(f1, f2, cosine, threads);
+        p21 = fmap::most_similar(f2, f1, cosine, threads);
+      } else {
+        const int kf = std::min(o.fmap_size, k);
+        const Eigen::MatrixXd d1 = descriptors(f1, s1, lm_s, k), d2 = descriptors(f2, s2, lm_t, k);
+        fmap::SolveReport r12, r21;
+        const Eigen::MatrixXd c12 = fmap::descriptor_functional_map(s1, s2, d1, d2, kf, o.energy, &r12);
+        const Eigen::MatrixXd c21 = fmap::descriptor_functional_map(s2, s1, d2, d1, kf, o.energy, &r21);
+        for (const auto* r : {&r12, &r21})
+          if (!r->converged)
+            context.log("functional_map: the functional-map solve stopped after " + std::to_string(r->iterations) +
+                        " iterations at relative residual " + format_number(r->relative_residual, 3) +
+                        " (raise fmap_max_iterations for an exact minimiser)");
+        context.metric("fmap_iterations", double(std::max(r12.iterations, r21.iterations)));
+        p21 = fmap::point_map_21(s1, s2, c12, search);
+        p12 = fmap::point_map_21(s2, s1, c21, search);
+      }
+      pin(p12, p21);
+    };
+    auto refine = [&](fmap::Map& p12, fmap::Map& p21) {
+      if (o.refinement == Refinement::none) return;
       const std::vector<int> sizes = fmap::spectral_sizes(o.spectral_start, o.spectral_end, o.spectral_step);
       if (o.refinement == Refinement::zoomout) {
         // ZoomOut refines each direction on its own; the landmarks are pinned after every size.
@@ -384,7 +389,14 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
         fmap::smooth_discrete(s1, s2, p12, p21, sizes, o.inner_iterations, o.smooth, search, &times.refinement);
         pin(p12, p21);
       }
-    }
+    };
+    t0 = Clock::now();
+    fmap::Map p12, p21;
+    initialize(o.initialization, p12, p21);
+    times.initialization_seconds = since(t0);
+
+    t0 = Clock::now();
+    refine(p12, p21);
     times.refinement_seconds = since(t0);
 
     // Back to original ids; isolated vertices have no match (−1).

@@ -50,6 +50,52 @@ Features noisy_coordinates(const Mesh& m, double sigma, unsigned seed) {
   return f;
 }
 
+// An n×n grid on the unit square of the plane z = 0, wound counterclockwise seen from +z.
+Mesh planar_grid(int n) {
+  Mesh m;
+  m.vertices.resize(Index(n) * n, 3);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) m.vertices.row(Index(i) * n + j) << double(j) / (n - 1), double(i) / (n - 1), 0;
+  m.triangles.resize(Index(2) * (n - 1) * (n - 1), 3);
+  Index t = 0;
+  for (int i = 0; i + 1 < n; ++i)
+    for (int j = 0; j + 1 < n; ++j) {
+      const int a = i * n + j, b = a + 1, c = a + n, d = c + 1;
+      m.triangles.row(t++) << a, b, d;
+      m.triangles.row(t++) << a, d, c;
+    }
+  return m;
+}
+
+// The mesh mirrored by x ↦ −x, with every triangle's winding reversed so that its normals point outward again.
+Mesh mirrored(const Mesh& m) {
+  Mesh out = twosq::testing::transformed(m, Eigen::Vector3d(-1, 1, 1).asDiagonal(), Eigen::Vector3d::Zero());
+  out.triangles.col(1).swap(out.triangles.col(2));
+  return out;
+}
+
+// A closed surface whose only symmetry is the reflection x ↦ −x: an icosphere (itself symmetric under x ↦ −x
+// vertex for vertex) bent by a map that commutes with that reflection and with no other.
+Mesh egg() {
+  Mesh m = icosphere(3);
+  for (Index i = 0; i < m.num_vertices(); ++i) {
+    const double x = m.vertices(i, 0), y = m.vertices(i, 1), z = m.vertices(i, 2);
+    m.vertices.row(i) << x * (1 + 0.3 * y), 0.8 * y + 0.25 * z * z, 0.55 * z + 0.2 * y * y;
+  }
+  return m;
+}
+
+// Heat-kernel signatures at `count` times: functions every isometry preserves, a mirror symmetry included.
+Eigen::MatrixXd heat_signatures(const fmap::Shape& s, int count) {
+  Eigen::MatrixXd f(s.size(), count);
+  for (int c = 0; c < count; ++c) {
+    const double t = 0.005 * std::pow(2.0, c);
+    const Eigen::VectorXd w = (-t * s.basis->eigenvalues.array()).exp();
+    f.col(c) = s.basis->eigenvectors.cwiseAbs2() * w;
+  }
+  return f;
+}
+
 }  // namespace
 
 TEST(FmapSolvers, PointMapOfTheIdentityIsTheIdentityFunctionalMap) {
@@ -87,6 +133,72 @@ TEST(FmapSolvers, DescriptorFunctionalMapOfAShapeWithItselfIsTheIdentity) {
   // C = I zeroes every term, and the energy is strictly convex here (the Laplacian term's gaps are non-zero
   // off the diagonal, the bull's first 20 eigenvalues are simple), so the minimiser is I to solver accuracy.
   EXPECT_LT((c - Eigen::MatrixXd::Identity(20, 20)).norm(), 1e-4);
+}
+
+TEST(FmapSolvers, OrientationOperatorOfLinearFunctionsOnAPlaneIsTheirCrossProduct) {
+  const fmap::Shape s = shape(planar_grid(15), 8);
+  // f = 2x + y, g = x − 3y on the plane with normal +z: ⟨n, ∇f × ∇g⟩ = 2·(−3) − 1·1 = −7 everywhere (exact for
+  // linear functions, which the piecewise-linear gradients reproduce).
+  const Eigen::VectorXd f = 2 * s.points.col(0) + s.points.col(1), g = s.points.col(0) - 3 * s.points.col(1);
+  const Eigen::VectorXd og = fmap::apply_orientation(s, f, g);
+  EXPECT_LT((og.array() + 7).abs().maxCoeff(), 1e-9);
+  // Swapping f and g turns the sign; f with itself gives 0.
+  EXPECT_LT((fmap::apply_orientation(s, g, f).array() - 7).abs().maxCoeff(), 1e-9);
+  EXPECT_LT(fmap::apply_orientation(s, f, f).cwiseAbs().maxCoeff(), 1e-9);
+  // The reduced operator is Φᵀ M Op_f Φ.
+  const Eigen::MatrixXd o = fmap::orientation_operator(s, f, 8);
+  for (int j = 0; j < 8; ++j) {
+    const Eigen::VectorXd col =
+        s.phi(8).transpose() * s.mass.asDiagonal() * fmap::apply_orientation(s, f, s.basis->eigenvectors.col(j));
+    EXPECT_LT((o.col(j) - col).norm(), 1e-9 * (1 + col.norm())) << "column " << j;
+  }
+}
+
+TEST(FmapSolvers, OrientationOperatorOnASphereMatchesTheClosedForm) {
+  // On a sphere of radius R with outward normals, f = z and g = x give ⟨n, ∇f × ∇g⟩ = ⟨n, e_z × e_x⟩ = y / R.
+  // The mirror image (rewound to face outward) and the same sphere wound inward give the same field: the
+  // operator follows the outward normal, whatever the winding.
+  Mesh inward = icosphere(4);
+  inward.triangles.col(1).swap(inward.triangles.col(2));
+  for (const Mesh& m : {icosphere(4), mirrored(icosphere(4)), inward}) {
+    const fmap::Shape s = shape(m, 4);
+    const double r = s.points.rowwise().norm().mean();
+    const Eigen::VectorXd og = fmap::apply_orientation(s, s.points.col(2), s.points.col(0));
+    const Eigen::VectorXd expected = s.points.col(1) / r;
+    // Piecewise-linear gradients on 2562 vertices: within 1 % of the field's range (measured 0.3 %).
+    EXPECT_LT((og - expected).cwiseAbs().maxCoeff(), 0.01 * expected.cwiseAbs().maxCoeff());
+  }
+}
+
+TEST(FmapSolvers, OrientationTermTellsAMapFromItsMirrorImage) {
+  // A shape with one mirror symmetry σ, and its mirror image. Intrinsically they are the same surface, so
+  // with one basis the mirror map (vertex i to vertex i, a reflection) matches every descriptor, the
+  // Laplacian and every multiplication operator exactly, and so does σ composed with it (vertex i to the
+  // vertex at i's own position, which preserves orientation). Only the orientation term separates them.
+  const Mesh m1 = egg(), m2 = mirrored(egg());
+  const fmap::Shape s1 = shape(m1, 30), s2 = shape(m2, 30);
+  const Eigen::MatrixXd f1 = heat_signatures(s1, 8), f2 = heat_signatures(s2, 8);
+  // Share of the vertices of 2 (off the symmetry plane) matched to a vertex of 1 on their own side.
+  auto own_side = [&](const fmap::Map& p21) {
+    Index same = 0, counted = 0;
+    const double margin = 0.1 * m2.vertices.col(0).cwiseAbs().maxCoeff();
+    for (Index j = 0; j < m2.num_vertices(); ++j) {
+      if (std::abs(m2.vertices(j, 0)) < margin) continue;
+      ++counted;
+      same += (m1.vertices(p21[std::size_t(j)], 0) > 0) == (m2.vertices(j, 0) > 0);
+    }
+    return double(same) / double(counted);
+  };
+  fmap::DescriptorEnergy plain, oriented;  // oriented: the default weight
+  plain.orientation_weight = 0;
+  const fmap::Map without = fmap::point_map_21(s1, s2, fmap::descriptor_functional_map(s1, s2, f1, f2, 20, plain), {});
+  const fmap::Map with = fmap::point_map_21(s1, s2, fmap::descriptor_functional_map(s1, s2, f1, f2, 20, oriented), {});
+  // Without the term, both maps (and every blend of them on the functions odd under σ) have energy 0: the
+  // solve leaves the odd block of C at zero, and each vertex is as near to its twin as to itself.
+  const double blind = own_side(without);
+  EXPECT_GT(blind, 0.3);
+  EXPECT_LT(blind, 0.7);
+  EXPECT_GT(own_side(with), 0.9);
 }
 
 TEST(FmapSolvers, SpectralSizesFollowTheReferenceRecipe) {
@@ -228,6 +340,9 @@ TEST(FunctionalMap, ParamsThatContradictEachOtherAreRejected) {
   EXPECT_EQ(error_text<ConfigError>([] { create<Matcher>("functional_map", "{primal_reweight_range: [1, 0]}"); }),
             "<test>:1:29: params.primal_reweight_range[1]: primal_reweight_range element 0 violates the constraint "
             "2 values, primal_reweight_range > 0");
+  EXPECT_EQ(error_text<ConfigError>([] { create<Matcher>("functional_map", "{orientation_weight: -1}"); }),
+            "<test>:1:22: params.orientation_weight: orientation_weight = -1 violates the constraint 0 <= "
+            "orientation_weight <= 1000000");
 }
 
 TEST(FunctionalMap, BadLandmarksNameTheFileAndTheVertex) {
