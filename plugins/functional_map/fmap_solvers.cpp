@@ -184,6 +184,35 @@ VectorXd apply_orientation(const Shape& s, const VectorXd& f, const VectorXd& g)
   return out;
 }
 
+double reversed_area_share(const Shape& s1, const Shape& s2, const Map& p12) {
+  // Area-weighted vertex normals of 2 (outward), unnormalised: only their direction's sign against the image's
+  // normal matters.
+  MatrixXd normals2 = MatrixXd::Zero(s2.size(), 3);
+  for (Index t = 0; t < s2.triangles.rows(); ++t) {
+    const Eigen::Vector3d p0 = s2.points.row(s2.triangles(t, 0)), p1 = s2.points.row(s2.triangles(t, 1)),
+                          p2 = s2.points.row(s2.triangles(t, 2));
+    const Eigen::RowVector3d n = s2.outward * (p1 - p0).cross(p2 - p0).transpose();
+    for (int a = 0; a < 3; ++a) normals2.row(s2.triangles(t, a)) += n;
+  }
+  double reversed = 0, oriented = 0;
+  for (Index t = 0; t < s1.triangles.rows(); ++t) {
+    const Eigen::Vector3d p0 = s1.points.row(s1.triangles(t, 0)), p1 = s1.points.row(s1.triangles(t, 1)),
+                          p2 = s1.points.row(s1.triangles(t, 2));
+    const double area = (p1 - p0).cross(p2 - p0).norm() / 2;
+    const int a = p12[std::size_t(s1.triangles(t, 0))], b = p12[std::size_t(s1.triangles(t, 1))],
+              c = p12[std::size_t(s1.triangles(t, 2))];
+    if (a == b || b == c || a == c) continue;  // degenerate image: no orientation
+    const Eigen::Vector3d q0 = s2.points.row(a), q1 = s2.points.row(b), q2 = s2.points.row(c);
+    const Eigen::Vector3d image = s1.outward * (q1 - q0).cross(q2 - q0);
+    const Eigen::Vector3d normal = (normals2.row(a) + normals2.row(b) + normals2.row(c)).transpose();
+    const double side = image.dot(normal);
+    if (side == 0) continue;
+    oriented += area;
+    if (side < 0) reversed += area;
+  }
+  return oriented > 0 ? reversed / oriented : 0.0;
+}
+
 Map most_similar(const FeatureMatrix& a, const FeatureMatrix& b, bool cosine, int threads) {
   auto prepared = [&](const FeatureMatrix& f) {
     MatrixXf m = f;

@@ -102,6 +102,16 @@ Map point_map_21(const Shape& s1, const Shape& s2, const Eigen::MatrixXd& c12, c
 /// C12 = Φ2ᵀ M2 Π21 Φ1 at size k (the least-squares functional map of a point map, in the M2 inner product).
 Eigen::MatrixXd functional_map_12(const Shape& s1, const Shape& s2, const Map& p21, int k);
 
+/// The share of shape 1's area whose triangles a point map p12 turns over: triangle (a, b, c) of 1 is
+/// reversed when its image (p12[a], p12[b], p12[c]), with shape 2's vertex positions, has a normal pointing
+/// against shape 2's outward vertex normals there (summed over the three images). Triangles whose image is
+/// degenerate (two corners on one vertex) have no orientation and are left out of both areas. The mirror
+/// image of a correct map scores near 1, a map without continuity (e.g. nearest features) near 0.5, and a
+/// correct refined map a little above 0 from its local noise (0.04–0.16 for smooth_discrete on the 22 TOSCA
+/// human pairs, where the two maps with 33 % and 45 % of their points closer to the mirrored truth scored
+/// 0.51 and 0.53).
+double reversed_area_share(const Shape& s1, const Shape& s2, const Map& p12);
+
 /// The spectral sizes of a refinement schedule: start, start + step, … up to end (inclusive when reached).
 std::vector<int> spectral_sizes(int start, int end, int step);
 

@@ -64,6 +64,9 @@ struct FunctionalMapOptions {
   SearchIndex search = SearchIndex::exact;
   bool local_search = true;
   int trees = 1, checks = 16;
+  // Orientation check of the refined maps.
+  bool orientation_check = false;
+  double orientation_check_threshold = 0.3;
   // Closed-loop check and confidence.
   bool closed_loop_check = true;
   ClosedLoopParams closed_loop;
@@ -187,6 +190,16 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     s.integer("checks", &O::checks, "leaves checked per query (search: kdtree, hierarchical)")
         .at_least(1)
         .at_most(1000000);
+    // Orientation check.
+    s.boolean("orientation_check", &O::orientation_check,
+              "after the refinement, when the maps turn over more than orientation_check_threshold of the surface "
+              "(their mirror-image parts), refine again from the other initialization and keep the maps that turn "
+              "over less");
+    s.real("orientation_check_threshold", &O::orientation_check_threshold,
+           "orientation_check: the share of the surface area, averaged over both maps, whose triangles a map may "
+           "turn over before the refinement is run again")
+        .greater_than(0)
+        .less_than(1);
     // Closed-loop check and confidence.
     s.boolean("closed_loop_check", &O::closed_loop_check,
               "keep only matches whose loop source → target → source closes within δ (false: every vertex, "
@@ -216,7 +229,8 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
   int basis_size() const {
     const O& o = options();
     if (o.num_eigenvectors > 0) return o.num_eigenvectors;
-    int k = o.initialization == Initialization::functional_map ? o.fmap_size : 1;
+    // The orientation check may start again from the functional map.
+    int k = o.initialization == Initialization::functional_map || o.orientation_check ? o.fmap_size : 1;
     if (o.refinement != Refinement::none)
       k = std::max(k, fmap::spectral_sizes(o.spectral_start, o.spectral_end, o.spectral_step).back());
     return k;
@@ -390,6 +404,11 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
         pin(p12, p21);
       }
     };
+    // The share of the surface the maps turn over, averaged over both directions (see reversed_area_share).
+    auto reversed = [&](const fmap::Map& p12, const fmap::Map& p21) {
+      return 0.5 * (fmap::reversed_area_share(s1, s2, p12) + fmap::reversed_area_share(s2, s1, p21));
+    };
+
     t0 = Clock::now();
     fmap::Map p12, p21;
     initialize(o.initialization, p12, p21);
@@ -397,6 +416,38 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
 
     t0 = Clock::now();
     refine(p12, p21);
+    double turned = reversed(p12, p21);
+    context.metric("reversed_area_share", turned);
+    // The orientation check. Where a refined map sends a part onto its mirror image (a left limb onto the
+    // right one) it turns that part's triangles over, so the share of the area it turns over measures how much
+    // of it is mirrored; elsewhere only its local noise turns triangles over (see reversed_area_share for the
+    // figures). Above the threshold, the refinement starts again from the other initialization (the
+    // descriptor functional map, whose orientation term tells a map from its mirror image, after the feature
+    // similarity, and the feature similarity after the functional map), and the maps that turn over less are
+    // kept. Measured with SHOT on the 22 TOSCA human pairs: after the functional-map initialization the check
+    // brings the pairs with more than 20 % of their points closer to the mirrored truth from 7 to 3 and the
+    // mean error from 0.149 to 0.106; after the feature similarity (the default) it finds both flipped pairs,
+    // but the functional map's maps, though they turn over less, are worse (mean error 0.036 → 0.045), so it
+    // is off by default.
+    const bool restart =
+        o.orientation_check && o.refinement != Refinement::none && turned > o.orientation_check_threshold;
+    if (restart) {
+      const Initialization other =
+          o.initialization == Initialization::similarity ? Initialization::functional_map : Initialization::similarity;
+      fmap::Map q12, q21;
+      initialize(other, q12, q21);
+      refine(q12, q21);
+      const double again = reversed(q12, q21);
+      context.log("functional_map: the refined maps turn over " + format_number(turned, 3) +
+                  " of the surface; refined again from " + to_string(other) + ": " + format_number(again, 3));
+      context.metric("orientation_restart_reversed_area_share", again);
+      if (again < turned) {
+        p12 = std::move(q12), p21 = std::move(q21);
+        turned = again;
+      }
+      context.metric("reversed_area_share", turned);
+    }
+    context.metric("orientation_restarted", restart ? 1.0 : 0.0);
     times.refinement_seconds = since(t0);
 
     // Back to original ids; isolated vertices have no match (−1).

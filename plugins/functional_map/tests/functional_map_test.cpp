@@ -199,6 +199,18 @@ TEST(FmapSolvers, OrientationTermTellsAMapFromItsMirrorImage) {
   EXPECT_GT(blind, 0.3);
   EXPECT_LT(blind, 0.7);
   EXPECT_GT(own_side(with), 0.9);
+  // The orientation check's measure: the mirror map turns nearly all of the surface over, the other one none.
+  // p12 of the mirror map is the identity on the ids; of the orientation-preserving map, the vertex at the same
+  // position.
+  fmap::Map mirror(std::size_t(s1.size())), same_place(std::size_t(s1.size()));
+  for (Index i = 0; i < m1.num_vertices(); ++i) {
+    mirror[std::size_t(i)] = int(i);
+    Index best = 0;
+    (m2.vertices.rowwise() - m1.vertices.row(i)).rowwise().squaredNorm().minCoeff(&best);
+    same_place[std::size_t(i)] = int(best);
+  }
+  EXPECT_GT(fmap::reversed_area_share(s1, s2, mirror), 0.99);
+  EXPECT_LT(fmap::reversed_area_share(s1, s2, same_place), 0.01);
 }
 
 TEST(FmapSolvers, SpectralSizesFollowTheReferenceRecipe) {
@@ -236,6 +248,27 @@ TEST(FunctionalMap, ZoomOutFromADescriptorMapImprovesIt) {
   const double e1 = identity_error(zoom->match(s0, s1, &fs, &ft, c1), s1);
   EXPECT_LT(e1, e0) << "functional map " << e0 << ", zoomout " << e1;
   EXPECT_GT(c0.metrics().at("fmap_iterations"), 0);
+}
+
+TEST(FunctionalMap, OrientationCheckRestartsOnlyAboveItsThreshold) {
+  const Mesh &s0 = bull("s0"), &s1 = bull("s1");
+  const Features fs = noisy_coordinates(s0, 0.03, 1), ft = coordinates(s1);
+  // A correct map turns over little of the surface: no restart at the default threshold.
+  BasicContext c0;
+  const std::string common = "{closed_loop_check: false, spectral_end: 30, orientation_check: true";
+  auto checked = create<Matcher>("functional_map", common + "}");
+  const double e0 = identity_error(checked->match(s0, s1, &fs, &ft, c0), s1);
+  EXPECT_LT(c0.metrics().at("reversed_area_share"), 0.3);
+  EXPECT_EQ(c0.metrics().at("orientation_restarted"), 0.0);
+  EXPECT_LT(e0, 0.02);
+  // At a threshold below it, the refinement runs again from the descriptor functional map, and the maps that
+  // turn over less are kept.
+  BasicContext c1;
+  auto eager = create<Matcher>("functional_map", common + ", orientation_check_threshold: 1e-6}");
+  eager->match(s0, s1, &fs, &ft, c1);
+  EXPECT_EQ(c1.metrics().at("orientation_restarted"), 1.0);
+  EXPECT_LE(c1.metrics().at("reversed_area_share"), c0.metrics().at("reversed_area_share"));
+  EXPECT_LE(c1.metrics().at("reversed_area_share"), c1.metrics().at("orientation_restart_reversed_area_share"));
 }
 
 TEST(FunctionalMap, FeaturePcaFitsBothMeshesInOneBasis) {
@@ -343,6 +376,9 @@ TEST(FunctionalMap, ParamsThatContradictEachOtherAreRejected) {
   EXPECT_EQ(error_text<ConfigError>([] { create<Matcher>("functional_map", "{orientation_weight: -1}"); }),
             "<test>:1:22: params.orientation_weight: orientation_weight = -1 violates the constraint 0 <= "
             "orientation_weight <= 1000000");
+  EXPECT_EQ(error_text<ConfigError>([] { create<Matcher>("functional_map", "{orientation_check_threshold: 1}"); }),
+            "<test>:1:31: params.orientation_check_threshold: orientation_check_threshold = 1 violates the constraint "
+            "0 < orientation_check_threshold < 1");
 }
 
 TEST(FunctionalMap, BadLandmarksNameTheFileAndTheVertex) {
