@@ -264,6 +264,22 @@ const std::vector<Method>& all_methods() {
        "as wks_fmap_smooth, exact global search at the first iteration of each size", false},
       {"fpfh_fmap", "fpfh", "functional_map", "", fmap_dense, "default recipe"},
       {"shot_fmap", "shot", "functional_map", "", fmap_dense, "default recipe"},
+      {"shot_check", "shot", "functional_map", "orientation_check: true", fmap_dense,
+       "default recipe with the orientation check", false},
+      {"shot_fminit", "shot", "functional_map", "initialization: functional_map, orientation_weight: 0", fmap_dense,
+       "functional-map initialization without the orientation term + smooth_discrete", false},
+      {"shot_fminit_orient", "shot", "functional_map", "initialization: functional_map, orientation_weight: 0.3",
+       fmap_dense, "functional-map initialization with the orientation term + smooth_discrete", false},
+      {"shot_fminit_check", "shot", "functional_map",
+       "initialization: functional_map, orientation_weight: 0.3, orientation_check: true", fmap_dense,
+       "shot_fminit_orient with the orientation check", false},
+      {"shot_fminit_default", "shot", "functional_map", "initialization: functional_map", fmap_dense,
+       "functional-map initialization (default orientation_weight) + smooth_discrete", false},
+      {"shot_fmonly", "shot", "functional_map", "initialization: functional_map, refinement: none", fmap_dense,
+       "functional map alone (default orientation_weight)", false},
+      {"shot_fmonly_orient", "shot", "functional_map",
+       "initialization: functional_map, refinement: none, orientation_weight: 0.3", fmap_dense,
+       "functional map alone, with the orientation term", false},
       {"fpfh_nn", "fpfh", "nearest_neighbour", "", {"closed_loop_threshold: 10"}, "dense: no closed-loop filter"},
       {"shot_nn", "shot", "nearest_neighbour", "", {"closed_loop_threshold: 10"}, "dense: no closed-loop filter"},
       {"fpfh_nn_loop", "fpfh", "nearest_neighbour", "", {""}, "default closed-loop check: survivors only", false},
@@ -285,8 +301,13 @@ const std::vector<Method>& all_methods() {
   return m;
 }
 
+std::string g_fmap_params;  ///< --fmap-params: appended to every functional_map row's parameters
+
 std::string yaml_params(const Method& m, const std::string& dense) {
-  return "{" + m.params + (m.params.empty() || dense.empty() ? "" : ", ") + dense + "}";
+  std::string entries = m.params;
+  for (const std::string& more : {dense, m.matcher == "functional_map" ? g_fmap_params : std::string()})
+    if (!more.empty()) entries += (entries.empty() ? "" : ", ") + more;
+  return "{" + entries + "}";
 }
 
 struct Options {
@@ -664,6 +685,7 @@ int usage(const char* message) {
       "  --diff3f CARD  the ISNet rows (implies --symmetric; default rows then: shot_fmap and the ISNet rows):\n"
       "             one diff3f_onnx pass per shape with every decoder map of the network CARD names\n"
       "  --diff3f-params P  more diff3f_onnx parameters, e.g. \"unprojection: ball_query, tile: false\"\n"
+      "  --fmap-params P  more parameters for every functional_map row, e.g. \"orientation_weight: 2\"\n"
       "  --x A,B    the X shapes (e.g. david0,michael0,victoria0) instead of the selection rule's\n"
       "  --views E  diff3f_onnx: E elevations x E azimuths (default 4)   --resolution R (default 512)\n"
       "  --methods  rows by id:",
@@ -689,7 +711,7 @@ int main(int argc, char** argv) {
     } else if (arg == "--self-check") {  // hidden: the harness on ground truth
       opt.self_check = true;
     } else if (arg == "--pairs" || arg == "--threads" || arg == "--methods" || arg == "--x" || arg == "--diff3f" ||
-               arg == "--diff3f-params" || arg == "--views" || arg == "--resolution") {
+               arg == "--diff3f-params" || arg == "--fmap-params" || arg == "--views" || arg == "--resolution") {
       if (i + 1 >= argc) return usage((arg + " needs a value").c_str());
       const std::string v = argv[++i];
       if (arg == "--methods" || arg == "--x") {
@@ -698,6 +720,10 @@ int main(int argc, char** argv) {
       }
       if (arg == "--diff3f-params") {
         opt.diff3f_extra = v;
+        continue;
+      }
+      if (arg == "--fmap-params") {
+        g_fmap_params = v;
         continue;
       }
       if (arg == "--diff3f") {
@@ -811,6 +837,11 @@ int main(int argc, char** argv) {
                         r.accuracy.mean_error, r.accuracy.coverage);
             if (r.symmetric)
               std::printf("  vs mirrored gt %.5f  flipped rows %.3f", r.symmetric->mean_error, r.flipped);
+            if (const auto it = r.metrics.find("reversed_area_share"); it != r.metrics.end())
+              std::printf("  turned over %.3f%s", it->second,
+                          r.metrics.count("orientation_restarted") && r.metrics.at("orientation_restarted") > 0
+                              ? " (restarted)"
+                              : "");
             std::printf("  (%.2f s)\n", r.seconds_per_pair());
           }
           if (detail && r.ok) print_speed(*m, r);
