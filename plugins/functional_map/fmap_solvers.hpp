@@ -69,11 +69,12 @@ Eigen::VectorXd apply_orientation(const Shape& s, const Eigen::VectorXd& f, cons
 ///   + w_o s ½ Σ_f ‖C O1_f − O2_f C‖²
 /// with A = Φ1ᵀM1F1, B = Φ2ᵀM2F2 (descriptor columns of unit M-norm), D_f = Φᵀ M diag(f) Φ and O_f the
 /// orientation operator of the descriptor projected on Φ_k (Φ_k Φ_kᵀ M f: its gradient is that of a smooth
-/// function). As in pyFM, the orientation weight is relative: s = E_rest(I) / E_orient(I), the other terms'
-/// energy over the orientation term's at C = I. A map that reverses orientation maps O1_f to −O2_f, so the
-/// term separates a map from its mirror image, which the other terms cannot tell apart on a symmetric shape.
-/// The energy is quadratic, so it is minimised exactly by Jacobi-preconditioned conjugate gradients on its
-/// normal equations.
+/// function). The orientation weight is relative: s = Σ_f (‖D1_f‖² + ‖D2_f‖²) / Σ_f (‖O1_f‖² + ‖O2_f‖²), so
+/// that w_o = w_c gives the two commutativity terms equal strength in any units (pyFM's scale, the other terms'
+/// energy over this term's at C = I, depends on the eigenvectors' signs and vanishes for a mirror pair). A map that
+/// reverses orientation maps O1_f to −O2_f, so the term separates a map from its mirror image, which the other terms
+/// cannot tell apart on a symmetric shape. The energy is quadratic, so it is minimised exactly by Jacobi-preconditioned
+/// conjugate gradients on its normal equations.
 struct DescriptorEnergy {
   double descriptor_weight = 1;
   double laplacian_weight = 1e-2;
