@@ -131,7 +131,8 @@ ArapSystem::ArapSystem(const Mesh& source, const Points& target_vertices, const 
   for (const Edge& e : edges_) add(e.i, e.j, e.weight), add(e.j, e.i, e.weight);
   rest_edge_energy_.assign(std::size_t(n), 0.0);
   weighted_edge_sum_.assign(std::size_t(n), Eigen::Vector3d::Zero());
-  Eigen::VectorXd degree = Eigen::VectorXd::Zero(n);  // L_ii
+  degree_ = Eigen::VectorXd::Zero(n);
+  Eigen::VectorXd& degree = degree_;
   for (Index i = 0; i < n; ++i)
     for (Index a = offsets_[std::size_t(i)]; a < offsets_[std::size_t(i + 1)]; ++a) {
       degree[i] += weight_[std::size_t(a)];
@@ -185,16 +186,7 @@ ArapSystem::ArapSystem(const Mesh& source, const Points& target_vertices, const 
   unpinned_vertices_ = Index(unpinned_.size());
 
   // A = 2L + diag(Σ λ c + ε), factorised once.
-  std::vector<Eigen::Triplet<double>> entries;
-  entries.reserve(std::size_t(n) + 2 * edges_.size());
-  for (Index i = 0; i < n; ++i) entries.emplace_back(i, i, 2 * degree[i] + pull[i] + regulariser_[i]);
-  for (const Edge& e : edges_)
-    entries.emplace_back(e.i, e.j, -2 * e.weight), entries.emplace_back(e.j, e.i, -2 * e.weight);
-  Eigen::SparseMatrix<double> system(n, n);
-  system.setFromTriplets(entries.begin(), entries.end());
-  const auto start = std::chrono::steady_clock::now();
-  factor_.compute(system);
-  factorisation_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  factorisation_seconds_ = factorise(pull, regulariser_, factor_);
   if (factor_.info() != Eigen::Success)
     // Unreachable for finite input: A is symmetric, weakly diagonally dominant with positive weights and
     // anchored in every component, hence positive definite. Kept as a guard with the cause spelled out.
@@ -203,6 +195,20 @@ ArapSystem::ArapSystem(const Mesh& source, const Points& target_vertices, const 
                      (factor_.info() == Eigen::NumericalIssue ? "zero pivot" : "invalid input") +
                      "): the matrix is not positive definite, which needs non-finite vertex positions or weights");
   factor_nonzeros_ = Index(factor_.cholmod().lnz);
+}
+
+double ArapSystem::factorise(const Eigen::VectorXd& pull, const Eigen::VectorXd& regulariser, Factor& factor) const {
+  const Index n = num_vertices();
+  std::vector<Eigen::Triplet<double>> entries;
+  entries.reserve(std::size_t(n) + 2 * edges_.size());
+  for (Index i = 0; i < n; ++i) entries.emplace_back(i, i, 2 * degree_[i] + pull[i] + regulariser[i]);
+  for (const Edge& e : edges_)
+    entries.emplace_back(e.i, e.j, -2 * e.weight), entries.emplace_back(e.j, e.i, -2 * e.weight);
+  Eigen::SparseMatrix<double> matrix(n, n);
+  matrix.setFromTriplets(entries.begin(), entries.end());
+  const auto start = std::chrono::steady_clock::now();
+  factor.compute(matrix);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
 Points ArapSystem::target_positions(double t) const {
@@ -512,18 +518,7 @@ ArapInterpolation::ArapInterpolation(const ArapSystem& system, const Points& end
   }
 
   // A = 2L + diag(μ Σ c + ε): the system's matrix with the interpolation's target stiffness.
-  std::vector<Eigen::Triplet<double>> entries;
-  entries.reserve(std::size_t(n) + 2 * system.edges_.size());
-  Eigen::VectorXd degree = Eigen::VectorXd::Zero(n);
-  for (const Edge& e : system.edges_) degree[e.i] += e.weight, degree[e.j] += e.weight;
-  for (Index i = 0; i < n; ++i) entries.emplace_back(i, i, 2 * degree[i] + pull_weight_[i] + system.regulariser_[i]);
-  for (const Edge& e : system.edges_)
-    entries.emplace_back(e.i, e.j, -2 * e.weight), entries.emplace_back(e.j, e.i, -2 * e.weight);
-  Eigen::SparseMatrix<double> matrix(n, n);
-  matrix.setFromTriplets(entries.begin(), entries.end());
-  const auto t0 = std::chrono::steady_clock::now();
-  factor_.compute(matrix);
-  factorisation_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  factorisation_seconds_ = system.factorise(pull_weight_, system.regulariser_, factor_);
   if (factor_.info() != Eigen::Success)
     throw InputError("ceres_arap: factorising the " + std::to_string(n) + "×" + std::to_string(n) +
                      " interpolation matrix 2L + μ·diag(c) failed: the end pose or the weights are not finite");

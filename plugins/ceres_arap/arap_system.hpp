@@ -46,6 +46,8 @@ TWOSQ_ENUM(Weighting, cotangent, uniform);
 TWOSQ_ENUM(TargetPath, linear, rigid);
 
 using Rotations = std::vector<Eigen::Matrix3d>;
+/// The global-step matrices' factorisation (see ArapSystem::factor_).
+using Factor = Eigen::CholmodSimplicialLDLT<Eigen::SparseMatrix<double>>;
 
 /// The range of each clamped cotangent and the floor of an edge weight (see edge_weights()).
 inline constexpr double max_cotangent = 57.28996163075943;  // cot(1°)
@@ -137,6 +139,9 @@ class ArapSystem {
 
  private:
   friend class ArapInterpolation;
+  /// Factorises A = 2L + diag(pull + regulariser) into `factor`; returns the seconds it took (the caller checks
+  /// factor.info()).
+  double factorise(const Eigen::VectorXd& pull, const Eigen::VectorXd& regulariser, Factor& factor) const;
   /// Σ_k λ c_k y_k + ε p per vertex: the constant part of the global step's right-hand side for targets y.
   Points pull_of(const Points& y) const;
   void global_step(const Rotations& R, const Points& pull, Points& x, int threads) const;
@@ -152,6 +157,7 @@ class ArapSystem {
   std::vector<Eigen::Vector3d> rest_edge_;
   std::vector<double> rest_edge_energy_;            // Σ_j w_ij ‖p_i − p_j‖² per vertex
   std::vector<Eigen::Vector3d> weighted_edge_sum_;  // Σ_j w_ij (p_i − p_j) per vertex
+  Eigen::VectorXd degree_;                          // L_ii = Σ_j w_ij
 
   std::vector<Target> targets_;
   TargetPath path_ = TargetPath::linear;
@@ -168,7 +174,7 @@ class ArapSystem {
   // CHOLMOD's simplicial LDLᵀ: its solve takes the three coordinate columns in one pass over the factor
   // (0.32 ms on the 7207-vertex cat vs 0.81 ms for Eigen's SimplicialLDLT, factorisation 9–14 ms vs 8–20 ms;
   // CholmodSupernodalLLT: 50 ms and 0.9 ms). Its solve is not reentrant: one solve at a time per system.
-  Eigen::CholmodSimplicialLDLT<Eigen::SparseMatrix<double>> factor_;
+  Factor factor_;
 };
 
 /// As-rigid-as-possible interpolation between the rest shape (t = 0) and a solved end pose (x¹, R¹) at t = 1
@@ -213,7 +219,7 @@ class ArapInterpolation {
   Eigen::VectorXd pull_weight_;                // μ_s per vertex
   Points aligned_end_;                         // Qᵀ (x¹_i − b) per pulled vertex (rows in pulled_ order)
   double factorisation_seconds_ = 0;
-  Eigen::CholmodSimplicialLDLT<Eigen::SparseMatrix<double>> factor_;
+  Factor factor_;
 };
 
 /// x ↦ rotation · (x − from) + to, the weighted least-squares rigid motion of the rows of `from` onto `to`
