@@ -7,12 +7,13 @@
 // k + m for every k (m: each of --gaps), and every frame in between (k + j at t = j / m) is compared with the
 // deformation at that t: Chamfer (½ of the two mean nearest-vertex distances) and Hausdorff distance of the
 // vertex sets, the mean vertex error (the vertices correspond in every frame), and the midpoint's vertex error
-// (t = ½, or the nearest in-between), all relative to the true frame's bounding-box diagonal; area σ: the standard
-// deviation of the surface area over the m + 1 frames of the deformation divided by their mean, beside the
-// truth's. Correspondences: the true ones (identity) or estimated by shot + functional_map (default parameters).
-// Rows (--methods): linear = linear_interpolation; arap = ceres_arap (default: arap_interpolation); arap_path =
-// ceres_arap with in_betweens: target_path (the previous default); velocity / velocity_no_ls = velocity_mlp (cpu
-// preset, --steps) with the full loss and without L_s. --every K: only the pairs with k % K = 0 (velocity_mlp's
+// (t = ½, or the nearest in-between) and the end frame's (t = 1 against frame k + m), all relative to the true frame's
+// bounding-box diagonal; area σ: the standard deviation of the surface area over the m + 1 frames of the deformation
+// divided by their mean, beside the truth's. Correspondences: the true ones (identity) or estimated by shot +
+// functional_map (default parameters). Rows (--methods): linear = linear_interpolation; arap = ceres_arap (default:
+// arap_interpolation); arap_path = ceres_arap with in_betweens: target_path (the previous default); velocity /
+// velocity_no_ls = velocity_mlp (cpu preset, --steps) with the full loss, without L_s, and started from the ARAP
+// interpolation (init: arap_interpolation, beyond the paper). --every K: only the pairs with k % K = 0 (velocity_mlp's
 // training takes minutes per pair).
 // Then (unless --no-camel) the camel gallop: frame i → i + 2 (remeshed independently, estimated correspondences),
 // the midpoint's Chamfer and Hausdorff distance to frame i + 1 and the area σ over 11 frames.
@@ -56,14 +57,15 @@ std::vector<Method> methods(const Options& o) {
           {"arap", "ceres_arap", "{}"},
           {"arap_path", "ceres_arap", "{in_betweens: target_path}"},
           {"velocity", "velocity_mlp", "{" + velocity + "}"},
-          {"velocity_no_ls", "velocity_mlp", "{" + velocity + ", stretching_weight: 0}"}};
+          {"velocity_no_ls", "velocity_mlp", "{" + velocity + ", stretching_weight: 0}"},
+          {"velocity_init", "velocity_mlp", "{" + velocity + ", init: arap_interpolation}"}};
 }
 
 /// Sums over in-betweens (and pairs) of the figures of one row.
 struct Tally {
   double chamfer = 0, hausdorff = 0, vertex = 0;
   int inbetweens = 0;
-  double midpoint = 0, area_sigma = 0, truth_sigma = 0, seconds = 0;
+  double midpoint = 0, end = 0, area_sigma = 0, truth_sigma = 0, seconds = 0;
   int pairs = 0;
 };
 
@@ -77,10 +79,11 @@ std::vector<std::string> split(const std::string& s) {
 
 int usage(const std::string& message) {
   if (!message.empty()) std::fprintf(stderr, "twosq_bench_fidelity: %s\n", message.c_str());
-  std::fprintf(stderr,
-               "usage: twosq_bench_fidelity [--gaps 4,6] [--matches true,estimated] [--methods "
-               "linear,arap,arap_path,velocity,velocity_no_ls] [--every K (1)] [--steps N (2000)] [--no-camel] "
-               "[--velocity-params \"k: v, ...\"] [--threads T] [--data SHARED_DATA_DIR]\n");
+  std::fprintf(
+      stderr,
+      "usage: twosq_bench_fidelity [--gaps 4,6] [--matches true,estimated] [--methods "
+      "linear,arap,arap_path,velocity,velocity_no_ls,velocity_init] [--every K (1)] [--steps N (2000)] [--no-camel] "
+      "[--velocity-params \"k: v, ...\"] [--threads T] [--data SHARED_DATA_DIR]\n");
   return 2;
 }
 
@@ -159,8 +162,8 @@ int main(int argc, char** argv) {
   for (int m : o.gaps) {
     for (const auto& kind : o.matches) {
       std::printf("\n k -> k+%d, %s correspondences\n", m, kind.c_str());
-      std::printf("  %-15s %5s  %9s  %7s  %7s  %8s  %8s  %8s  %7s\n", "row", "pairs", "CD", "HD", "vtx err", "mid vtx",
-                  "area sig", "truth sig", "s/pair");
+      std::printf("  %-15s %5s  %9s  %7s  %7s  %8s  %8s  %8s  %8s  %7s\n", "row", "pairs", "CD", "HD", "vtx err",
+                  "mid vtx", "end vtx", "area sig", "truth sig", "s/pair");
       double mean_match_error = 0;
       int matched_pairs = 0;
       for (const auto& id : o.methods) {
@@ -197,15 +200,16 @@ int main(int argc, char** argv) {
             ++tally.inbetweens;
             if (j == m / 2) tally.midpoint += v;
           }
+          tally.end += (sequence.back() - truth.back()).rowwise().norm().mean() / bounding_box_diagonal(truth.back());
           tally.area_sigma += bench::relative_area_std(s0, sequence);
           tally.truth_sigma += bench::relative_area_std(s0, truth);
           ++tally.pairs;
         }
         if (tally.pairs == 0) continue;
         const double n = tally.inbetweens, p = tally.pairs;
-        std::printf("  %-15s %5d  %9.3e  %7.4f  %7.4f  %8.4f  %8.4f  %8.4f  %7.2f\n", id.c_str(), tally.pairs,
-                    tally.chamfer / n, tally.hausdorff / n, tally.vertex / n, tally.midpoint / p, tally.area_sigma / p,
-                    tally.truth_sigma / p, tally.seconds / p);
+        std::printf("  %-15s %5d  %9.3e  %7.4f  %7.4f  %8.4f  %8.4f  %8.4f  %8.4f  %7.2f\n", id.c_str(), tally.pairs,
+                    tally.chamfer / n, tally.hausdorff / n, tally.vertex / n, tally.midpoint / p, tally.end / p,
+                    tally.area_sigma / p, tally.truth_sigma / p, tally.seconds / p);
         std::fflush(stdout);
       }
       if (matched_pairs > 0)

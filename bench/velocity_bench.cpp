@@ -1,7 +1,8 @@
 // Speed and quality of the `velocity_mlp` deformer (TwoSquared §3.3–3.4).
 //
 //   twosq_bench_velocity --speed [--threads T] [--speed-steps-cpu N (50)] [--speed-steps-paper N (2)] [--data DIR]
-//   twosq_bench_velocity --quality [--steps N] [--inputs rigid,stretch,cat01,camel] [--threads T] [--data DIR]
+//   twosq_bench_velocity --quality [--steps N] [--inputs rigid,stretch,cat01,camel] [--rows full,...,linear]
+//                        [--threads T] [--data DIR]
 //
 // --speed: per preset (cpu 4×64 batch 512, paper 8×256 batch 8192) a few optimiser steps of
 // twosq::velocity::train on Sumner's cat reference → cat-01 (the plugin's normalisation and sampling), the time
@@ -17,8 +18,10 @@
 // compared with frame 02). Per row: end-frame Chamfer / Hausdorff distance to the target and, for (a)–(c), the mean
 // vertex error against the ground truth, all relative to the target's bounding-box diagonal; midpoint CD / HD for
 // (d); the standard deviation of the surface area over 11 frames divided by its mean; steps and wall time.
-// Rows: velocity_mlp (cpu preset, --steps steps) with the full loss and without L_o, L_n, L_s; ceres_arap and
-// linear_interpolation with their defaults.
+// Rows (--rows): velocity_mlp (cpu preset, --steps steps) with the full loss (full), without L_o, L_n, L_s (no_lo,
+// no_ln, no_ls) and started from the ARAP interpolation (init: `init: arap_interpolation`, beyond the paper);
+// ceres_arap (arap) and linear_interpolation (linear) with their defaults.
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <cstdlib>
@@ -48,6 +51,7 @@ struct Options {
   bool speed = false, quality = false;
   int steps = 600, threads = 1, speed_steps_cpu = 50, speed_steps_paper = 2;  // paper: ~30 s/step on 2 cores
   std::vector<std::string> inputs = {"rigid", "stretch", "cat01", "camel"};
+  std::vector<std::string> rows = {"full", "no_lo", "no_ln", "no_ls", "init", "arap", "linear"};
   fs::path data = TWOSQ_SHARED_DATA;
 };
 
@@ -268,13 +272,22 @@ void quality_row(const Input& in, const std::string& label, const std::string& d
 void run_quality(const Options& opt) {
   const std::string base =
       "{preset: cpu, steps: " + std::to_string(opt.steps) + ", threads: " + std::to_string(opt.threads);
-  const std::vector<std::array<std::string, 3>> rows = {
-      {"velocity_mlp full", "velocity_mlp", base + "}"},
-      {"velocity_mlp w/o L_o", "velocity_mlp", base + ", chamfer_weight: 0}"},
-      {"velocity_mlp w/o L_n", "velocity_mlp", base + ", normal_weight: 0}"},
-      {"velocity_mlp w/o L_s", "velocity_mlp", base + ", stretching_weight: 0}"},
-      {"ceres_arap", "ceres_arap", "{}"},
-      {"linear_interpolation", "linear_interpolation", "{}"}};
+  // id (--rows), label, deformer, params
+  const std::vector<std::array<std::string, 4>> all = {
+      {"full", "velocity_mlp full", "velocity_mlp", base + "}"},
+      {"no_lo", "velocity_mlp w/o L_o", "velocity_mlp", base + ", chamfer_weight: 0}"},
+      {"no_ln", "velocity_mlp w/o L_n", "velocity_mlp", base + ", normal_weight: 0}"},
+      {"no_ls", "velocity_mlp w/o L_s", "velocity_mlp", base + ", stretching_weight: 0}"},
+      {"init", "velocity_mlp init ARAP", "velocity_mlp", base + ", init: arap_interpolation}"},
+      {"arap", "ceres_arap", "ceres_arap", "{}"},
+      {"linear", "linear_interpolation", "linear_interpolation", "{}"}};
+  std::vector<std::array<std::string, 3>> rows;
+  for (const auto& id : opt.rows) {
+    const auto it = std::find_if(all.begin(), all.end(), [&](const auto& r) { return r[0] == id; });
+    if (it == all.end())
+      throw std::invalid_argument("unknown row " + id + " (full, no_lo, no_ln, no_ls, init, arap, linear)");
+    rows.push_back({(*it)[1], (*it)[2], (*it)[3]});
+  }
   std::printf(
       "== velocity_mlp quality (cpu preset, %d steps, %d threads; distances / target bbox diagonal;\n"
       "   area std over 11 frames / mean area; mid = frame 5 of 11 vs the true midpoint)\n",
@@ -295,6 +308,7 @@ int usage() {
   std::fprintf(stderr,
                "usage: twosq_bench_velocity --speed [--speed-steps-cpu N] [--speed-steps-paper N]\n"
                "       twosq_bench_velocity --quality [--steps N] [--inputs rigid,stretch,cat01,camel]\n"
+               "                            [--rows full,no_lo,no_ln,no_ls,init,arap,linear]\n"
                "       common: [--threads T] [--data SHARED_DATA_DIR]\n");
   return 2;
 }
@@ -324,6 +338,8 @@ int main(int argc, char** argv) {
         opt.speed_steps_paper = std::stoi(value());
       else if (a == "--inputs")
         opt.inputs = split(value());
+      else if (a == "--rows")
+        opt.rows = split(value());
       else if (a == "--data")
         opt.data = value();
       else

@@ -3,7 +3,8 @@
 # plugin around it (parameters, presets, sampling, the Deformation).
 find_package(Torch REQUIRED)
 include(${CMAKE_CURRENT_SOURCE_DIR}/core.cmake)
-twosq_add_plugin(velocity_mlp SOURCES velocity_mlp.cpp LINK twosq_velocity_core ${CMAKE_DL_LIBS})
+include(${CMAKE_CURRENT_SOURCE_DIR}/../ceres_arap/arap_core.cmake)  # init: arap_interpolation
+twosq_add_plugin(velocity_mlp SOURCES velocity_mlp.cpp LINK twosq_velocity_core twosq_arap_core ${CMAKE_DL_LIBS})
 
 if(TWOSQ_BUILD_TESTS)
   add_executable(velocity_mlp_test tests/velocity_mlp_test.cpp)

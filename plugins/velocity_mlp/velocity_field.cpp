@@ -221,8 +221,63 @@ void check_rows(const RowPoints& a, const RowPoints& b, const char* what) {
 
 }  // namespace
 
+VelocityField fit_trajectory(const std::vector<RowPoints>& frames, const TrainOptions& o, int steps,
+                             TrainReport* report) {
+  const auto t_start = Clock::now();
+  const int T = o.euler_steps;
+  if (T < 1 || o.batch_size < 1) throw std::invalid_argument("trajectory fit: T and batch >= 1");
+  if (int(frames.size()) != T + 1)
+    throw std::invalid_argument("trajectory fit: " + std::to_string(frames.size()) +
+                                " frames for T = " + std::to_string(T) + " (T + 1 needed)");
+  const long n = long(frames.front().rows());
+  if (n == 0) throw std::invalid_argument("trajectory fit: no points");
+  for (const RowPoints& f : frames)
+    if (f.rows() != n) throw std::invalid_argument("trajectory fit: frames differ in their number of points");
+  if (o.threads > 0) torch::set_num_threads(o.threads);
+
+  // Positions and Euler-consistent velocities per time step, stacked: rows k·n … (k + 1)·n − 1 are step k.
+  std::vector<torch::Tensor> x, v, t;
+  for (int k = 0; k < T; ++k) {
+    const torch::Tensor a = to_tensor(frames[k]), b = to_tensor(frames[k + 1]);
+    x.push_back(a);
+    v.push_back((b - a) * double(T));
+    t.push_back(torch::full({n, 1}, double(k) / T));
+  }
+  const torch::Tensor X = torch::cat(x, 0), Vt = torch::cat(v, 0), Tt = torch::cat(t, 0);
+  const double scale = std::max(Vt.pow(2).sum(1).mean().item<double>(), 1e-30);
+
+  torch::manual_seed(o.seed);
+  VelocityField field(o.network);
+  field->train();
+  torch::Generator gen = at::detail::createCPUGenerator(o.seed + 0x51ED27u);
+  torch::optim::Adam adam(field->parameters(), torch::optim::AdamOptions(o.learning_rate));
+  TrainReport rep;
+  double last = 0;
+  const torch::Tensor offsets = torch::arange(T, torch::kLong).repeat_interleave(o.batch_size) * n;
+  for (int step = 0; step < steps; ++step) {
+    const torch::Tensor rows = torch::randint(0, n, {long(T) * o.batch_size}, gen, torch::kLong) + offsets;
+    const torch::Tensor fit =
+        (field->forward(X.index_select(0, rows), Tt.index_select(0, rows)) - Vt.index_select(0, rows))
+            .pow(2)
+            .sum(1)
+            .mean();
+    adam.zero_grad();
+    fit.backward();
+    adam.step();
+    last = fit.item<double>();
+    rep.loss_history.push_back(last);
+    rep.steps = step + 1;
+  }
+  rep.seconds = seconds_since(t_start);
+  rep.final_loss = last;
+  rep.final_terms = {{"fit", last}, {"relative_fit", last / scale}};
+  if (report) *report = std::move(rep);
+  field->eval();
+  return field;
+}
+
 VelocityField train(const TrainingData& data, const TrainOptions& o, TrainReport* report,
-                    const std::function<void(int, double)>& progress) {
+                    const std::function<void(int, double)>& progress, VelocityField start) {
   const auto t_start = Clock::now();
   if (o.threads > 0) torch::set_num_threads(o.threads);
   if (data.source_points.rows() == 0 || data.target_points.rows() == 0)
@@ -238,7 +293,7 @@ VelocityField train(const TrainingData& data, const TrainOptions& o, TrainReport
     throw std::invalid_argument("velocity training: confidence size differs from the correspondences");
 
   torch::manual_seed(o.seed);
-  VelocityField field(o.network);
+  VelocityField field = start ? start : VelocityField(o.network);
   field->train();
   torch::Generator gen = at::detail::createCPUGenerator(o.seed + 0x9E3779B97F4A7C15ull);
 

@@ -138,9 +138,20 @@ struct TrainReport {
   std::vector<std::pair<std::string, double>> term_seconds;  ///< time spent per loss term (forward+backward share)
 };
 
-/// Trains a fresh field. `progress(step, loss)` is called every 100 steps when set.
+/// Trains a field with the six losses: a fresh one (seeded with options.seed), or `start` (e.g. from
+/// fit_trajectory), whose parameters are trained in place and returned. `progress(step, loss)` is called every 100
+/// steps when set.
 VelocityField train(const TrainingData& data, const TrainOptions& options, TrainReport* report = nullptr,
-                    const std::function<void(int, double)>& progress = {});
+                    const std::function<void(int, double)>& progress = {}, VelocityField start = nullptr);
+
+/// A field fitted to a given trajectory (beyond the paper: a start for train()). `frames` holds T + 1 positions
+/// of the same N points at t = k/T (T = options.euler_steps, the first the points themselves); every step draws
+/// options.batch_size points at each k and minimises the mean of ‖V(x_k, k/T) − T (x_{k+1} − x_k)‖² (Adam,
+/// options.learning_rate, no decay), so a field with zero loss moves those points along the trajectory exactly under
+/// train()'s and integrate()'s T-step forward Euler. `report` gets the steps, seconds and the last loss (relative
+/// to the mean squared target velocity in final_terms' "relative_fit").
+VelocityField fit_trajectory(const std::vector<RowPoints>& frames, const TrainOptions& options, int steps,
+                             TrainReport* report = nullptr);
 
 /// Positions of `points` (normalised frame) at times k/frames for k = 0..frames, by forward Euler with
 /// Δt = 1/frames on the trained field (no gradient). Returns frames + 1 arrays. `threads` > 0 calls

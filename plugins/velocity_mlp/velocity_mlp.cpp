@@ -3,6 +3,11 @@
 // any frame count (Δt = 1/T′ on the same continuous field), any points given in S0's frame — e.g. a
 // full-resolution textured mesh while training saw a decimated one — since the field is defined in space,
 // not on vertices. Presets: `cpu` (trains a 5k-vertex pair in minutes on 2 cores) and `paper` (8×256).
+//
+// init: arap_interpolation (beyond the paper, off by default) starts the field from the ARAP interpolation's
+// trajectory of the source vertices (the ceres_arap solver with its defaults: the t = 1 pose in 10 frames, then
+// rotations and stretch interpolated; arap_system.hpp), fitted for init_steps steps (velocity::fit_trajectory), and
+// then trains it with the six losses as usual.
 #include <dlfcn.h>
 
 #include <algorithm>
@@ -13,6 +18,7 @@
 #include <sstream>
 #include <tuple>
 
+#include "arap_system.hpp"
 #include "training_data.hpp"
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
@@ -92,6 +98,29 @@ class VelocityDeformation final : public Deformation {
 };
 
 TWOSQ_ENUM(Preset, cpu, paper);
+TWOSQ_ENUM(Init, none, arap_interpolation);
+
+/// The ARAP interpolation's positions of the source vertices at t = k/T, k = 0 … T, in the training frame: the
+/// t = 1 pose solved as ceres_arap does by default (cotangent weights, constraint_weight 1, straight-line targets
+/// over 10 frames, 10 Anderson-accelerated local/global iterations per frame, tolerance 1e-6), then interpolated
+/// (interpolation_target_weight 1e-4).
+std::vector<vf::RowPoints> arap_trajectory(const Mesh& source, const Mesh& target, const Correspondences& c,
+                                           const Frame& frame, int T, int threads) {
+  const arap::ArapSystem system(source, target.vertices, c, arap::Weighting::cotangent, 1.0);
+  arap::SolveOptions solve;
+  solve.iterations = 10;
+  solve.tolerance = 1e-6;
+  solve.anderson_depth = 5;
+  solve.threads = threads;
+  Points x = system.rest();
+  arap::Rotations R(std::size_t(system.num_vertices()), Eigen::Matrix3d::Identity());
+  const std::vector<double> times = frame_times(10);
+  for (std::size_t k = 1; k < times.size(); ++k) system.solve_frame(times[k], x, R, solve);
+  const arap::ArapInterpolation interpolation(system, x, R, 1e-4, threads);
+  std::vector<vf::RowPoints> out;
+  for (int k = 0; k <= T; ++k) out.push_back(frame.to_training(interpolation.frame(double(k) / T)));
+  return out;
+}
 
 struct PresetSizes {
   int width, depth, steps, batch;
@@ -122,6 +151,8 @@ struct VelocityMlpOptions {
   vf::TrainOptions train = preset_controlled();
   int samples = 10000;
   ScaleGuard scale_guard;
+  Init init = Init::none;
+  int init_steps = 1000;
   bool save_field = true;
   std::filesystem::path field;
   int threads = 1;
@@ -190,6 +221,15 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
         .at_least(0)
         .at_most(1);
     declare_scale_guard(s, &O::scale_guard);
+    s.choice("init", &O::init,
+             "where training starts: none = a freshly initialised network (the paper); arap_interpolation = a field "
+             "first fitted to the ARAP interpolation's trajectory of the source vertices (ceres_arap's defaults; "
+             "beyond the paper), then trained with the six losses");
+    s.integer("init_steps", &O::init_steps,
+              "init: arap_interpolation: Adam steps fitting V(x_k, k/T) to the trajectory's Euler velocities, "
+              "batch_size vertices per time step")
+        .at_least(1)
+        .at_most(1'000'000);
     s.boolean("save_field", &O::save_field,
               "write the trained field (weights, network shape, normalisation) to field.pt in the node's run "
               "directory, so a sequence can be re-rendered at another frame count without retraining (param field)");
@@ -213,6 +253,8 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
     or_preset(o.train.batch_size, preset.batch);
     if (!p.is_set("smoothness_weight")) o.train.weights.smoothness = preset.smoothness;
     if (!p.is_set("distortion_weight")) o.train.weights.distortion = preset.distortion;
+    if (o.init == Init::none && p.is_set("init_steps"))
+      throw p.error("init_steps", "init_steps has no effect unless init: arap_interpolation");
     if (o.train.min_learning_rate > o.train.learning_rate)
       throw p.error("min_learning_rate", "min_learning_rate = " + format_number(o.train.min_learning_rate, 4) +
                                              " exceeds learning_rate = " + format_number(o.train.learning_rate, 4));
@@ -253,13 +295,38 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
                      " target points)",
                  "; lower batch_size, width or depth");
 
+    if (opts.init == Init::arap_interpolation)
+      check_memory(init_bytes(o.euler_steps, source), "velocity_mlp",
+                   "init: arap_interpolation (the ARAP system of " + std::to_string(source.num_vertices()) +
+                       " vertices and their trajectory over " + std::to_string(o.euler_steps) + " Euler steps)",
+                   "; lower euler_steps or decimate the source");
+
     vf::TrainReport report;
     vf::VelocityField field{nullptr};
     try {
-      field = vf::train(data, o, &report, [&](int step, double loss) {
-        if (step % 500 == 0)
-          context.log("velocity_mlp: step " + std::to_string(step) + ", loss " + format_number(loss, 4));
-      });
+      if (opts.init == Init::arap_interpolation) {
+        const auto t0 = std::chrono::steady_clock::now();
+        const auto trajectory = arap_trajectory(source, target, correspondences, frame, o.euler_steps, o.threads);
+        const double arap_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        vf::TrainReport fit;
+        field = vf::fit_trajectory(trajectory, o, opts.init_steps, &fit);
+        const double relative = fit.final_terms.back().second;
+        context.log("velocity_mlp: init from the ARAP interpolation (" + format_number(arap_seconds, 3) +
+                    " s), fitted in " + std::to_string(fit.steps) + " steps (" + format_number(fit.seconds, 3) +
+                    " s), relative velocity misfit " + format_number(relative, 3));
+        context.metric("init_arap_seconds", arap_seconds);
+        context.metric("init_fit_seconds", fit.seconds);
+        context.metric("init_relative_misfit", relative);
+      }
+      field = vf::train(
+          data, o, &report,
+          [&](int step, double loss) {
+            if (step % 500 == 0)
+              context.log("velocity_mlp: step " + std::to_string(step) + ", loss " + format_number(loss, 4));
+          },
+          field);
+    } catch (const Error&) {
+      throw;  // e.g. the ARAP system's InputError for correspondences without confidence
     } catch (const std::runtime_error& e) {
       throw RunError(std::string("velocity_mlp: ") + e.what());
     }
@@ -291,6 +358,14 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
     const double network = 52.0 * b * o.network.width * o.network.depth * o.euler_steps;
     if (o.chamfer_search == vf::ChamferSearch::kdtree) return network + 64.0 * double(target_points);
     return network + 8.3 * b * double(target_points) + 21.6 * b * b;
+  }
+
+  /// Memory of init: arap_interpolation: the ARAP system and interpolation (per vertex: ~8 directed edges with their
+  /// weights, rest and end edges, rotations, logs, the two factors' ~10 nonzeros; ~1.5 kB) and the trajectory, kept
+  /// as T + 1 float arrays and stacked into positions, velocities and times (T · 28 B more per vertex).
+  static double init_bytes(int euler_steps, const Mesh& source) {
+    const double n = double(source.num_vertices());
+    return n * (1536.0 + 12.0 * (euler_steps + 1) + 28.0 * euler_steps);
   }
 
   // field.pt: LibTorch's archive of the module's parameters plus the network shape, T and the normalisation,

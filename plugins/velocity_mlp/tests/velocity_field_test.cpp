@@ -375,6 +375,44 @@ TEST(Training, ZeroConfidenceAndNoCorrespondencesStillTrainFinite) {
   EXPECT_TRUE(std::isfinite(rep.final_loss));
 }
 
+// A turn of 120° about z, sampled at t = k/T: the fitted field carries the points along the arc (not the chord, which
+// would shrink the midpoint to cos 60° = ½ of its radius), and train() continues from that field when given it.
+TEST(Training, FitTrajectoryFollowsAGivenTurnAndTrainStartsFromIt) {
+  tv::RowPoints p, n;
+  sphere_cloud(300, 9, p, n);
+  auto o = small_options(0);
+  o.euler_steps = 5;
+  o.batch_size = 128;
+  std::vector<tv::RowPoints> frames;
+  for (int k = 0; k <= o.euler_steps; ++k) {
+    const Eigen::Matrix3f R =
+        Eigen::AngleAxisf(float(2 * M_PI / 3 * k / o.euler_steps), Eigen::Vector3f::UnitZ()).toRotationMatrix();
+    frames.push_back(p * R.transpose());
+  }
+  tv::TrainReport fit;
+  auto f = tv::fit_trajectory(frames, o, 1500, &fit);
+  EXPECT_EQ(fit.steps, 1500);
+  ASSERT_EQ(fit.final_terms.size(), 2u);
+  EXPECT_EQ(fit.final_terms[1].first, "relative_fit");
+  const auto path = tv::integrate(f, p, o.euler_steps);
+  ASSERT_EQ(path.size(), frames.size());
+  const double radius = p.rowwise().norm().mean();
+  for (std::size_t k = 1; k < path.size(); ++k) {
+    const double err = (path[k] - frames[k]).rowwise().norm().mean();
+    std::cout << "fit: frame " << k << " mean error " << err / radius << " of the radius\n";
+    // The chord's midpoint error is ½ of the radius; a 2×32 ReLU net fitted the arc to 0.2–0.5 % of it.
+    EXPECT_LT(err, 0.02 * radius) << "frame " << k;
+  }
+  EXPECT_LT(fit.final_terms[1].second, 0.01);
+
+  // train() with no steps returns the start itself: the same module, the same motion.
+  auto trained = tv::train(pair_from_map(p, n, Eigen::Matrix3f::Identity()), o, nullptr, {}, f);
+  EXPECT_EQ(trained.ptr(), f.ptr());
+  EXPECT_TRUE(tv::integrate(trained, p, o.euler_steps).back().isApprox(path.back()));
+
+  EXPECT_THROW(tv::fit_trajectory({frames.begin(), frames.end() - 1}, o, 10), std::invalid_argument);
+}
+
 TEST(Integrate, FrameCountChangesOnlyTheDiscretisation) {
   RotationFixture fx;
   auto f = tv::train(fx.data, small_options(200));

@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <numbers>
 
 #include "twosq/geometry.hpp"
@@ -124,6 +125,44 @@ TEST(VelocityMlp, FewCorrespondencesTrainFiniteAndSaySo) {
   bool warned = false;
   for (const auto& line : context.lines()) warned |= line.find("only 2 correspondences") != std::string::npos;
   EXPECT_TRUE(warned);
+}
+
+// init: arap_interpolation: a field fitted to ARAP's trajectory of a 90° turn and trained for 100 steps turns the shape
+// (measured: midpoint 0.66 %, end 0.27 % of the diagonal off the turned shape), where a freshly initialised field
+// after the same 100 steps is still 16 % short of the end. The midpoint is the shape turned by 45°, not the
+// straight-line blend (which shrinks it by 1 − cos 45° ≈ 29 % in the xy-plane).
+TEST(VelocityMlp, InitFromTheArapInterpolationFollowsTheTurn) {
+  const Mesh s0 = blob(2), s1 = transformed(s0, rotation_z(90), Eigen::Vector3d::Zero());
+  const double diagonal = bounding_box_diagonal(s0.vertices);
+  const Correspondences c = twosq::testing::identity_correspondences(s0.num_vertices());
+  const char* params =
+      "{width: 64, depth: 3, steps: 100, batch_size: 256, samples: 500, init_steps: 800, "
+      "init: arap_interpolation}";
+  BasicContext context(".", 3, 1);
+  auto d = create<Deformer>("velocity_mlp", params)->deform(s0, s1, c, context);
+  const Points mid = d->positions(s0.vertices, 0.5), end = d->positions(s0.vertices, 1.0);
+  const Points turned = transformed(s0, rotation_z(45), Eigen::Vector3d::Zero()).vertices;
+  const double mid_error = (mid - turned).rowwise().norm().mean() / diagonal;
+  const double end_error = (end - s1.vertices).rowwise().norm().mean() / diagonal;
+  std::cout << "init: mid error " << mid_error << ", end error " << end_error << " of the diagonal, misfit "
+            << context.metrics().at("init_relative_misfit") << "\n";
+  EXPECT_LT(mid_error, 0.015);
+  EXPECT_LT(end_error, 0.01);
+  EXPECT_LT(context.metrics().at("init_relative_misfit"), 0.01);
+  EXPECT_GT(context.metrics().at("init_fit_seconds"), 0);
+
+  BasicContext fresh_context(".", 3, 1);
+  auto fresh = create<Deformer>("velocity_mlp", "{width: 64, depth: 3, steps: 100, batch_size: 256, samples: 500}")
+                   ->deform(s0, s1, c, fresh_context);
+  const double fresh_mid = (fresh->positions(s0.vertices, 0.5) - turned).rowwise().norm().mean() / diagonal;
+  const double fresh_end = (fresh->positions(s0.vertices, 1.0) - s1.vertices).rowwise().norm().mean() / diagonal;
+  std::cout << "fresh: mid error " << fresh_mid << ", end error " << fresh_end << "\n";
+  EXPECT_GT(fresh_end, 0.1);
+}
+
+TEST(VelocityMlp, InitStepsNeedInit) {
+  EXPECT_EQ(error_text<ConfigError>([] { create<Deformer>("velocity_mlp", "{init_steps: 100}"); }),
+            "<test>:1:14: params.init_steps: init_steps has no effect unless init: arap_interpolation");
 }
 
 TEST(VelocityMlp, ContradictoryLearningRatesAreAConfigError) {
