@@ -54,8 +54,14 @@ find_package(flann REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)  # every flann::Index use needs it
 find_package(OpenMP REQUIRED)  # the exact search's blocks; FLANN's multi-core search
+# The exact search's GEMMs: cblas_sgemm from libblas.so.3 (libblas-dev's link name, not FindBLAS, which would pick
+# a vendor's own library): OpenBLAS wherever libopenblas0 holds that alternative, checked at run time (nearest.cpp).
+find_library(TWOSQ_BLAS_LIB NAMES blas REQUIRED)
+find_path(TWOSQ_CBLAS_INC cblas.h PATH_SUFFIXES x86_64-linux-gnu REQUIRED)
 add_library(twosq_spatial SHARED src/nearest.cpp src/vertex_blend.cpp src/closed_loop.cpp)
-target_link_libraries(twosq_spatial PUBLIC twosquared::sdk PRIVATE flann::flann_cpp PkgConfig::LZ4 OpenMP::OpenMP_CXX)
+target_link_libraries(twosq_spatial PUBLIC twosquared::sdk PRIVATE flann::flann_cpp PkgConfig::LZ4 OpenMP::OpenMP_CXX
+                                                                   ${TWOSQ_BLAS_LIB} ${CMAKE_DL_LIBS})
+target_include_directories(twosq_spatial PRIVATE ${TWOSQ_CBLAS_INC})
 twosq_sdk_library(twosq_spatial spatial)
 
 # twosquared::spectral — cotangent Laplacian and its eigenbasis (Spectra shift-invert Lanczos on a CHOLMOD

@@ -1,5 +1,8 @@
 #include "twosq/nearest.hpp"
 
+#include <dlfcn.h>
+#include <omp.h>
+
 #include <algorithm>
 #include <flann/flann.hpp>
 #include <limits>
@@ -8,19 +11,49 @@
 
 #include "twosq/error.hpp"
 
+extern "C" {
+#include <cblas.h>  // Debian's header declares the functions without extern "C"
+}
+
 namespace twosq {
 
 namespace {
+
+/// Whether cblas_sgemm is OpenBLAS's (libblas.so.3 is the alternative libopenblas0 installs: kernels chosen for the
+/// CPU at run time, AVX-512 where there is one), and not the reference BLAS, which is slower than Eigen's own GEMM.
+bool blas_is_openblas() {
+  static const bool openblas = dlsym(RTLD_DEFAULT, "openblas_get_config") != nullptr;
+  return openblas;
+}
+
+/// g = queries[begin, begin + rows) · dataᵀ (rows × data.rows(), row-major).
+void block_products(const FeatureMatrix& data, const FeatureMatrix& queries, Index begin, Index rows,
+                    FeatureMatrix& g) {
+  g.resize(rows, data.rows());
+  if (blas_is_openblas() && data.cols() > 0) {
+    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, int(rows), int(data.rows()), int(data.cols()), 1.0f,
+                queries.data() + begin * queries.cols(), int(queries.cols()), data.data(), int(data.cols()), 0.0f,
+                g.data(), int(data.rows()));
+  } else {
+    g.noalias() = queries.middleRows(begin, rows) * data.transpose();
+  }
+}
 
 std::vector<int> exact_rows(const FeatureMatrix& data, const FeatureMatrix& queries, int threads) {
   std::vector<int> out(std::size_t(queries.rows()));
   const Eigen::VectorXf norms = data.rowwise().squaredNorm();
   constexpr Index block = 256;
   const Index blocks = (queries.rows() + block - 1) / block;
+  // OpenBLAS (OpenMP build) runs one thread per call inside an active parallel region, and otherwise as many as
+  // omp_get_max_threads(): pin that to `threads` for the one-thread case, so the search never uses more cores than
+  // it was given.
+  const int saved = omp_get_max_threads();
+  omp_set_num_threads(threads);
 #pragma omp parallel for schedule(dynamic) num_threads(threads)
   for (Index b = 0; b < blocks; ++b) {
     const Index begin = b * block, rows = std::min(block, queries.rows() - begin);
-    const Eigen::MatrixXf g = queries.middleRows(begin, rows) * data.transpose();
+    FeatureMatrix g;
+    block_products(data, queries, begin, rows, g);
     for (Index r = 0; r < rows; ++r) {
       Index best = 0;
       float best_d = std::numeric_limits<float>::infinity();
@@ -31,6 +64,7 @@ std::vector<int> exact_rows(const FeatureMatrix& data, const FeatureMatrix& quer
       out[std::size_t(begin + r)] = int(best);
     }
   }
+  omp_set_num_threads(saved);
   return out;
 }
 
