@@ -21,8 +21,18 @@ namespace {
 
 /// Whether cblas_sgemm is OpenBLAS's (libblas.so.3 is the alternative libopenblas0 installs: kernels chosen for the
 /// CPU at run time, AVX-512 where there is one), and not the reference BLAS, which is slower than Eigen's own GEMM.
+/// Looked up in the library that holds cblas_sgemm and its dependencies, so that it also holds where this library
+/// was loaded into a local scope (a plugin dlopen'ed with RTLD_LOCAL), out of RTLD_DEFAULT's reach.
 bool blas_is_openblas() {
-  static const bool openblas = dlsym(RTLD_DEFAULT, "openblas_get_config") != nullptr;
+  static const bool openblas = [] {
+    Dl_info info{};
+    if (!dladdr(reinterpret_cast<void*>(&cblas_sgemm), &info) || !info.dli_fname) return false;
+    void* library = dlopen(info.dli_fname, RTLD_LAZY | RTLD_NOLOAD);
+    if (!library) return false;
+    const bool found = dlsym(library, "openblas_get_config") != nullptr;
+    dlclose(library);
+    return found;
+  }();
   return openblas;
 }
 
