@@ -55,6 +55,17 @@ inline constexpr double min_edge_weight = 1e-3;             // ≈ ½ cot(89.9°
 /// Regulariser of a component without any positive-confidence correspondence, relative to mean(2 L_ii).
 inline constexpr double unpinned_regulariser = 1e-8;
 
+/// ceres_arap's defaults, in one place: its parameters start from them, and velocity_mlp's init:
+/// arap_interpolation solves its start with them.
+namespace defaults {
+inline constexpr double constraint_weight = 1;
+inline constexpr int iterations = 10;      ///< local/global iterations per frame (at most)
+inline constexpr double tolerance = 1e-6;  ///< relative energy decrease that ends a frame
+inline constexpr int anderson_depth = 5;   ///< history of Anderson acceleration (Peng et al. use 5 for ARAP)
+inline constexpr int frames = 10;          ///< frames solved on the way to t = 1
+inline constexpr double interpolation_target_weight = 1e-4;  ///< μ / λ of the interpolation's targets
+}  // namespace defaults
+
 /// One undirected edge (i < j) with its weight.
 struct Edge {
   Index i, j;

@@ -48,9 +48,9 @@ struct Settings {
   bool refine = false;
   arap::RefineOptions refinement;
   InBetweens in_betweens = InBetweens::arap_interpolation;
-  double interpolation_target_weight = 1e-4;  // μ / λ
+  double interpolation_target_weight = arap::defaults::interpolation_target_weight;  // μ / λ
   int neighbours = 4;
-  int frames = 10;
+  int frames = arap::defaults::frames;
 };
 
 /// One solved sequence: frames at t_k = k / (count − 1) and what each frame's solve reported.
@@ -63,8 +63,6 @@ struct Trajectory {
   Points end;  // the t = 1 pose and its rotations (kept for arap_interpolation)
   Rotations end_rotations;
 };
-
-constexpr int anderson_depth = 5;  // history of Anderson acceleration (Peng et al. use 5 for ARAP)
 
 class ArapDeformation final : public Deformation {
  public:
@@ -231,21 +229,21 @@ TWOSQ_ENUM(Refinement, none, ceres);
 TWOSQ_ENUM(Acceleration, anderson, none);
 
 struct CeresArapOptions {
-  int iterations = 10;
-  double constraint_weight = 1;
+  int iterations = arap::defaults::iterations;
+  double constraint_weight = arap::defaults::constraint_weight;
   arap::Weighting weights = arap::Weighting::cotangent;
   arap::TargetPath target_path = arap::TargetPath::linear;
   InBetweens in_betweens = InBetweens::arap_interpolation;
-  double interpolation_target_weight = 1e-4;
+  double interpolation_target_weight = arap::defaults::interpolation_target_weight;
   Refinement refine = Refinement::none;
   arap::RobustLoss robust_loss = arap::RobustLoss::cauchy;
   double robust_scale = 1;
   int ceres_iterations = 50;
   arap::CeresLinearSolver ceres_linear_solver = arap::CeresLinearSolver::iterative_schur;
   Acceleration acceleration = Acceleration::anderson;
-  double tolerance = 1e-6;
+  double tolerance = arap::defaults::tolerance;
   int neighbours = 4;
-  int frames = 10;
+  int frames = arap::defaults::frames;
 };
 
 /// What deform() reports about the solve of its `frames` sequence.
@@ -341,7 +339,7 @@ class CeresArap final : public WithOptions<Deformer, CeresArapOptions> {
     Settings s;
     s.solve.iterations = o.iterations;
     s.solve.tolerance = o.tolerance;
-    s.solve.anderson_depth = o.acceleration == Acceleration::anderson ? anderson_depth : 0;
+    s.solve.anderson_depth = o.acceleration == Acceleration::anderson ? arap::defaults::anderson_depth : 0;
     s.solve.threads = threads;
     s.refine = o.refine == Refinement::ceres;
     s.refinement.loss = o.robust_loss;

@@ -106,17 +106,18 @@ TWOSQ_ENUM(Init, none, arap_interpolation);
 /// (interpolation_target_weight 1e-4).
 std::vector<vf::RowPoints> arap_trajectory(const Mesh& source, const Mesh& target, const Correspondences& c,
                                            const Frame& frame, int T, int threads) {
-  const arap::ArapSystem system(source, target.vertices, c, arap::Weighting::cotangent, 1.0);
+  namespace d = arap::defaults;
+  const arap::ArapSystem system(source, target.vertices, c, arap::Weighting::cotangent, d::constraint_weight);
   arap::SolveOptions solve;
-  solve.iterations = 10;
-  solve.tolerance = 1e-6;
-  solve.anderson_depth = 5;
+  solve.iterations = d::iterations;
+  solve.tolerance = d::tolerance;
+  solve.anderson_depth = d::anderson_depth;
   solve.threads = threads;
   Points x = system.rest();
   arap::Rotations R(std::size_t(system.num_vertices()), Eigen::Matrix3d::Identity());
-  const std::vector<double> times = frame_times(10);
+  const std::vector<double> times = frame_times(d::frames);
   for (std::size_t k = 1; k < times.size(); ++k) system.solve_frame(times[k], x, R, solve);
-  const arap::ArapInterpolation interpolation(system, x, R, 1e-4, threads);
+  const arap::ArapInterpolation interpolation(system, x, R, d::interpolation_target_weight, threads);
   std::vector<vf::RowPoints> out;
   for (int k = 0; k <= T; ++k) out.push_back(frame.to_training(interpolation.frame(double(k) / T)));
   return out;
