@@ -26,8 +26,8 @@ add_library(twosq_bench_matching_cgal OBJECT matching_bench_cgal.cpp)
 target_link_libraries(twosq_bench_matching_cgal PRIVATE twosquared::sdk CGAL::CGAL CGAL::Eigen3_support)
 add_executable(twosq_bench_matching matching_bench.cpp $<TARGET_OBJECTS:twosq_bench_matching_cgal>)
 # LINK_ONLY: the exact shortest paths (Epick kernel) need GMP at link time, not CGAL's compile flags.
-target_link_libraries(twosq_bench_matching PRIVATE twosquared::harness twosquared::meshio twosquared::onnx Threads::Threads
-                      $<LINK_ONLY:CGAL::CGAL>)
+target_link_libraries(twosq_bench_matching PRIVATE twosquared::harness twosquared::meshio twosquared::onnx
+                      twosquared::spatial Threads::Threads OpenMeshCore OpenMeshTools $<LINK_ONLY:CGAL::CGAL>)
 target_compile_definitions(twosq_bench_matching PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 add_dependencies(twosq_bench_matching pcl_descriptors nearest_neighbour)
 # Rows 1-5 need plugins that may not exist yet in a tree (they are skipped at run time when not registered).

@@ -1,6 +1,7 @@
 // Shape-matching accuracy and speed on TOSCA (remeshed, ~5k vertices, BCICP's isometric set).
 //
 //   twosq_bench_matching [DATA_DIR] [--pairs N] [--quick] [--symmetric] [--methods a,b,...] [--threads T]
+//   twosq_bench_matching --scaling [--methods a,b,...]
 //
 // DATA_DIR defaults to ../shared/data/TOSCA_r5k_isometric beside the source tree. A map X←Y (for each vertex
 // of Y a vertex of X) is the matcher run with source = Y, target = X: a pair (y, x) means T(y) = x. Its error,
@@ -17,8 +18,17 @@
 // create<Matcher>, all with their default parameters except those shown. A row whose plugin type is not
 // registered (or rejects its parameters) is skipped with a note. --self-check (not in --help) runs the
 // evaluation on ground-truth maps, which must score error 0 and curve 1.
+//
+// Work: a functional_map row reports the floating-point work of its steps (metrics *_flop, 2 per multiply-add; see
+// fmap::RefinementReport), printed next to each step's time as GFLOP/s and as a share of the sgemm peak measured at
+// start (twosq::multiply, 2048×352 · 352×2048, the float GEMM the searches use, best of 5).
+// --scaling: the whole match (shot on both meshes + the matcher) of cat0←cat1 at about 5k (as given), 10k and 20k
+// vertices: both meshes refined by splitting their longest edges (OpenMesh's LongestEdgeT) until the count is
+// reached. Splits keep every original vertex and its id, and the surface, so the ground truth and the areas hold.
 #include <unistd.h>
 
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+#include <OpenMesh/Tools/Subdivider/Uniform/LongestEdgeT.hh>
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -37,6 +47,7 @@
 
 #include "bench_common.hpp"
 #include "matching_bench_cgal.hpp"
+#include "twosq/dense.hpp"
 #include "twosq/error.hpp"
 #include "twosq/mesh_io.hpp"
 #include "twosq/onnx.hpp"
@@ -89,6 +100,58 @@ Shape load_shape(const fs::path& dir, const std::string& name) {
     if (s.sym_vts.size() != s.vts.size()) throw InputError(sym.string() + ": not as many rows as " + name + ".vts");
   }
   return s;
+}
+
+/// The mesh with its longest edges split at their midpoints (OpenMesh's LongestEdgeT) until it has about
+/// `vertices` vertices: the split length is bisected. Every original vertex keeps its id and position.
+Mesh refined(const Mesh& mesh, Index vertices) {
+  using OM = OpenMesh::TriMesh_ArrayKernelT<>;
+  auto split = [&](double length) {
+    OM om;
+    std::vector<OM::VertexHandle> handles;
+    for (Index i = 0; i < mesh.num_vertices(); ++i)
+      handles.push_back(
+          om.add_vertex(OM::Point(float(mesh.vertices(i, 0)), float(mesh.vertices(i, 1)), float(mesh.vertices(i, 2)))));
+    for (Index f = 0; f < mesh.num_triangles(); ++f)
+      om.add_face(handles[std::size_t(mesh.triangles(f, 0))], handles[std::size_t(mesh.triangles(f, 1))],
+                  handles[std::size_t(mesh.triangles(f, 2))]);
+    OpenMesh::Subdivider::Uniform::LongestEdgeT<OM, double> subdivider;
+    subdivider.attach(om);
+    subdivider.set_max_edge_length(length);
+    subdivider(1);
+    subdivider.detach();
+    Mesh out;
+    out.name = mesh.name;
+    out.vertices.resize(Index(om.n_vertices()), 3);
+    for (const auto v : om.vertices()) {
+      const Index i = v.idx();
+      // The originals exactly (OpenMesh's points are float); the new midpoints from its float points.
+      if (i < mesh.num_vertices())
+        out.vertices.row(i) = mesh.vertices.row(i);
+      else
+        out.vertices.row(i) << om.point(v)[0], om.point(v)[1], om.point(v)[2];
+    }
+    out.triangles.resize(Index(om.n_faces()), 3);
+    for (const auto f : om.faces()) {
+      int c = 0;
+      for (const auto v : om.fv_range(f)) out.triangles(f.idx(), c++) = v.idx();
+    }
+    return out;
+  };
+  double mean = 0;
+  for (Index f = 0; f < mesh.num_triangles(); ++f)
+    for (int a = 0; a < 3; ++a)
+      mean += (mesh.vertices.row(mesh.triangles(f, a)) - mesh.vertices.row(mesh.triangles(f, (a + 1) % 3))).norm();
+  mean /= 3.0 * double(mesh.num_triangles());
+  double lo = 0.2 * mean, hi = 2 * mean;  // more vertices at lo than wanted, fewer at hi
+  Mesh best = mesh;
+  for (int it = 0; it < 14; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    Mesh m = split(mid);
+    if (std::abs(m.num_vertices() - vertices) < std::abs(best.num_vertices() - vertices)) best = m;
+    (m.num_vertices() > vertices ? lo : hi) = mid;
+  }
+  return best;
 }
 
 struct PairSpec {
@@ -313,7 +376,7 @@ std::string yaml_params(const Method& m, const std::string& dense) {
 struct Options {
   fs::path data;
   std::size_t pairs = 20;
-  bool quick = false, self_check = false, symmetric = false;
+  bool quick = false, self_check = false, symmetric = false, scaling = false;
   std::vector<std::string> methods;
   int threads = 2;
   fs::path diff3f_card;         ///< --diff3f: the ISNet model card
@@ -556,6 +619,44 @@ void print_curve_row(const std::string& label, const Accuracy& a, double seconds
   std::printf(" %8.3f\n", seconds);
 }
 
+double g_sgemm_peak = 0;  ///< GFLOP/s, measured at start
+
+/// GFLOP/s of twosq::multiply (2048×352) · (2048×352)ᵀ at `threads` threads, best of 5 (a 4096-row product spends
+/// half its time faulting in its 64 MiB result).
+double measure_sgemm_peak(int threads) {
+  FeatureMatrix a = FeatureMatrix::Random(2048, 352), b = FeatureMatrix::Random(2048, 352);
+  double best = 0;
+  for (int round = 0; round < 5; ++round) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const FeatureMatrix c = multiply(a, false, b, true, threads);
+    const double s = bench::seconds_since(t0);
+    if (c(0, 0) != c(0, 0)) return 0;  // keeps the product
+    best = std::max(best, 2.0 * 2048 * 2048 * 352 / s * 1e-9);
+  }
+  return best;
+}
+
+/// Each step's floating-point work against its time and the sgemm peak (functional_map rows).
+void print_work(const PairResult& r) {
+  const std::array<std::array<const char*, 3>, 4> steps = {{
+      {"initialization", "initialization_flop", "initialization_seconds"},
+      {"searches", "refinement_search_flop", "refinement_search_seconds"},
+      {"functional maps", "refinement_functional_map_flop", "refinement_functional_map_seconds"},
+      {"embeddings", "refinement_embedding_flop", "refinement_embedding_seconds"},
+  }};
+  std::string line;
+  for (const auto& [label, flop_key, seconds_key] : steps) {
+    const auto flop = r.metrics.find(flop_key), seconds = r.metrics.find(seconds_key);
+    if (flop == r.metrics.end() || seconds == r.metrics.end() || flop->second <= 0 || seconds->second <= 0) continue;
+    const double rate = flop->second / seconds->second * 1e-9;
+    char buffer[160];
+    std::snprintf(buffer, sizeof buffer, "%s%s %.2f GFLOP / %.3f s = %.1f GFLOP/s (%.0f %%)", line.empty() ? "" : " · ",
+                  label, flop->second * 1e-9, seconds->second, rate, 100 * rate / g_sgemm_peak);
+    line += buffer;
+  }
+  if (!line.empty()) std::printf("  %-15s   work (%% of the sgemm peak): %s\n", "", line.c_str());
+}
+
 void print_speed(const Method& m, const PairResult& r) {
   std::printf("  %-15s %s: %s %.3f s (X%s) + %.3f s (Y%s)   %s %.3f s   peak RSS %.0f MiB\n", m.id.c_str(),
               r.label.c_str(), m.descriptor.c_str(), r.describe_x, r.x_cached ? ", cached" : "", r.describe_y,
@@ -568,6 +669,7 @@ void print_speed(const Method& m, const PairResult& r) {
     std::printf("  %s %.6g", name.c_str(), value);
   }
   std::printf("\n");
+  print_work(r);
 }
 
 /// Heat method vs exact geodesics from a few sources on `x` (intrinsic Delaunay and direct).
@@ -688,6 +790,8 @@ int usage(const char* message) {
       "  --fmap-params P  more parameters for every functional_map row, e.g. \"orientation_weight: 2\"\n"
       "  --x A,B    the X shapes (e.g. david0,michael0,victoria0) instead of the selection rule's\n"
       "  --views E  diff3f_onnx: E elevations x E azimuths (default 4)   --resolution R (default 512)\n"
+      "  --scaling  cat0<-cat1 at about 5k, 10k and 20k vertices (longest-edge splits): whole-match time, peak\n"
+      "             memory, accuracy and each step's work\n"
       "  --methods  rows by id:",
       TWOSQ_SHARED_DATA);
   for (const auto& m : all_methods()) std::fprintf(stderr, " %s%s", m.id.c_str(), m.by_default ? "" : "(*)");
@@ -696,6 +800,49 @@ int usage(const char* message) {
 }
 
 }  // namespace
+
+/// --scaling: cat0←cat1 at about 5k (as given), 10k and 20k vertices, shot_fmap (or the --methods rows): whole-match
+/// time, peak memory, accuracy, and each step's work.
+static int scaling(const Options& opt, std::vector<const Method*> methods) {
+  if (opt.methods.empty())  // the default recipe only
+    methods.erase(std::remove_if(methods.begin(), methods.end(), [](const Method* m) { return m->id != "shot_fmap"; }),
+                  methods.end());
+  Runner runner(methods, opt.threads);
+  std::printf("\n== scaling: cat0<-cat1 refined by longest-edge splits (shot on both meshes + matcher)\n");
+  struct Row {
+    std::string method;
+    Index vertices;
+    double shot, match, peak, error;
+  };
+  std::vector<Row> rows;
+  for (const Index wanted : {Index(0), Index(10000), Index(20000)}) {
+    Shape x = load_shape(opt.data, "cat0"), y = load_shape(opt.data, "cat1");
+    if (wanted) {
+      x.mesh = refined(x.mesh, wanted), y.mesh = refined(y.mesh, wanted);
+      x.name += "@" + std::to_string(wanted / 1000) + "k", y.name += "@" + std::to_string(wanted / 1000) + "k";
+    }
+    std::printf("\n  %s: %lld vertices, %s: %lld vertices\n", x.name.c_str(), (long long)x.mesh.num_vertices(),
+                y.name.c_str(), (long long)y.mesh.num_vertices());
+    const XGeodesics g = geodesics_for(x, opt.threads, false);
+    for (const Method* m : runner.usable()) {
+      const PairResult r = runner.run(*m, x, y, g, false);
+      if (!r.ok) {
+        std::printf("  %-15s failed: %s\n", m->id.c_str(), r.error.c_str());
+        continue;
+      }
+      print_speed(*m, r);
+      rows.push_back(
+          {m->id, x.mesh.num_vertices(), r.describe_x + r.describe_y, r.match, r.peak_mb, r.accuracy.mean_error});
+    }
+    runner.forget_except({});
+  }
+  std::printf("\n  %-15s %9s %9s %9s %9s %10s %9s\n", "method", "vertices", "shot s", "match s", "whole s", "peak MiB",
+              "error");
+  for (const Row& r : rows)
+    std::printf("  %-15s %9lld %9.3f %9.3f %9.3f %10.0f %9.5f\n", r.method.c_str(), (long long)r.vertices, r.shot,
+                r.match, r.shot + r.match, r.peak, r.error);
+  return 0;
+}
 
 int main(int argc, char** argv) {
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // progress lines show up when piped
@@ -708,6 +855,8 @@ int main(int argc, char** argv) {
       opt.quick = true;
     } else if (arg == "--symmetric") {
       opt.symmetric = true;
+    } else if (arg == "--scaling") {
+      opt.scaling = true;
     } else if (arg == "--self-check") {  // hidden: the harness on ground truth
       opt.self_check = true;
     } else if (arg == "--pairs" || arg == "--threads" || arg == "--methods" || arg == "--x" || arg == "--diff3f" ||
@@ -762,6 +911,10 @@ int main(int argc, char** argv) {
       return usage(("unknown method " + id).c_str());
 
   try {
+    g_sgemm_peak = measure_sgemm_peak(opt.threads);
+    std::printf("sgemm peak (twosq::multiply 2048x352 . 352x2048 float, %s, %d threads): %.1f GFLOP/s\n",
+                blas_is_openblas() ? "OpenBLAS" : "Eigen", opt.threads, g_sgemm_peak);
+    if (opt.scaling) return scaling(opt, methods);
     // The pairs, grouped by X (the geodesics are per X).
     std::vector<PairSpec> pairs;
     if (opt.quick || opt.self_check) {

@@ -48,8 +48,8 @@ add_library(twosq_render SHARED src/render.cpp)
 target_link_libraries(twosq_render PUBLIC twosquared::sdk PRIVATE embree OpenMP::OpenMP_CXX)
 twosq_sdk_library(twosq_render render)
 
-# twosquared::spatial — nearest-row and nearest-point search (exact GEMM, FLANN), vertex blending and the
-# closed-loop check, shared by plugins.
+# twosquared::spatial — nearest-row and nearest-point search (exact GEMM, FLANN), dense float products (OpenBLAS or
+# Eigen), vertex blending and the closed-loop check, shared by plugins.
 find_package(flann REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)  # every flann::Index use needs it
@@ -58,10 +58,12 @@ find_package(OpenMP REQUIRED)  # the exact search's blocks; FLANN's multi-core s
 # a vendor's own library): OpenBLAS wherever libopenblas0 holds that alternative, checked at run time (nearest.cpp).
 find_library(TWOSQ_BLAS_LIB NAMES blas REQUIRED)
 find_path(TWOSQ_CBLAS_INC cblas.h PATH_SUFFIXES x86_64-linux-gnu REQUIRED)
-add_library(twosq_spatial SHARED src/nearest.cpp src/vertex_blend.cpp src/closed_loop.cpp)
+add_library(twosq_spatial SHARED src/nearest.cpp src/dense.cpp src/vertex_blend.cpp src/closed_loop.cpp)
 target_link_libraries(twosq_spatial PUBLIC twosquared::sdk PRIVATE flann::flann_cpp PkgConfig::LZ4 OpenMP::OpenMP_CXX
                                                                    ${TWOSQ_BLAS_LIB} ${CMAKE_DL_LIBS})
 target_include_directories(twosq_spatial PRIVATE ${TWOSQ_CBLAS_INC})
+# The argmin's CPU-specific clones (AVX-512, AVX2, SSE2) compute the same values: no fused multiply-adds.
+set_source_files_properties(src/nearest.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 twosq_sdk_library(twosq_spatial spatial)
 
 # twosquared::spectral — cotangent Laplacian and its eigenbasis (Spectra shift-invert Lanczos on a CHOLMOD

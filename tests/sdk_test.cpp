@@ -11,6 +11,7 @@
 
 #include "test_support.hpp"
 #include "twosq/closed_loop.hpp"
+#include "twosq/dense.hpp"
 #include "twosq/error.hpp"
 #include "twosq/feature_pca.hpp"
 #include "twosq/geometry.hpp"
@@ -231,6 +232,139 @@ TEST(NearestRows, MismatchedDimensionsAreInputErrors) {
   EXPECT_EQ(
       twosq::test::error_text<InputError>([] { nearest_rows(FeatureMatrix(0, 3), FeatureMatrix::Zero(2, 3), {}); }),
       "nearest-row search: no data rows");
+}
+
+FeatureMatrix random_rows(Index rows, Index cols, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1, 1);
+  FeatureMatrix m(rows, cols);
+  for (Index i = 0; i < m.size(); ++i) m.data()[i] = u(rng);
+  return m;
+}
+
+TEST(NearestRowsBothWays, IsTheTwoSearchesIndexForIndexAndTheSameWithAnyThreadCount) {
+  // 5000 rows of b: more than one 4096-column tile; 600 of a: three 256-row blocks.
+  const FeatureMatrix a = random_rows(600, 24, 7), b = random_rows(5000, 24, 8);
+  const BothWays both = nearest_rows_both_ways(a, b, 2);
+  EXPECT_EQ(both.a_to_b, nearest_rows(b, a, {.threads = 2}));
+  EXPECT_EQ(both.b_to_a, nearest_rows(a, b, {.threads = 2}));
+  const BothWays one = nearest_rows_both_ways(a, b, 1);
+  EXPECT_EQ(one.a_to_b, both.a_to_b);
+  EXPECT_EQ(one.b_to_a, both.b_to_a);
+  // Against the brute force in double: the chosen row is the nearest up to float rounding.
+  const Eigen::MatrixXd ad = a.cast<double>(), bd = b.cast<double>();
+  for (Index i = 0; i < a.rows(); i += 7) {
+    const Eigen::VectorXd d = (bd.rowwise() - ad.row(i)).rowwise().squaredNorm();
+    EXPECT_LE(d[both.a_to_b[std::size_t(i)]], d.minCoeff() + 1e-5) << "row " << i << " of a";
+  }
+  for (Index j = 0; j < b.rows(); j += 31) {
+    const Eigen::VectorXd d = (ad.rowwise() - bd.row(j)).rowwise().squaredNorm();
+    EXPECT_LE(d[both.b_to_a[std::size_t(j)]], d.minCoeff() + 1e-5) << "row " << j << " of b";
+  }
+}
+
+class NearestRowsBothWaysSides : public ::testing::TestWithParam<std::pair<int, int>> {};
+
+// Side widths 3 (fused into the scan) and others (summed beforehand), alone and mixed.
+INSTANTIATE_TEST_SUITE_P(Widths, NearestRowsBothWaysSides,
+                         ::testing::Values(std::pair{3, 3}, std::pair{2, 5}, std::pair{1, 3}, std::pair{3, 16}));
+
+TEST_P(NearestRowsBothWaysSides, EachDirectionAddsItsOwnSideCoordinates) {
+  const auto [wu, wx] = GetParam();
+  const FeatureMatrix a = random_rows(700, 10, 11), b = random_rows(900, 10, 12);
+  const FeatureMatrix u = 2 * random_rows(700, wu, 13), v = 2 * random_rows(900, wu, 14);
+  const FeatureMatrix x = 2 * random_rows(700, wx, 15), y = 2 * random_rows(900, wx, 16);
+  const BothWays both = nearest_rows_both_ways(a, b, 2, {&u, &v}, {&x, &y});
+  // The same as the two searches on the concatenated coordinates, up to float rounding.
+  auto joined = [](const FeatureMatrix& p, const FeatureMatrix& q) {
+    Eigen::MatrixXd m(p.rows(), p.cols() + q.cols());
+    m << p.cast<double>(), q.cast<double>();
+    return m;
+  };
+  const Eigen::MatrixXd au = joined(a, u), bv = joined(b, v), ax = joined(a, x), by = joined(b, y);
+  int differ = 0;
+  for (Index i = 0; i < a.rows(); ++i) {
+    const Eigen::VectorXd d = (bv.rowwise() - au.row(i)).rowwise().squaredNorm();
+    Index best = 0;
+    d.minCoeff(&best);
+    EXPECT_LE(d[both.a_to_b[std::size_t(i)]], d[best] + 1e-5) << "row " << i << " of a";
+    differ += both.a_to_b[std::size_t(i)] != int(best);
+  }
+  for (Index j = 0; j < b.rows(); ++j) {
+    const Eigen::VectorXd d = (ax.rowwise() - by.row(j)).rowwise().squaredNorm();
+    Index best = 0;
+    d.minCoeff(&best);
+    EXPECT_LE(d[both.b_to_a[std::size_t(j)]], d[best] + 1e-5) << "row " << j << " of b";
+    differ += both.b_to_a[std::size_t(j)] != int(best);
+  }
+  EXPECT_LE(differ, 2);  // near-ties only
+  // The side coordinates matter: without them most rows find another match, in both directions.
+  const BothWays plain = nearest_rows_both_ways(a, b, 2);
+  int same = 0, same_back = 0;
+  for (std::size_t i = 0; i < plain.a_to_b.size(); ++i) same += plain.a_to_b[i] == both.a_to_b[i];
+  for (std::size_t j = 0; j < plain.b_to_a.size(); ++j) same_back += plain.b_to_a[j] == both.b_to_a[j];
+  EXPECT_LT(same, 450);
+  EXPECT_LT(same_back, 600);
+  const BothWays one = nearest_rows_both_ways(a, b, 1, {&u, &v}, {&x, &y});
+  EXPECT_EQ(one.a_to_b, both.a_to_b);
+  EXPECT_EQ(one.b_to_a, both.b_to_a);
+}
+
+TEST(NearestRowsBothWays, TiesGoToTheLowestIndexInBothDirections) {
+  FeatureMatrix a = FeatureMatrix::Zero(40, 5), b = FeatureMatrix::Zero(50, 5);
+  a.row(3).setConstant(1);
+  a.row(30).setConstant(1);  // a copy of row 3
+  b.row(7).setConstant(1);
+  b.row(45).setConstant(1);  // a copy of row 7
+  const BothWays both = nearest_rows_both_ways(a, b, 2);
+  for (Index i = 0; i < a.rows(); ++i) EXPECT_EQ(both.a_to_b[std::size_t(i)], (i == 3 || i == 30) ? 7 : 0);
+  for (Index j = 0; j < b.rows(); ++j) EXPECT_EQ(both.b_to_a[std::size_t(j)], (j == 7 || j == 45) ? 3 : 0);
+}
+
+TEST(NearestRowsBothWays, BadShapesAreInputErrors) {
+  const FeatureMatrix a = FeatureMatrix::Zero(4, 3), b = FeatureMatrix::Zero(6, 3), c = FeatureMatrix::Zero(6, 2);
+  const FeatureMatrix u = FeatureMatrix::Zero(4, 2), v = FeatureMatrix::Zero(6, 2), w = FeatureMatrix::Zero(5, 2);
+  const FeatureMatrix wide_a = FeatureMatrix::Zero(4, 17), wide_b = FeatureMatrix::Zero(6, 17);
+  using twosq::test::error_text;
+  EXPECT_EQ(error_text<InputError>([&] { nearest_rows_both_ways(a, c, 1); }),
+            "nearest-row search (both ways): the rows of a have 3 columns, those of b 2");
+  EXPECT_EQ(error_text<InputError>([&] { nearest_rows_both_ways(FeatureMatrix(0, 3), b, 1); }),
+            "nearest-row search (both ways): no rows");
+  EXPECT_EQ(error_text<InputError>([&] {
+              nearest_rows_both_ways(a, b, 1, {&u, nullptr});
+            }),
+            "nearest-row search (both ways): a->b side coordinates need both the a and the b rows");
+  EXPECT_EQ(error_text<InputError>([&] {
+              nearest_rows_both_ways(a, b, 1, {}, {&u, &w});
+            }),
+            "nearest-row search (both ways): b->a side coordinates have 4 and 5 rows, the searched rows 4 and 6");
+  EXPECT_EQ(error_text<InputError>([&] {
+              nearest_rows_both_ways(a, b, 1, {&u, &b});
+            }),
+            "nearest-row search (both ways): a->b side coordinates have 2 and 3 columns");
+  EXPECT_EQ(error_text<InputError>([&] {
+              nearest_rows_both_ways(a, b, 1, {&wide_a, &wide_b});
+            }),
+            "nearest-row search (both ways): a->b side coordinates have 17 columns, at most 16 are accepted");
+  EXPECT_EQ(nearest_rows_both_ways(a, b, 1, {&u, &v}).a_to_b.size(), 4u);
+}
+
+TEST(DenseMultiply, EveryTransposeAgainstDoublePrecision) {
+  const FeatureMatrix a = random_rows(300, 40, 21), b = random_rows(300, 40, 22), c = random_rows(40, 70, 23);
+  const Eigen::MatrixXd ad = a.cast<double>(), bd = b.cast<double>(), cd = c.cast<double>();
+  auto near = [](const FeatureMatrix& got, const Eigen::MatrixXd& want) {
+    ASSERT_EQ(got.rows(), want.rows());
+    ASSERT_EQ(got.cols(), want.cols());
+    EXPECT_LT((got.cast<double>() - want).cwiseAbs().maxCoeff(), 1e-4);
+  };
+  near(multiply(a, false, c, false, 2), ad * cd);                        // 300×40 · 40×70
+  near(multiply(a, false, b, true, 2), ad * bd.transpose());             // 300×40 · (300×40)ᵀ
+  near(multiply(a, true, b, false, 1), ad.transpose() * bd);             // (300×40)ᵀ · 300×40
+  near(multiply(c, true, a, true, 1), cd.transpose() * ad.transpose());  // (40×70)ᵀ · (300×40)ᵀ
+  EXPECT_TRUE(multiply(FeatureMatrix(5, 0), false, FeatureMatrix(0, 4), false).isZero());
+  EXPECT_EQ(multiply(FeatureMatrix(5, 0), false, FeatureMatrix(0, 4), false).rows(), 5);
+  EXPECT_EQ(twosq::test::error_text<InputError>([&] { multiply(a, false, b, false); }),
+            "dense product: 300x40 times 300x40 (the inner dimensions differ)");
 }
 
 TEST(VertexBlend, SitesKeepTheirDisplacementAndMidpointsAverage) {

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "twosq/dense.hpp"
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
 
@@ -36,13 +37,13 @@ struct Lap {
 };
 
 // Columns side by side, each block scaled.
-MatrixXf concat(std::initializer_list<std::pair<const MatrixXd*, double>> blocks) {
+MatrixXf concat(std::initializer_list<std::pair<const MatrixXf*, double>> blocks) {
   Index rows = 0, cols = 0;
   for (const auto& [m, w] : blocks) rows = m->rows(), cols += m->cols();
   MatrixXf out(rows, cols);
   Index c = 0;
   for (const auto& [m, w] : blocks) {
-    out.middleCols(c, m->cols()) = (*m * w).cast<float>();
+    out.middleCols(c, m->cols()) = *m * float(w);
     c += m->cols();
   }
   return out;
@@ -213,7 +214,7 @@ double reversed_area_share(const Shape& s1, const Shape& s2, const Map& p12) {
   return oriented > 0 ? reversed / oriented : 0.0;
 }
 
-Map most_similar(const FeatureMatrix& a, const FeatureMatrix& b, bool cosine, int threads) {
+MapPair most_similar(const FeatureMatrix& a, const FeatureMatrix& b, bool cosine, int threads) {
   auto prepared = [&](const FeatureMatrix& f) {
     MatrixXf m = f;
     if (cosine)
@@ -223,7 +224,8 @@ Map most_similar(const FeatureMatrix& a, const FeatureMatrix& b, bool cosine, in
       }
     return m;
   };
-  return nearest_rows(prepared(b), prepared(a), NearestSearch{.index = SearchIndex::exact, .threads = threads});
+  BothWays both = nearest_rows_both_ways(prepared(a), prepared(b), threads);
+  return {std::move(both.a_to_b), std::move(both.b_to_a)};
 }
 
 MatrixXd descriptor_functional_map(const Shape& s1, const Shape& s2, const MatrixXd& f1, const MatrixXd& f2, int k,
@@ -362,6 +364,7 @@ void zoomout(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const std::ve
              const Search& search, RefinementReport* report) {
   RefinementReport rep;
   Lap lap;
+  const double n1 = double(s1.size()), n2 = double(s2.size());
   for (int k : sizes)
     for (int it = 0; it < inner; ++it) {
       const MatrixXd c12 = functional_map_12(s1, s2, p21, k);
@@ -370,11 +373,17 @@ void zoomout(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const std::ve
       p21 = point_map_21(s1, s2, c12, search);
       p12 = point_map_21(s2, s1, c21, search);
       lap(rep.search_seconds);
+      const double kk = double(k) * k;
+      rep.functional_map_flop += 2 * kk * (n1 + n2);                                       // Φᵀ M Φ[p] both ways
+      rep.search_flop += 2 * kk * (n1 + n2);                                               // Φ Cᵀ both ways
+      if (search.nearest.index == SearchIndex::exact) rep.search_flop += 4 * n1 * n2 * k;  // the two searches
       ++rep.iterations;
     }
   if (report) {
     report->functional_map_seconds += rep.functional_map_seconds;
     report->search_seconds += rep.search_seconds;
+    report->functional_map_flop += rep.functional_map_flop;
+    report->search_flop += rep.search_flop;
     report->iterations += rep.iterations;
   }
 }
@@ -399,13 +408,13 @@ MatrixXf gather_rows_f(const MatrixXf& m, const Map& map) {
 MatrixXd bijective_functional_map_12(const Shape& s1, const SpectralBlock& b1, const SpectralBlock& b2, const Map& p12,
                                      const Map& p21, double w) {
   const Index k = b1.phi.cols();
-  const MatrixXf e2 = gather_rows_f(b2.phi, p12);                                     // n1×k
-  const MatrixXf m1_e2 = s1.mass.cast<float>().asDiagonal() * e2;                     // M1 E2
-  const Eigen::MatrixXf gram = m1_e2.transpose() * e2;                                // E2ᵀ M1 E2
-  const Eigen::MatrixXf pull = b2.mass_phi.transpose() * gather_rows_f(b1.phi, p21);  // Φ2ᵀ M2 Φ1[p21]
-  const Eigen::MatrixXf push = m1_e2.transpose() * b1.phi;                            // E2ᵀ M1 Φ1
-  const MatrixXd lhs = MatrixXd::Identity(k, k) + w * gram.cast<double>();
-  const MatrixXd rhs = pull.cast<double>() + w * push.cast<double>();
+  MatrixXf e2_phi1(s1.size(), 2 * k);  // [E2 | Φ1]
+  for (Index i = 0; i < s1.size(); ++i) e2_phi1.row(i) << b2.phi.row(p12[std::size_t(i)]), b1.phi.row(i);
+  const MatrixXf m1_e2 = s1.mass.cast<float>().asDiagonal() * e2_phi1.leftCols(k);           // M1 E2
+  const MatrixXf gram_push = multiply(m1_e2, true, e2_phi1, false);                          // E2ᵀ M1 [E2 | Φ1]
+  const MatrixXf pull = multiply(b2.mass_phi, true, gather_rows_f(b1.phi, p21), false);      // Φ2ᵀ M2 Φ1[p21]
+  const MatrixXd lhs = MatrixXd::Identity(k, k) + w * gram_push.leftCols(k).cast<double>();  // I + w E2ᵀ M1 E2
+  const MatrixXd rhs = pull.cast<double>() + w * gram_push.rightCols(k).cast<double>();      // … + w E2ᵀ M1 Φ1
   return lhs.ldlt().solve(rhs);
 }
 
@@ -439,8 +448,21 @@ class HarmonicEmbedding {
     solver_.factorize(system_);
     if (solver_.info() != Eigen::Success)
       throw RunError("functional_map: the smooth (RHM) embedding system did not factorise");
+    if (flop_ == 0) {  // the pattern of L is the same for every call
+      const auto& l = solver_.matrixL().nestedExpression();
+      double entries = 0;
+      for (Index j = 0; j < l.outerSize(); ++j) {
+        double below = 0;
+        for (Eigen::SparseMatrix<double>::InnerIterator it(l, j); it; ++it) below += it.row() > j;
+        flop_ += below * (below + 3);
+        entries += below;
+      }
+      flop_ += double(rhs.cols()) * 2 * (2 * entries + double(s1_.size()));  // L, D and Lᵀ solves
+    }
     return solver_.solve(rhs);
   }
+  /// The floating-point work of one solve (factorisation and solves), known after the first.
+  double flop() const { return flop_; }
 
  private:
   const Shape& s1_;
@@ -448,6 +470,7 @@ class HarmonicEmbedding {
   Eigen::SparseMatrix<double> system_;
   VectorXd base_diagonal_;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver_;
+  double flop_ = 0;
 };
 
 // One point-map step: global search at the first inner iteration (an approximate k-d tree result polished
@@ -471,6 +494,9 @@ void smooth_discrete(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const
   Lap lap;
   const double wc = sd.primal_coupling_weight / sd.smooth_weight, wb = sd.primal_bijectivity_weight / sd.smooth_weight;
   HarmonicEmbedding y12_solver(s1, wc, wb), y21_solver(s2, wc, wb);
+  const int threads = search.nearest.threads;
+  const MatrixXf points1 = s1.points.cast<float>(), points2 = s2.points.cast<float>();
+  const double n1 = double(s1.size()), n2 = double(s2.size());
   const double w_fm = sd.spectral_bijectivity_weight / sd.spectral_coupling_weight;
   const std::size_t outer = sizes.size();
   for (std::size_t it = 0; it < outer; ++it) {
@@ -484,29 +510,55 @@ void smooth_discrete(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const
     const double sc = spectral * std::sqrt(sd.spectral_coupling_weight);
     const double sb = spectral * std::sqrt(sd.spectral_bijectivity_weight);
     const double pc = reweight * std::sqrt(sd.primal_coupling_weight);
-    const MatrixXd phi1 = s1.phi(k), phi2 = s2.phi(k);
     const SpectralBlock b1(s1, k), b2(s2, k);
+    const MatrixXf &phi1 = b1.phi, &phi2 = b2.phi;
+    const double kk = double(k) * k;
     for (int in = 0; in < inner; ++in) {
-      const MatrixXd c12 = bijective_functional_map_12(s1, b1, b2, p12, p21, w_fm);
-      const MatrixXd c21 = bijective_functional_map_12(s2, b2, b1, p21, p12, w_fm);
+      MatrixXd c12, c21, y12, y21;
+      side_by_side(
+          threads, [&] { c12 = bijective_functional_map_12(s1, b1, b2, p12, p21, w_fm); },
+          [&] { c21 = bijective_functional_map_12(s2, b2, b1, p21, p12, w_fm); });
+      MatrixXf phi2_c12, phi1_c21;
+      side_by_side(
+          threads, [&] { phi2_c12 = multiply(phi2, false, c12.cast<float>(), false); },
+          [&] { phi1_c21 = multiply(phi1, false, c21.cast<float>(), false); });
       lap(rep.functional_map_seconds);
-      const MatrixXd y21 = y21_solver.solve(s1, p21, p12);  // shape 2 placed on shape 1
-      const MatrixXd y12 = y12_solver.solve(s2, p12, p21);  // shape 1 placed on shape 2
+      rep.functional_map_flop += 8 * kk * (n1 + n2);  // E2ᵀ M1 [E2 | Φ1], Φ2ᵀ M2 Φ1[p21], Φ2 C12, and the same for 21
+      side_by_side(
+          threads, [&] { y21 = y21_solver.solve(s1, p21, p12); },  // shape 2 placed on shape 1
+          [&] { y12 = y12_solver.solve(s2, p12, p21); });          // shape 1 placed on shape 2
       lap(rep.embedding_seconds);
-      const MatrixXd phi2_c12 = phi2 * c12, phi1_c21 = phi1 * c21;
+      rep.embedding_flop += y12_solver.flop() + y21_solver.flop();
+      const MatrixXf y12f = y12.cast<float>(), y21f = y21.cast<float>();
+      // A global exact step where both directions weigh their spectral parts alike (sc = sb, the defaults): the two
+      // share ‖Φ1C21[i] − Φ2[j]‖² and ‖Φ1[i] − Φ2C12[j]‖², so one product serves both, and each adds its 3-D part.
+      if (search.nearest.index == SearchIndex::exact && !(search.local && in > 0) && sc == sb) {
+        const double f12 = mass_norm(y12, s1.mass), f21 = mass_norm(y21, s2.mass);
+        const MatrixXf a = concat({{&phi1_c21, sc}, {&phi1, sb}}), b = concat({{&phi2, sc}, {&phi2_c12, sb}});
+        const MatrixXf u = concat({{&y12f, pc / f12}}), v = concat({{&points2, pc / f12}});
+        const MatrixXf x = concat({{&points1, pc / f21}}), y = concat({{&y21f, pc / f21}});
+        BothWays both = nearest_rows_both_ways(a, b, search.nearest.threads, {&u, &v}, {&x, &y});
+        p12 = std::move(both.a_to_b), p21 = std::move(both.b_to_a);
+        lap(rep.search_seconds);
+        rep.search_flop += 2 * n1 * n2 * double(a.cols());
+        ++rep.iterations;
+        continue;
+      }
       {
         const double f = mass_norm(y12, s1.mass);
-        const MatrixXf data = concat({{&s2.points, pc / f}, {&phi2, sc}, {&phi2_c12, sb}});
-        const MatrixXf queries = concat({{&y12, pc / f}, {&phi1_c21, sc}, {&phi1, sb}});
+        const MatrixXf data = concat({{&points2, pc / f}, {&phi2, sc}, {&phi2_c12, sb}});
+        const MatrixXf queries = concat({{&y12f, pc / f}, {&phi1_c21, sc}, {&phi1, sb}});
         p12 = point_step(data, queries, p12, s2.neighbours, in, search);
       }
       {
         const double f = mass_norm(y21, s2.mass);
-        const MatrixXf data = concat({{&s1.points, pc / f}, {&phi1, sc}, {&phi1_c21, sb}});
-        const MatrixXf queries = concat({{&y21, pc / f}, {&phi2_c12, sc}, {&phi2, sb}});
+        const MatrixXf data = concat({{&points1, pc / f}, {&phi1, sc}, {&phi1_c21, sb}});
+        const MatrixXf queries = concat({{&y21f, pc / f}, {&phi2_c12, sc}, {&phi2, sb}});
         p21 = point_step(data, queries, p21, s1.neighbours, in, search);
       }
       lap(rep.search_seconds);
+      if (search.nearest.index == SearchIndex::exact && !(search.local && in > 0))
+        rep.search_flop += 4 * n1 * n2 * double(2 * k + 3);  // two global searches
       ++rep.iterations;
     }
   }

@@ -6,6 +6,7 @@
 #pragma once
 #include <Eigen/Dense>
 #include <Eigen/Sparse>
+#include <exception>
 #include <memory>
 #include <vector>
 
@@ -14,6 +15,30 @@
 #include "twosq/types.hpp"
 
 namespace twosq::fmap {
+
+/// first() and second() side by side on two threads when threads ≥ 2 (the two shapes or the two directions of a
+/// step are independent), one after the other otherwise; an exception from either is rethrown here (the first's
+/// before the second's) instead of ending the process inside the parallel region.
+template <class F, class G>
+void side_by_side(int threads, F&& first, G&& second) {
+  std::exception_ptr errors[2];
+  auto guarded = [&errors](int i, auto& f) {
+    try {
+      f();
+    } catch (...) {
+      errors[i] = std::current_exception();
+    }
+  };
+#pragma omp parallel sections num_threads(threads >= 2 ? 2 : 1)
+  {
+#pragma omp section
+    guarded(0, first);
+#pragma omp section
+    guarded(1, second);
+  }
+  for (const auto& e : errors)
+    if (e) std::rethrow_exception(e);
+}
 
 using Map = std::vector<int>;
 using MatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
@@ -51,8 +76,12 @@ struct Search {
 Map local_descent(const MatrixXf& data, const MatrixXf& queries, const Map& start,
                   const std::vector<std::vector<int>>& data_neighbours, int threads);
 
-/// Cosine (rows L2-normalised first) or L2 nearest neighbour of every row of a in b, exact.
-Map most_similar(const FeatureMatrix& a, const FeatureMatrix& b, bool cosine, int threads);
+/// Cosine (rows L2-normalised first) or L2 nearest neighbour of every row of a in b (p12) and of every row of b
+/// in a (p21), exact, both from one product of the features (twosq::nearest_rows_both_ways).
+struct MapPair {
+  Map p12, p21;
+};
+MapPair most_similar(const FeatureMatrix& a, const FeatureMatrix& b, bool cosine, int threads);
 
 /// The orientation operator of a function f (Ren et al. 2018, BCICP; pyFM's get_orientation_op) in the
 /// basis Φ_k: O_f = Φ_kᵀ M Op_f Φ_k (k×k), where (Op_f g)(v) = ⟨n, ∇f × ∇g⟩ per triangle (gradients of the
@@ -117,11 +146,15 @@ double reversed_area_share(const Shape& s1, const Shape& s2, const Map& p12);
 /// The spectral sizes of a refinement schedule: start, start + step, … up to end (inclusive when reached).
 std::vector<int> spectral_sizes(int start, int end, int step);
 
-/// Where a refinement spent its time (accumulated over calls), and how many iterations it ran.
+/// Where a refinement spent its time and floating-point work (accumulated over calls), and how many iterations it
+/// ran. The work counts 2 per multiply-add: of the dense n×k products (the k×k solves add < 1 %), of the global
+/// searches' products (a local descent's few distances are not counted), and for the embeddings of the sparse
+/// LDLᵀ factorisations (Σ_j c_j (c_j + 3), c_j the entries of column j of L below the diagonal) and their solves.
 struct RefinementReport {
-  double functional_map_seconds = 0;  ///< functional maps from point maps
+  double functional_map_seconds = 0;  ///< functional maps from point maps, and their embeddings Φ C
   double embedding_seconds = 0;       ///< smooth (RHM) embeddings: sparse factorisation + solves
   double search_seconds = 0;          ///< nearest-neighbour point-map steps
+  double functional_map_flop = 0, embedding_flop = 0, search_flop = 0;
   int iterations = 0;
 };
 

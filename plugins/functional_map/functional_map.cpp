@@ -77,6 +77,7 @@ struct FunctionalMapOptions {
 struct MatchTimes {
   double basis_seconds = 0, initialization_seconds = 0, refinement_seconds = 0, closed_loop_seconds = 0;
   double match_seconds = 0;
+  double initialization_flop = 0;  ///< of the similarity's product (2 n1 n2 d; 0 for the functional map's)
   fmap::RefinementReport refinement;
   template <class F>
   void visit(F&& f) const {
@@ -85,6 +86,10 @@ struct MatchTimes {
     f("refinement_functional_map_seconds", refinement.functional_map_seconds);
     f("refinement_embedding_seconds", refinement.embedding_seconds);
     f("refinement_search_seconds", refinement.search_seconds);
+    f("initialization_flop", initialization_flop);
+    f("refinement_functional_map_flop", refinement.functional_map_flop);
+    f("refinement_embedding_flop", refinement.embedding_flop);
+    f("refinement_search_flop", refinement.search_flop);
     f("closed_loop_seconds", closed_loop_seconds), f("match_seconds", match_seconds);
   }
 };
@@ -236,20 +241,20 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     return k;
   }
 
-  fmap::Shape prepare(const Mesh& mesh, const char* which, int k, Context& context) const {
-    fmap::Shape s;
+  fmap::Shape prepare(const Mesh& mesh, const char* which, int k) const {
     try {
-      s = fmap::make_shape(mesh, k, options().eigen_max_iterations);
+      return fmap::make_shape(mesh, k, options().eigen_max_iterations);
     } catch (const InputError& e) {
       throw InputError(std::string("functional_map: the ") + which + " mesh's basis: " + e.what() +
                        " (num_eigenvectors = " + std::to_string(k) +
                        (options().num_eigenvectors == 0 ? ", from fmap_size / spectral_end" : "") + ")");
     }
+  }
+  void report(const fmap::Shape& s, const Mesh& mesh, const char* which, int k, Context& context) const {
     context.log(std::string("functional_map: ") + which + " basis " + std::to_string(k) + " eigenpairs, " +
                 std::to_string(mesh.num_vertices()) + " vertices, " + format_number(s.basis->seconds, 3) + " s" +
                 (s.basis->from_cache ? " (cached)" : ""));
     context.metric(std::string(which) + "_basis_seconds", s.basis->from_cache ? 0.0 : s.basis->seconds);
-    return s;
   }
 
   // Descriptor columns for the functional map: every num_descriptors-th feature, plus landmark heat maps.
@@ -349,8 +354,11 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
 
     const int k = basis_size();
     auto t0 = Clock::now();
-    const fmap::Shape s1 = prepare(ps.mesh, "source", k, context);
-    const fmap::Shape s2 = prepare(pt.mesh, "target", k, context);
+    // One basis after the other: side by side they were no faster on 2 cores (0.12–0.18 s for a 5k pair against
+    // 0.14–0.19 s), their solvers already sharing the cores.
+    const fmap::Shape s1 = prepare(ps.mesh, "source", k), s2 = prepare(pt.mesh, "target", k);
+    report(s1, ps.mesh, "source", k, context);
+    report(s2, pt.mesh, "target", k, context);
     times.basis_seconds = since(t0);
 
     FeatureMatrix f1 = part_rows(fs->values, ps.original), f2 = part_rows(ft->values, pt.original);
@@ -371,8 +379,8 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     auto initialize = [&](Initialization init, fmap::Map& p12, fmap::Map& p21) {
       if (init == Initialization::similarity) {
         const bool cosine = o.similarity == Similarity::cosine;
-        p12 = fmap::most_similar(f1, f2, cosine, threads);
-        p21 = fmap::most_similar(f2, f1, cosine, threads);
+        fmap::MapPair maps = fmap::most_similar(f1, f2, cosine, threads);
+        p12 = std::move(maps.p12), p21 = std::move(maps.p21);
       } else {
         const int kf = std::min(o.fmap_size, k);
         const Eigen::MatrixXd d1 = descriptors(f1, s1, lm_s, k), d2 = descriptors(f2, s2, lm_t, k);
@@ -413,6 +421,8 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     fmap::Map p12, p21;
     initialize(o.initialization, p12, p21);
     times.initialization_seconds = since(t0);
+    if (o.initialization == Initialization::similarity)
+      times.initialization_flop = 2.0 * double(f1.rows()) * double(f2.rows()) * double(f1.cols());
 
     t0 = Clock::now();
     refine(p12, p21);

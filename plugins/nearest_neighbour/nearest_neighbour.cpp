@@ -71,8 +71,14 @@ class NearestNeighbour final : public WithOptions<Matcher, NearestNeighbourOptio
     search.trees = o.trees, search.branching = o.branching, search.checks = o.checks;
     search.threads = resolve_threads(o.threads, context);
     const auto t0 = std::chrono::steady_clock::now();
-    const std::vector<int> forward = nearest_rows(b, a, search);   // source → target
-    const std::vector<int> backward = nearest_rows(a, b, search);  // target → source
+    std::vector<int> forward, backward;  // source → target, target → source
+    if (search.index == SearchIndex::exact) {
+      BothWays both = nearest_rows_both_ways(a, b, search.threads);  // one product for both directions
+      forward = std::move(both.a_to_b), backward = std::move(both.b_to_a);
+    } else {
+      forward = nearest_rows(b, a, search);
+      backward = nearest_rows(a, b, search);
+    }
     context.metric("search_seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
 
     const ClosedLoopResult loop =

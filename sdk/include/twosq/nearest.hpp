@@ -9,10 +9,11 @@
 
 namespace twosq {
 
-/// exact: every pair, by blocked float GEMM (‖q‖² + ‖d‖² − 2 q·d); kdtree: FLANN randomised k-d trees
-/// (approximate, for low dimensions); hierarchical: FLANN hierarchical k-means clustering (approximate, for
-/// high dimensions). FLANN 1.9 draws the approximate indices' random choices from std::random_device (tree
-/// shuffles, cluster centres), which no seed controls: their results can differ between runs. Only exact is
+/// exact: every pair, by blocked float GEMM (‖q‖² + ‖d‖² − 2 q·d: OpenBLAS's sgemm where it serves
+/// libblas.so.3, Eigen's otherwise) and a vectorised argmin (AVX-512, AVX2 or SSE2, chosen at run time); kdtree: FLANN
+/// randomised k-d trees (approximate, for low dimensions); hierarchical: FLANN hierarchical k-means clustering
+/// (approximate, for high dimensions). FLANN 1.9 draws the approximate indices' random choices from std::random_device
+/// (tree shuffles, cluster centres), which no seed controls: their results can differ between runs. Only exact is
 /// reproducible.
 TWOSQ_ENUM(SearchIndex, exact, kdtree, hierarchical);
 
@@ -27,6 +28,26 @@ struct NearestSearch {
 /// For every row of `queries`, the index of the nearest row of `data` (squared L2; both N×D, same D). Exact
 /// ties go to the lowest index.
 std::vector<int> nearest_rows(const FeatureMatrix& data, const FeatureMatrix& queries, const NearestSearch& search);
+
+/// Coordinates that one direction of nearest_rows_both_ways adds to the shared ones: `a` for the rows of a, `b`
+/// for the rows of b (the same number of columns, at most max_side_columns); both null for none.
+struct SideCoordinates {
+  const FeatureMatrix* a = nullptr;
+  const FeatureMatrix* b = nullptr;
+};
+struct BothWays {
+  std::vector<int> a_to_b;  ///< for every row i of a, the nearest row j of b
+  std::vector<int> b_to_a;  ///< for every row j of b, the nearest row i of a
+};
+inline constexpr int max_side_columns = 16;
+/// Both directions of an exact nearest-row search from one product a·bᵀ, for the cost of one:
+///   a_to_b[i] = argmin_j ‖a_i − b_j‖² + ‖u_i − v_j‖²,   b_to_a[j] = argmin_i ‖a_i − b_j‖² + ‖x_i − y_j‖²
+/// with (u, v) = to_b and (x, y) = to_a, each empty or a few columns (a matcher's two point-map steps share
+/// their spectral coordinates and differ in 3-D ones). Exact ties go to the lowest index; the result is the same
+/// for any thread count. Without side coordinates, a_to_b is nearest_rows(b, a, exact) and b_to_a
+/// nearest_rows(a, b, exact), index for index.
+BothWays nearest_rows_both_ways(const FeatureMatrix& a, const FeatureMatrix& b, int threads,
+                                const SideCoordinates& to_b = {}, const SideCoordinates& to_a = {});
 
 /// The k nearest sites of every point, exactly (FLANN's single k-d tree), nearest first.
 struct NearestPoints {
