@@ -458,6 +458,7 @@ struct PairResult {
   std::map<std::string, double> metrics;
   std::vector<std::string> log;
   double peak_mb = 0;
+  double base_mb = 0;  ///< resident memory when the pair started (the bench's own: meshes, geodesic rows)
   double seconds_per_pair() const { return describe_x + describe_y + match; }
 };
 
@@ -516,6 +517,7 @@ class Runner {
     PairResult r;
     r.label = x.name + "<-" + y.name;
     bench::reset_peak_rss();
+    r.base_mb = bench::peak_rss_mb();
     try {
       const Timed& fx = describe(m.descriptor, x, &r.x_cached);
       const Timed& fy = describe(m.descriptor, y, &r.y_cached);
@@ -812,7 +814,7 @@ static int scaling(const Options& opt, std::vector<const Method*> methods) {
   struct Row {
     std::string method;
     Index vertices;
-    double shot, match, peak, error;
+    double shot, match, peak, added, error;
   };
   std::vector<Row> rows;
   for (const Index wanted : {Index(0), Index(10000), Index(20000)}) {
@@ -831,16 +833,19 @@ static int scaling(const Options& opt, std::vector<const Method*> methods) {
         continue;
       }
       print_speed(*m, r);
-      rows.push_back(
-          {m->id, x.mesh.num_vertices(), r.describe_x + r.describe_y, r.match, r.peak_mb, r.accuracy.mean_error});
+      rows.push_back({m->id, x.mesh.num_vertices(), r.describe_x + r.describe_y, r.match, r.peak_mb,
+                      r.peak_mb - r.base_mb, r.accuracy.mean_error});
     }
     runner.forget_except({});
   }
-  std::printf("\n  %-15s %9s %9s %9s %9s %10s %9s\n", "method", "vertices", "shot s", "match s", "whole s", "peak MiB",
-              "error");
+  std::printf("\n  %-15s %9s %9s %9s %9s %10s %10s %9s\n", "method", "vertices", "shot s", "match s", "whole s",
+              "peak MiB", "added MiB", "error");
   for (const Row& r : rows)
-    std::printf("  %-15s %9lld %9.3f %9.3f %9.3f %10.0f %9.5f\n", r.method.c_str(), (long long)r.vertices, r.shot,
-                r.match, r.shot + r.match, r.peak, r.error);
+    std::printf("  %-15s %9lld %9.3f %9.3f %9.3f %10.0f %10.0f %9.5f\n", r.method.c_str(), (long long)r.vertices,
+                r.shot, r.match, r.shot + r.match, r.peak, r.added, r.error);
+  std::printf(
+      "  (peak: the process's resident peak during the pair; added: above its resident memory when the pair\n"
+      "   started, which holds the meshes and the geodesic rows of the evaluation)\n");
   return 0;
 }
 

@@ -62,8 +62,10 @@ add_library(twosq_spatial SHARED src/nearest.cpp src/dense.cpp src/vertex_blend.
 target_link_libraries(twosq_spatial PUBLIC twosquared::sdk PRIVATE flann::flann_cpp PkgConfig::LZ4 OpenMP::OpenMP_CXX
                                                                    ${TWOSQ_BLAS_LIB} ${CMAKE_DL_LIBS})
 target_include_directories(twosq_spatial PRIVATE ${TWOSQ_CBLAS_INC})
-# The argmin's CPU-specific clones (AVX-512, AVX2, SSE2) compute the same values: no fused multiply-adds.
-set_source_files_properties(src/nearest.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+# The argmin's CPU-specific clones (AVX-512, AVX2, SSE2) compute the same values: no fused multiply-adds. Clang
+# without optimisation (-O0/-O1) reports its `omp simd` loops as not vectorised; that is expected there.
+set_source_files_properties(src/nearest.cpp PROPERTIES COMPILE_OPTIONS
+                            "-ffp-contract=off;$<$<CXX_COMPILER_ID:Clang>:-Wno-pass-failed>")
 twosq_sdk_library(twosq_spatial spatial)
 
 # twosquared::spectral — cotangent Laplacian and its eigenbasis (Spectra shift-invert Lanczos on a CHOLMOD
