@@ -3,7 +3,10 @@
 
 # twosq_bench_arap: ceres_arap against CGAL's Surface_mesh_deformation on Sumner's cat.
 find_package(CGAL 5.5 REQUIRED)  # header-only in Debian 12 (libcgal-dev); CGAL::CGAL, CGAL::Eigen3_support
-include(CGAL_Eigen3_support)     # CGAL_EIGEN3_ENABLED: Eigen's SparseLU and polar rotations inside CGAL
+# When plugins/metrics found CGAL first, find_package returns before adding CGAL's module path to this folder's: add
+# it (its FindTBB.cmake is the one VTK's find below must see, as when CGAL is found here first).
+list(APPEND CMAKE_MODULE_PATH ${CGAL_MODULES_DIR})
+include(CGAL_Eigen3_support)  # CGAL_EIGEN3_ENABLED: Eigen's SparseLU and polar rotations inside CGAL
 # The CGAL translation unit on its own (it is slow to compile); the rest never sees a CGAL header.
 add_library(twosq_bench_arap_cgal OBJECT arap_bench_cgal.cpp)
 target_link_libraries(twosq_bench_arap_cgal PRIVATE twosquared::sdk CGAL::CGAL CGAL::Eigen3_support)
@@ -22,12 +25,14 @@ add_dependencies(twosq_bench_classical pcl_descriptors nearest_neighbour ceres_a
 
 # twosq_bench_matching: shape-matching accuracy (geodesic error / sqrt(area), BCICP's TOSCA set) and speed of
 # descriptor + matcher graphs. Geodesics from CGAL's heat method, in their own TU like the ARAP baseline.
+include(${PROJECT_SOURCE_DIR}/plugins/metrics/geodesics.cmake)  # twosq_geodesics: the heat method
 add_library(twosq_bench_matching_cgal OBJECT matching_bench_cgal.cpp)
-target_link_libraries(twosq_bench_matching_cgal PRIVATE twosquared::sdk CGAL::CGAL CGAL::Eigen3_support)
+target_link_libraries(twosq_bench_matching_cgal PRIVATE twosquared::sdk twosq_geodesics CGAL::CGAL CGAL::Eigen3_support)
 add_executable(twosq_bench_matching matching_bench.cpp $<TARGET_OBJECTS:twosq_bench_matching_cgal>)
 # LINK_ONLY: the exact shortest paths (Epick kernel) need GMP at link time, not CGAL's compile flags.
 target_link_libraries(twosq_bench_matching PRIVATE twosquared::harness twosquared::meshio twosquared::onnx
-                      twosquared::spatial Threads::Threads OpenMeshCore OpenMeshTools $<LINK_ONLY:CGAL::CGAL>)
+                      twosquared::spatial twosq_geodesics Threads::Threads OpenMeshCore OpenMeshTools
+                      $<LINK_ONLY:CGAL::CGAL>)
 target_compile_definitions(twosq_bench_matching PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 add_dependencies(twosq_bench_matching pcl_descriptors nearest_neighbour)
 # Rows 1-5 need plugins that may not exist yet in a tree (they are skipped at run time when not registered).

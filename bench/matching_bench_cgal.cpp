@@ -1,27 +1,19 @@
-// CGAL 5.5 geodesics (header-only): Heat_method_3 for every evaluated distance, Surface_mesh_shortest_path
-// (exact) for the sanity check.
+// Geodesics for the bench: the heat method (twosq_geodesics, CGAL's Heat_method_3) for every evaluated distance,
+// CGAL's Surface_mesh_shortest_path (exact) for the sanity check.
 #include "matching_bench_cgal.hpp"
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/Heat_method_3/Surface_mesh_geodesic_distances_3.h>
-#include <CGAL/Simple_cartesian.h>
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/Surface_mesh_shortest_path.h>
 
 #include <algorithm>
-#include <chrono>
-#include <exception>
-#include <thread>
 
+#include "geodesics.hpp"
 #include "twosq/error.hpp"
 
 namespace twosq::bench {
 
 namespace {
-
-double since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 
 template <class Kernel>
 CGAL::Surface_mesh<typename Kernel::Point_3> surface_mesh(const Mesh& in) {
@@ -40,65 +32,23 @@ CGAL::Surface_mesh<typename Kernel::Point_3> surface_mesh(const Mesh& in) {
   return mesh;
 }
 
-using HeatKernel = CGAL::Simple_cartesian<double>;
-using HeatMesh = CGAL::Surface_mesh<HeatKernel::Point_3>;
-using HeatVertex = HeatMesh::Vertex_index;
-
-// One thread's share: its own mesh and solver, rows [begin, end) of `out`.
-template <class Mode>
-void solve_range(const Mesh& in, const std::vector<int>& sources, std::size_t begin, std::size_t end,
-                 HeatGeodesicRows& out, double* precompute_seconds) {
-  const auto t0 = std::chrono::steady_clock::now();
-  HeatMesh mesh = surface_mesh<HeatKernel>(in);
-  auto distance = mesh.add_property_map<HeatVertex, double>("v:twosq_distance", 0.0).first;
-  CGAL::Heat_method_3::Surface_mesh_geodesic_distances_3<HeatMesh, Mode> heat(mesh);
-  *precompute_seconds = since(t0);
-  const std::size_t n = std::size_t(in.num_vertices());
-  for (std::size_t s = begin; s < end; ++s) {
-    heat.clear_sources();
-    heat.add_source(HeatVertex(HeatMesh::size_type(sources[s])));
-    heat.estimate_geodesic_distances(distance);
-    float* row = out.rows.data() + s * n;
-    for (std::size_t v = 0; v < n; ++v) row[v] = float(distance[HeatVertex(HeatMesh::size_type(v))]);
-  }
-}
-
 }  // namespace
 
 HeatGeodesicRows heat_geodesic_rows(const Mesh& mesh, const std::vector<int>& sources, int threads,
                                     bool intrinsic_delaunay) {
-  const auto t0 = std::chrono::steady_clock::now();
   HeatGeodesicRows out;
   out.sources = sources;
   out.num_vertices = mesh.num_vertices();
   out.rows.assign(sources.size() * std::size_t(mesh.num_vertices()), 0.0f);
-  for (int s : sources)
-    if (s < 0 || s >= mesh.num_vertices())
-      throw Error("geodesics: source " + std::to_string(s) + " outside " + mesh.name + "'s " +
-                  std::to_string(mesh.num_vertices()) + " vertices");
-  // One thread per share of the sources, never more threads than sources.
-  const std::size_t t = std::max<std::size_t>(1, std::min(std::size_t(std::max(1, threads)), sources.size()));
-  std::vector<double> precompute(t, 0.0);
-  std::vector<std::exception_ptr> errors(t);
-  std::vector<std::thread> pool;
-  for (std::size_t k = 0; k < t; ++k) {
-    const std::size_t begin = sources.size() * k / t, end = sources.size() * (k + 1) / t;
-    pool.emplace_back([&, k, begin, end] {
-      try {
-        if (intrinsic_delaunay)
-          solve_range<CGAL::Heat_method_3::Intrinsic_Delaunay>(mesh, sources, begin, end, out, &precompute[k]);
-        else
-          solve_range<CGAL::Heat_method_3::Direct>(mesh, sources, begin, end, out, &precompute[k]);
-      } catch (...) {
-        errors[k] = std::current_exception();
-      }
-    });
-  }
-  for (auto& thread : pool) thread.join();
-  for (const auto& e : errors)
-    if (e) std::rethrow_exception(e);
-  out.seconds = since(t0);
-  out.precompute_seconds = *std::max_element(precompute.begin(), precompute.end());
+  const std::size_t n = std::size_t(mesh.num_vertices());
+  const geodesics::HeatTimes times = geodesics::heat_geodesics(
+      mesh, sources, threads,
+      [&](std::size_t s, const std::vector<double>& d) {
+        std::transform(d.begin(), d.end(), out.rows.begin() + std::ptrdiff_t(s * n), [](double v) { return float(v); });
+      },
+      intrinsic_delaunay);
+  out.seconds = times.seconds;
+  out.precompute_seconds = times.precompute_seconds;
   out.solve_seconds = out.seconds - out.precompute_seconds;
   return out;
 }

@@ -3,7 +3,7 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/mesh_io_test.cmake)
   include(${CMAKE_CURRENT_SOURCE_DIR}/mesh_io_test.cmake)
 endif()
 
-set(TWOSQ_BUILTIN_PLUGINS mesh_file sequence_exporters correspondence_file linear_interpolation)
+set(TWOSQ_BUILTIN_PLUGINS mesh_file sequence_exporters correspondence_file linear_interpolation metrics)
 # twosq_have_plugins(<var> <plugin>...): <var> is TRUE when every named plugin is part of this build (TWOSQ_PLUGINS
 # may leave some out, as the sanitizer build does); tests that need them are registered only then.
 function(twosq_have_plugins var)
@@ -35,6 +35,15 @@ target_link_libraries(onnx_test PRIVATE twosquared::onnx GTest::gtest_main)
 target_compile_definitions(onnx_test PRIVATE TWOSQ_TEST_ONNX_MODELS="${TWOSQ_TEST_ONNX_MODELS}")
 add_dependencies(onnx_test twosq_test_onnx_models)
 gtest_discover_tests(onnx_test TEST_PREFIX "onnx.")
+
+# The metric stages on fixtures with known answers (and the conformance suite).
+twosq_have_plugins(have_metrics metrics)
+if(have_metrics)
+  add_executable(metrics_test metrics_test.cpp)
+  target_link_libraries(metrics_test PRIVATE twosquared::testing twosquared::meshio GTest::gtest_main)
+  add_dependencies(metrics_test metrics)
+  gtest_discover_tests(metrics_test TEST_PREFIX "metrics.")
+endif()
 
 add_executable(plugins_test plugins_test.cpp)
 target_link_libraries(plugins_test PRIVATE twosquared::testing twosquared::meshio GTest::gtest_main)

@@ -190,7 +190,7 @@ TEST_F(Graph, UnknownStage) {
   EXPECT_EQ(error(kLoads + "  match:\n    stage: matchr\n    plugin: correspondence_file\n"),
             config_ +
                 ":13:12: nodes.match.stage: unknown stage 'matchr' (accepted: generator, descriptor, matcher, "
-                "deformer, exporter); did you mean 'matcher'?");
+                "deformer, exporter, metric); did you mean 'matcher'?");
 }
 
 TEST_F(Graph, MissingPluginKey) {
@@ -234,6 +234,28 @@ TEST_F(Graph, NeedingFeaturesIsAnsweredByTheConfiguredMatcher) {
             config_ +
                 ":15:5: nodes.match.inputs: missing input 'source_features' (a descriptor node: features of the "
                 "source mesh) of optional_features");
+}
+
+TEST_F(Graph, AMetricNeedsWhatItsNeedsSayAndTakesTheRestFromItsDeformer) {
+  const std::string chain =
+      "  match:\n    stage: matcher\n    plugin: correspondence_file\n    inputs: {source: load0, target: load1}\n"
+      "    params: {mode: identity}\n  deform:\n    stage: deformer\n    plugin: linear_interpolation\n"
+      "    inputs: {source: load0, target: load1, correspondences: match}\n";
+  // Lines 12-20 above; the metric at 21.
+  EXPECT_EQ(error(kLoads + chain + "  area:\n    stage: metric\n    plugin: area_deviation\n    inputs: {}\n"),
+            config_ +
+                ":24:5: nodes.area.inputs: missing input 'deformation' (a deformer node: the deformation to "
+                "evaluate) of area_deviation");
+  // The source it needs comes through the deformation.
+  EXPECT_NO_THROW(build(kLoads + chain +
+                        "  area:\n    stage: metric\n    plugin: area_deviation\n"
+                        "    inputs: {deformation: deform}\n"));
+  EXPECT_EQ(error(kLoads + chain +
+                  "  area:\n    stage: metric\n    plugin: area_deviation\n"
+                  "    inputs: {deformation: match}\n"),
+            config_ +
+                ":24:27: nodes.area.inputs.deformation: input 'deformation' must be a deformer node, but "
+                "'match' is a matcher");
 }
 
 TEST_F(Graph, DanglingInputWithSuggestion) {

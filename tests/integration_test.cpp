@@ -5,6 +5,7 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 
 #include "test_support.hpp"
 #include "twosq/geometry.hpp"
@@ -42,6 +43,28 @@ TEST(Integration, ClassicalGraphTakesTheExampleOntoItsTarget) {
   ASSERT_GT(pair_difference / diagonal, 1e-3) << "the pair must actually differ";
   EXPECT_LT(mean_error(first.vertices, s0.vertices) / diagonal, 1e-6);
   EXPECT_LT(mean_error(last.vertices, s1.vertices), 0.1 * pair_difference);  // measured: 2.8% of it
+  fs::remove_all(out.parent_path());
+}
+
+TEST(Integration, BaselineGraphReportsItsMetricsAgainstTheTrueMidpoint) {
+  const fs::path out = twosq::test::scratch_dir("integration") / "run";
+  ASSERT_EQ(
+      run("run '" + std::string(TWOSQ_SOURCE_DIR) + "/configs/graphs/baseline.yaml' --out '" + out.string() + "'"), 0);
+  // Identity matches + straight lines: the frame at ½ is (S0 + S1) / 2, the frame at 1 is S1.
+  const Mesh s0 = read_mesh(kExample / "bull_s0.off"), s1 = read_mesh(kExample / "bull_s1.off"),
+             mid = read_mesh(kExample / "bull_mid.off");
+  const double at_half =
+      mean_error(0.5 * (s0.vertices + s1.vertices), mid.vertices) / bounding_box_diagonal(mid.vertices);
+  ASSERT_GT(at_half, 1e-4) << "the straight line must miss the bent knee's midpoint";
+  const nlohmann::json metrics = nlohmann::json::parse(read_whole_file(out / "metrics.json", "metrics.json", 1 << 24));
+  const auto& truth = metrics.at("nodes").at("truth");
+  EXPECT_EQ(truth.at("stage"), "metric");
+  EXPECT_EQ(truth.at("times"), (std::vector<double>{0.5, 1.0}));
+  EXPECT_NEAR(truth.at("per_frame").at("vertex_error")[0].get<double>(), at_half, 1e-9);
+  EXPECT_NEAR(truth.at("per_frame").at("vertex_error")[1].get<double>(), 0, 1e-12);
+  EXPECT_NEAR(truth.at("metrics").at("vertex_error").get<double>(), at_half / 2, 1e-9);
+  EXPECT_GT(metrics.at("nodes").at("area").at("metrics").at("area_deviation").get<double>(), 0);
+  EXPECT_TRUE(fs::exists(out / "truth" / "evaluation.json"));
   fs::remove_all(out.parent_path());
 }
 

@@ -301,6 +301,40 @@ TEST(Options, AListOfFixedLength) {
   EXPECT_EQ(sized().specs().find("range")->constraint(), "2 values, range > 0");
 }
 
+struct WithPaths {
+  std::vector<std::filesystem::path> truth;
+  std::vector<std::filesystem::path> pair = {"a.off", "b.off"};
+};
+const BoundOptions<WithPaths>& with_paths() {
+  static const BoundOptions<WithPaths> b([](OptionSpecs<WithPaths>& s) {
+    s.path_list("truth", &WithPaths::truth, "ground-truth files");
+    s.path_list("pair", &WithPaths::pair, "two files").size(2);
+  });
+  return b;
+}
+WithPaths paths_options(const std::string& yaml, const std::string& file = "<test>") {
+  return with_paths().read(make_params(with_paths().specs(), yaml, "paths", file));
+}
+
+TEST(Options, APathListResolvesEachPathLikeAPath) {
+  const WithPaths o = paths_options("truth: [meshes/../a.off, /abs/b.off]\n", "/work/configs/graph.yaml");
+  EXPECT_EQ(o.truth, (std::vector<std::filesystem::path>{"/work/configs/a.off", "/abs/b.off"}));
+  EXPECT_EQ(paths_options("{}").pair, (std::vector<std::filesystem::path>{"a.off", "b.off"}));  // the default as given
+  EXPECT_EQ(twosq::format_value(*with_paths().specs().find("pair")->default_value), "[a.off, b.off]");
+  EXPECT_EQ(to_string(with_paths().specs().find("truth")->type), "path list");
+}
+
+TEST(Options, APathListRejectsNonPathsAndTheWrongLength) {
+  EXPECT_EQ(config_error([] { paths_options("truth: a.off\n"); }),
+            "<test>:1:8: params.truth: expected a list of paths, got 'a.off'");
+  EXPECT_EQ(config_error([] { paths_options("truth: [a.off, [b.off]]\n"); }),
+            "<test>:1:16: params.truth[1]: expected a path, got a list");
+  EXPECT_EQ(config_error([] { paths_options("truth: [a.off, '']\n"); }),
+            "<test>:1:16: params.truth[1]: expected a path, got ''");
+  EXPECT_EQ(config_error([] { paths_options("pair: [a.off]\n"); }),
+            "<test>:1:7: params.pair: expected a list of 2 paths, got 1");
+}
+
 // ---- choices, unknown and missing keys ----------------------------------------------------------------
 
 TEST(Options, ChoiceWithSuggestion) {

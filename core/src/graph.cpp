@@ -239,9 +239,15 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
                         " created no stage or one of the wrong kind");
     node.params.emplace(node.stage->parameters(), cfg.find("params"), join_path(cfg.path, "params"), node.plugin);
     node.stage->configure(*node.params);
-    // Inputs the configured stage needs (a matcher's features: as its options say).
+    // Inputs the configured stage needs (a matcher's features: as its options say; a metric's: as its needs()
+    // say, where source, target and correspondences also come through a connected deformation).
+    const auto* metric = dynamic_cast<const Metric*>(node.stage.get());
+    const std::vector<std::string_view> metric_needs = metric ? metric->needs() : std::vector<std::string_view>{};
     auto needs = [&](const Port& p) {
       if (p.required) return true;
+      if (metric)
+        return std::find(metric_needs.begin(), metric_needs.end(), p.name) != metric_needs.end() &&
+               (p.name == port::deformation || !node.inputs.count(std::string(port::deformation)));
       auto* matcher = dynamic_cast<const Matcher*>(node.stage.get());
       return matcher && matcher->needs_features() &&
              (p.name == port::source_features || p.name == port::target_features);
@@ -299,6 +305,11 @@ ConfigNode resolved_config(const Graph& graph) {
         ConfigNode seq;
         seq.kind = ConfigNode::Kind::sequence;
         for (double v : *list) seq.items.push_back(scalar(format_value(v)));
+        params.set(name, std::move(seq));
+      } else if (const auto* paths = std::get_if<std::vector<std::string>>(&value)) {
+        ConfigNode seq;
+        seq.kind = ConfigNode::Kind::sequence;
+        for (const auto& p : *paths) seq.items.push_back(scalar(p));
         params.set(name, std::move(seq));
       } else if (const auto* s = std::get_if<std::string>(&value)) {
         params.set(name, scalar(*s));

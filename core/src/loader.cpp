@@ -252,7 +252,7 @@ ParamSpec spec_from_json(const json& j) {
   const std::string type = j.at("type").get<std::string>();
   bool known = false;
   for (ParamType t : {ParamType::boolean, ParamType::integer, ParamType::real, ParamType::string, ParamType::path,
-                      ParamType::choice, ParamType::real_list})
+                      ParamType::choice, ParamType::real_list, ParamType::path_list})
     if (to_string(t) == type) s.type = t, known = true;
   if (!known) throw std::runtime_error("unknown parameter type " + type);
   s.doc = j.at("doc").get<std::string>();
@@ -283,6 +283,9 @@ ParamSpec spec_from_json(const json& j) {
         break;
       case ParamType::real_list:
         s.default_value = d.get<std::vector<double>>();
+        break;
+      case ParamType::path_list:
+        s.default_value = d.get<std::vector<std::string>>();
         break;
     }
   }

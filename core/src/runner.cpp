@@ -43,7 +43,8 @@ void reset_peak() {
 }
 
 /// What a node hands to the nodes after it.
-using Output = std::variant<std::monostate, Mesh, Features, Correspondences, std::shared_ptr<const Deformation>>;
+using Output =
+    std::variant<std::monostate, Mesh, Features, Correspondences, std::shared_ptr<const Deformation>, Evaluation>;
 using Outputs = std::map<std::string, Output>;
 
 // A node's outputs are complete once this marker exists (written atomically after them). It holds the node's
@@ -244,8 +245,12 @@ class RunContext final : public Context {
 
 // ---- 3. stored outputs ------------------------------------------------------------------------------------
 
+nlohmann::json evaluation_json(const Evaluation& e) {
+  return {{"summary", e.summary}, {"times", e.times}, {"per_frame", e.per_frame}};
+}
+
 /// Writes the node's output into its folder (generators: mesh.ply, descriptors: features.npy, matchers:
-/// correspondences.csv; deformers keep nothing, exporters wrote their files themselves).
+/// correspondences.csv, metrics: evaluation.json; deformers keep nothing, exporters wrote their files themselves).
 void store(const Node& node, const Output& output, const fs::path& dir, const std::string& key, NodeReport& report) {
   switch (node.kind) {
     case StageKind::generator:
@@ -259,6 +264,10 @@ void store(const Node& node, const Output& output, const fs::path& dir, const st
     case StageKind::matcher:
       report.files.push_back(dir / "correspondences.csv");
       write_correspondences_csv(report.files.back(), std::get<Correspondences>(output));
+      break;
+    case StageKind::metric:
+      report.files.push_back(dir / "evaluation.json");
+      write_file_atomically(report.files.back(), evaluation_json(std::get<Evaluation>(output)).dump(2) + "\n");
       break;
     case StageKind::deformer:
     case StageKind::exporter:
@@ -298,6 +307,7 @@ std::optional<Output> stored(const Node& node, const fs::path& dir, const std::s
       return Output();
     case StageKind::generator:
     case StageKind::deformer:
+    case StageKind::metric:  // its deformer is recomputed, so is it (cheap beside the deformer)
       break;
   }
   return std::nullopt;
@@ -339,6 +349,23 @@ Output run(Node& node, const Graph& graph, const Outputs& outputs, Context& cont
       report.files = static_cast<Exporter&>(*node.stage).write(*deformation, mesh, context);
       return Output();
     }
+    case StageKind::metric: {
+      // Source, target and correspondences: the node's own inputs, else its deformer's.
+      const auto d = node.inputs.find(std::string(port::deformation));
+      const Node* deformer = d != node.inputs.end() ? &graph.node(d->second) : nullptr;
+      auto from = [&]<class T>(std::string_view p) -> const T* {
+        if (node.inputs.count(std::string(p))) return &input<T>(outputs, node, p);
+        return deformer ? &input<T>(outputs, *deformer, p) : nullptr;
+      };
+      MetricInputs in;
+      if (deformer) in.deformation = std::get<std::shared_ptr<const Deformation>>(outputs.at(d->second)).get();
+      in.source = from.operator()<Mesh>(port::source);
+      in.target = from.operator()<Mesh>(port::target);
+      in.correspondences = from.operator()<Correspondences>(port::correspondences);
+      Evaluation e = static_cast<Metric&>(*node.stage).evaluate(in, context);
+      for (const auto& [name, value] : e.summary) context.metric(name, value);
+      return Output(std::move(e));
+    }
   }
   return Output();
 }
@@ -360,12 +387,17 @@ class MetricsFile {
   void resumed(const std::string& id) {
     if (previous_.contains(id)) nodes_[id] = previous_[id];
   }
-  void node(const Node& node, const NodeReport& report, const std::map<std::string, double>& metrics) {
+  void node(const Node& node, const NodeReport& report, const std::map<std::string, double>& metrics,
+            const Evaluation* evaluation) {
     nodes_[node.id] = {{"stage", to_string(node.kind)},
                        {"plugin", node.plugin},
                        {"wall_seconds", report.wall_seconds},
                        {"peak_rss_mb", report.peak_rss_mb},
                        {"metrics", metrics}};
+    if (evaluation && !evaluation->times.empty()) {
+      nodes_[node.id]["times"] = evaluation->times;
+      nodes_[node.id]["per_frame"] = evaluation->per_frame;
+    }
     write();
   }
   void finish(double wall_seconds) {
@@ -488,7 +520,7 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
     if (nr.resumed)
       metrics.resumed(node.id);
     else
-      metrics.node(node, nr, context.metrics());
+      metrics.node(node, nr, context.metrics(), std::get_if<Evaluation>(&outputs[node.id]));
     report.nodes.push_back(std::move(nr));
   }
   report.wall_seconds = since(start);

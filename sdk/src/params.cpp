@@ -29,6 +29,8 @@ std::string_view to_string(ParamType type) {
       return "choice";
     case ParamType::real_list:
       return "float list";
+    case ParamType::path_list:
+      return "path list";
   }
   return "?";
 }
@@ -60,6 +62,8 @@ std::string expected_text(const ParamSpec& spec) {
       return "one of: " + join(spec.choices, ", ");
     case ParamType::real_list:
       return "a list of numbers";
+    case ParamType::path_list:
+      return "a list of paths";
   }
   return "?";
 }
@@ -105,6 +109,11 @@ std::string format_value(const ParamValue& value) {
       for (double d : l) parts.push_back(format_number(d, 12));
       std::string out = "[";
       out.append(join(parts, ", ")).append("]");  // (not "[" + …: gcc 12 -Wrestrict false positive)
+      return out;
+    }
+    std::string operator()(const std::vector<std::string>& l) const {
+      std::string out = "[";
+      out.append(join(l, ", ")).append("]");
       return out;
     }
   };
@@ -155,6 +164,30 @@ ParamValue convert(const ParamSpec& spec, const ConfigNode& node, const std::str
     if (!in_range(spec, v))
       throw ConfigError(node.mark, path, spec.name + " = " + text + " violates the constraint " + spec.constraint());
   };
+  // Relative paths are relative to the file the value was written in (not to the working directory), so a
+  // config runs the same from anywhere; command-line values ("<...>") are relative to the working directory.
+  // Stored absolute, so a resolved config.yaml runs from anywhere too.
+  auto resolve = [](const std::string& text, const Mark& mark) {
+    std::filesystem::path p(text);
+    if (p.is_relative() && !mark.file.empty() && mark.file.front() != '<')
+      p = std::filesystem::path(mark.file).parent_path() / p;
+    return std::filesystem::absolute(p).lexically_normal().string();
+  };
+  if (spec.type == ParamType::path_list) {
+    if (!node.is_sequence()) throw bad(node.describe());
+    if (spec.list_size && node.items.size() != *spec.list_size)
+      throw ConfigError(
+          node.mark, path,
+          "expected a list of " + std::to_string(*spec.list_size) + " paths, got " + std::to_string(node.items.size()));
+    std::vector<std::string> values;
+    for (const auto& item : node.items) {
+      const std::string item_path = path + "[" + std::to_string(values.size()) + "]";
+      if (!item.is_scalar() || item.scalar.empty())
+        throw ConfigError(item.mark, item_path, "expected a path, got " + (item.is_scalar() ? "''" : item.describe()));
+      values.push_back(resolve(item.scalar, item.mark));
+    }
+    return values;
+  }
   if (spec.type == ParamType::real_list) {
     if (!node.is_sequence()) throw bad(node.describe());
     if (spec.list_size && node.items.size() != *spec.list_size)
@@ -205,17 +238,11 @@ ParamValue convert(const ParamSpec& spec, const ConfigNode& node, const std::str
       if (auto guess = closest_match(text, spec.choices); !guess.empty()) msg += "; did you mean '" + guess + "'?";
       throw ConfigError(node.mark, path, msg);
     }
-    case ParamType::path: {
+    case ParamType::path:
       if (text.empty()) return text;  // "no file" (plugins with an optional path check for empty)
-      std::filesystem::path p(text);
-      // Relative paths are relative to the file the value was written in (not to the working directory),
-      // so a config runs the same from anywhere; command-line values ("<...>") are relative to the
-      // working directory. Stored absolute, so a resolved config.yaml runs from anywhere too.
-      if (p.is_relative() && !node.mark.file.empty() && node.mark.file.front() != '<')
-        p = std::filesystem::path(node.mark.file).parent_path() / p;
-      return std::filesystem::absolute(p).lexically_normal().string();
-    }
+      return resolve(text, node.mark);
     case ParamType::real_list:
+    case ParamType::path_list:
       break;
   }
   throw bad(node.describe());
@@ -299,6 +326,10 @@ void ParamBuilder::check_default() const {
       throw Error("the default of parameter '" + s.name + "' has " + std::to_string(l->size()) +
                   " values, its declared size is " + std::to_string(*s.list_size));
   }
+  if (const auto* l = std::get_if<std::vector<std::string>>(&*s.default_value))
+    if (s.list_size && l->size() != *s.list_size)
+      throw Error("the default of parameter '" + s.name + "' has " + std::to_string(l->size()) +
+                  " paths, its declared size is " + std::to_string(*s.list_size));
 }
 
 void ParamBuilder::bound(bool lower, double v, bool exclusive) {
@@ -309,6 +340,12 @@ void ParamBuilder::bound(bool lower, double v, bool exclusive) {
 }
 
 ListBuilder& ListBuilder::size(std::size_t n) {
+  spec().list_size = n;
+  check_default();
+  return *this;
+}
+
+PathListBuilder& PathListBuilder::size(std::size_t n) {
   spec().list_size = n;
   check_default();
   return *this;

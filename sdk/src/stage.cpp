@@ -7,7 +7,7 @@ namespace twosq {
 
 const std::vector<StageKind>& all_stage_kinds() {
   static const std::vector<StageKind> kinds = {StageKind::generator, StageKind::descriptor, StageKind::matcher,
-                                               StageKind::deformer, StageKind::exporter};
+                                               StageKind::deformer,  StageKind::exporter,   StageKind::metric};
   return kinds;
 }
 
@@ -26,6 +26,11 @@ const std::vector<Port>& input_ports(StageKind kind) {
   static const std::vector<Port> exporter = {
       {port::deformation, StageKind::deformer, true, "the deformation to export"},
       {port::mesh, StageKind::generator, false, "mesh to move (default: the deformer's source)"}};
+  static const std::vector<Port> metric = {
+      {port::deformation, StageKind::deformer, false, "the deformation to evaluate"},
+      {port::source, StageKind::generator, false, "the mesh it moves (default: the deformer's source)"},
+      {port::target, StageKind::generator, false, "the target mesh (default: the deformer's target)"},
+      {port::correspondences, StageKind::matcher, false, "matches to evaluate (default: the deformer's)"}};
   switch (kind) {
     case StageKind::generator:
       return none;
@@ -37,6 +42,8 @@ const std::vector<Port>& input_ports(StageKind kind) {
       return deformer;
     case StageKind::exporter:
       return exporter;
+    case StageKind::metric:
+      return metric;
   }
   return none;
 }
@@ -55,6 +62,7 @@ Descriptor::~Descriptor() = default;
 Matcher::~Matcher() = default;
 Deformer::~Deformer() = default;
 Exporter::~Exporter() = default;
+Metric::~Metric() = default;
 
 void Stage::configure(const Params& params) {
   if (configured_) throw Error(params.owner() + ": configure() called twice");
@@ -120,6 +128,32 @@ std::vector<std::filesystem::path> Exporter::write(const Deformation& deformatio
   require_configured();
   validate(mesh, mesh.name.empty() ? "exported mesh" : mesh.name);
   return do_write(deformation, mesh, context);
+}
+
+Evaluation Metric::evaluate(const MetricInputs& inputs, Context& context) {
+  require_configured();
+  for (std::string_view p : needs()) {
+    const bool given = p == port::deformation ? inputs.deformation != nullptr
+                       : p == port::source    ? inputs.source != nullptr
+                       : p == port::target    ? inputs.target != nullptr
+                                              : inputs.correspondences != nullptr;
+    if (!given) throw InputError("metric: its input '" + std::string(p) + "' is not given");
+  }
+  for (const Mesh* m : {inputs.source, inputs.target})
+    if (m) validate(*m, m->name.empty() ? "metric input" : m->name);
+  Evaluation e = do_evaluate(inputs, context);
+  for (const auto& [name, value] : e.summary)
+    if (!std::isfinite(value)) throw RunError("metric: its figure '" + name + "' is not finite");
+  for (double t : e.times)
+    if (!std::isfinite(t)) throw RunError("metric: a frame time is not finite");
+  for (const auto& [name, series] : e.per_frame) {
+    if (series.size() != e.times.size())
+      throw RunError("metric: its series '" + name + "' has " + std::to_string(series.size()) + " values for " +
+                     std::to_string(e.times.size()) + " frame times");
+    for (double v : series)
+      if (!std::isfinite(v)) throw RunError("metric: its series '" + name + "' has a value that is not finite");
+  }
+  return e;
 }
 
 }  // namespace twosq

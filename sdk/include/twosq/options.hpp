@@ -94,6 +94,14 @@ class ListBuilder final : public BoundedBuilder<ListBuilder> {
   ListBuilder& size(std::size_t n);
 };
 
+/// Builder of a list of paths: optionally a fixed length.
+class PathListBuilder final : public ParamBuilder {
+ public:
+  using ParamBuilder::ParamBuilder;
+  PathListBuilder& size(std::size_t n);
+  PathListBuilder& required() { return ParamBuilder::required(), *this; }
+};
+
 /// Declares the parameters of options struct O (or of a group of options inside it, see group()).
 template <class O>
 class OptionSpecs {
@@ -141,6 +149,16 @@ class OptionSpecs {
   ListBuilder real_list(std::string name, std::vector<double> O::*member, std::string doc) {
     return {state_, add(std::move(name), ParamType::real_list, member, std::move(doc), ParamValue(default_of(member)),
                         [](std::vector<double>& m, const ParamValue& v) { m = std::get<std::vector<double>>(v); })};
+  }
+  /// A list of filesystem paths, each resolved like path()'s (relative to the file it was written in).
+  PathListBuilder path_list(std::string name, std::vector<std::filesystem::path> O::*member, std::string doc) {
+    std::vector<std::string> defaults;
+    for (const auto& p : default_of(member)) defaults.push_back(p.string());
+    return {state_, add(std::move(name), ParamType::path_list, member, std::move(doc), ParamValue(std::move(defaults)),
+                        [](std::vector<std::filesystem::path>& m, const ParamValue& v) {
+                          const auto& paths = std::get<std::vector<std::string>>(v);
+                          m.assign(paths.begin(), paths.end());
+                        })};
   }
 
   /// The declarations of a group of options (a struct member of O, e.g. shared ones the SDK declares, such

@@ -14,11 +14,12 @@
 
 namespace twosq {
 
-enum class ParamType { boolean, integer, real, string, path, choice, real_list };
-/// "bool", "int", "float", "string", "path", "choice", "float list".
+enum class ParamType { boolean, integer, real, string, path, choice, real_list, path_list };
+/// "bool", "int", "float", "string", "path", "choice", "float list", "path list".
 std::string_view to_string(ParamType type);
 
-using ParamValue = std::variant<bool, std::int64_t, double, std::string, std::vector<double>>;
+/// path_list values are a std::vector<std::string> (each path resolved like a path's).
+using ParamValue = std::variant<bool, std::int64_t, double, std::string, std::vector<double>, std::vector<std::string>>;
 /// Value as it would be written in YAML (used by `twosq plugins` and resolved configs).
 std::string format_value(const ParamValue& value);
 
@@ -30,7 +31,7 @@ struct ParamSpec {
   bool min_exclusive = false, max_exclusive = false;
   /// integer: the values the option's C++ type holds (an int option rejects 4294967295 instead of wrapping).
   std::int64_t integer_min = INT64_MIN, integer_max = INT64_MAX;
-  std::optional<std::size_t> list_size;  ///< real_list: the exact number of elements, when fixed
+  std::optional<std::size_t> list_size;  ///< real_list, path_list: the exact number of elements, when fixed
   std::vector<std::string> choices;      ///< for ParamType::choice
   std::string doc;
 

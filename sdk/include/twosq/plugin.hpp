@@ -27,7 +27,7 @@ struct StageType {
 class Registrar {
  public:
   virtual ~Registrar();
-  /// Registers stage class T (derived from one of Generator, Descriptor, Matcher, Deformer, Exporter).
+  /// Registers stage class T (derived from one of Generator, Descriptor, Matcher, Deformer, Exporter, Metric).
   template <class T>
   void add(std::string name, std::string doc) {
     add_type(StageType{kind_of<T>(), std::move(name), std::move(doc), [] { return std::unique_ptr<Stage>(new T()); }});
@@ -45,6 +45,8 @@ class Registrar {
       return StageKind::matcher;
     else if constexpr (std::is_base_of_v<Deformer, T>)
       return StageKind::deformer;
+    else if constexpr (std::is_base_of_v<Metric, T>)
+      return StageKind::metric;
     else {
       static_assert(std::is_base_of_v<Exporter, T>, "T must derive from a twosq stage interface");
       return StageKind::exporter;

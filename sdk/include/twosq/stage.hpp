@@ -1,4 +1,4 @@
-// The five stage interfaces. Each stage is default-constructed, configured once from validated Params,
+// The six stage interfaces. Each stage is default-constructed, configured once from validated Params,
 // then called through a public non-virtual entry that validates inputs (and outputs) around the private
 // virtual that a plugin implements (PCL's compute() pattern: no subclass can skip the checks).
 // Plugins usually derive from WithOptions<Interface, Options> (twosq/options.hpp), which implements
@@ -22,7 +22,7 @@
 
 namespace twosq {
 
-TWOSQ_ENUM(StageKind, generator, descriptor, matcher, deformer, exporter);
+TWOSQ_ENUM(StageKind, generator, descriptor, matcher, deformer, exporter, metric);
 /// Every stage kind, in pipeline order.
 const std::vector<StageKind>& all_stage_kinds();
 
@@ -44,7 +44,8 @@ inline constexpr std::string_view correspondences = "correspondences";
 inline constexpr std::string_view deformation = "deformation";
 }  // namespace port
 /// The inputs a stage kind accepts, in the order its entry takes them. Matcher features are required when
-/// the configured matcher's needs_features() says so.
+/// the configured matcher's needs_features() says so; a metric's inputs when its needs() names them (source,
+/// target and correspondences also come through a connected deformation: its deformer's).
 const std::vector<Port>& input_ports(StageKind kind);
 
 /// What a running stage may use: a log, metrics for metrics.json, the run's seed and thread count, and
@@ -154,6 +155,38 @@ class Deformer : public Stage {
  private:
   virtual std::shared_ptr<const Deformation> do_deform(const Mesh& source, const Mesh& target,
                                                        const Correspondences& correspondences, Context& context) = 0;
+};
+
+/// What a metric node evaluates: each null unless the graph provides it (directly, or through the deformation's
+/// deformer for source, target and correspondences).
+struct MetricInputs {
+  const Deformation* deformation = nullptr;
+  const Mesh* source = nullptr;  ///< the mesh the deformation moves (its frame at t = 0)
+  const Mesh* target = nullptr;
+  const Correspondences* correspondences = nullptr;
+};
+
+/// A metric's figures: named summary values, and per-frame series at `times` (each series as long as times).
+/// They go into the run's metrics.json (summary under the node's metrics, the series beside them).
+struct Evaluation {
+  std::map<std::string, double> summary;
+  std::vector<double> times;
+  std::map<std::string, std::vector<double>> per_frame;
+};
+
+class Metric : public Stage {
+ public:
+  ~Metric() override;
+  StageKind kind() const final { return StageKind::metric; }
+  /// The inputs evaluate() needs, from input_ports(StageKind::metric); asked after configure() (graph validation
+  /// requires them to be connected).
+  virtual std::vector<std::string_view> needs() const = 0;
+  /// Evaluates; checks that the needed inputs are there, and that every figure is finite and every series as
+  /// long as `times`.
+  Evaluation evaluate(const MetricInputs& inputs, Context& context);
+
+ private:
+  virtual Evaluation do_evaluate(const MetricInputs& inputs, Context& context) = 0;
 };
 
 class Exporter : public Stage {

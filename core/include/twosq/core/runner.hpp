@@ -1,7 +1,8 @@
 // Runs a validated graph in topological order and fills the run directory:
 //   <out>/config.yaml     fully resolved config        <out>/overrides.yaml   the --set overrides
 //   <out>/log.txt         progress and stage logs       <out>/metrics.json     per-node timings + stage metrics
-//   <out>/<node_id>/      each node's outputs: mesh.ply, features.npy, correspondences.csv, frame_0000.ply …
+//   <out>/<node_id>/      each node's outputs: mesh.ply, features.npy, correspondences.csv, frame_0000.ply …,
+//                         evaluation.json (a metric's summary and per-frame figures, also in metrics.json)
 #pragma once
 #include <filesystem>
 #include <iosfwd>

@@ -7,8 +7,8 @@
 //
 // It checks: an unknown parameter and every listed bad parameter set are rejected with a ConfigError
 // whose message contains the expected text; degenerate input (empty mesh, NaN vertex, zero faces,
-// mismatched features, no correspondences) is rejected with an InputError; two runs with the same seed
-// give identical output; no output is NaN.
+// mismatched features, no correspondences, a metric's missing inputs) is rejected with an InputError; two runs with the
+// same seed give identical output; no output is NaN.
 #pragma once
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -114,6 +114,16 @@ class StageConformance : public ::testing::TestWithParam<ConformanceCase> {
         }
         break;
       }
+      case StageKind::metric: {
+        const auto d = affine_deformation(Eigen::Matrix3d::Identity() * 1.1, Eigen::Vector3d(0.2, 0, 0));
+        const Correspondences c = identity_correspondences(source.num_vertices());
+        const Evaluation e = static_cast<Metric&>(*stage).evaluate(
+            MetricInputs{.deformation = d.get(), .source = &source, .target = &target, .correspondences = &c}, context);
+        EXPECT_FALSE(e.summary.empty());
+        for (const auto& [name, value] : e.summary) out.push_back(value);
+        for (const auto& [name, series] : e.per_frame) out.insert(out.end(), series.begin(), series.end());
+        break;
+      }
     }
     std::filesystem::remove_all(dir);
     return out;
@@ -195,6 +205,17 @@ TEST_P(StageConformance, RejectsDegenerateInput) {
       const auto d = affine_deformation(Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
       rejects("NaN vertex", [&] { x.write(*d, nan, context); });
       rejects("no faces", [&] { x.write(*d, faceless, context); });
+      break;
+    }
+    case StageKind::metric: {
+      auto& m = static_cast<Metric&>(*stage);
+      const auto d = affine_deformation(Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
+      const Correspondences c = identity_correspondences(good.num_vertices());
+      rejects("NaN source", [&] {
+        m.evaluate(MetricInputs{.deformation = d.get(), .source = &nan, .target = &good, .correspondences = &c},
+                   context);
+      });
+      rejects("nothing given", [&] { m.evaluate(MetricInputs{}, context); });
       break;
     }
   }
