@@ -265,6 +265,14 @@ TEST(CorrespondenceError, AMapTurnedAQuarterScoresTheArcsOverTheSquareRootOfTheA
   EXPECT_NEAR(match_error(*m, sphere, sphere, half).summary.at("coverage"), double(n / 2) / double(n), 1e-12);
 }
 
+TEST(CorrespondenceError, RejectsCorrespondencesOutsideTheMeshes) {
+  const Mesh s = icosphere(1);
+  const fs::path ids = write_ids("three.vts", {0, 1, 2});
+  auto m = create<Metric>("correspondence_error",
+                          "{source_truth: '" + ids.string() + "', target_truth: '" + ids.string() + "'}");
+  EXPECT_THROW(match_error(*m, s, s, pairs_of({0, 1, 42})), InputError);
+}
+
 TEST(CorrespondenceError, NamesTheBadLineOfATruthFile) {
   const fs::path bad = fixture_dir() / "bad.vts";
   std::ofstream(bad) << "1\n2\nthree\n";

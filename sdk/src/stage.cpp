@@ -141,6 +141,9 @@ Evaluation Metric::evaluate(const MetricInputs& inputs, Context& context) {
   }
   for (const Mesh* m : {inputs.source, inputs.target})
     if (m) validate(*m, m->name.empty() ? "metric input" : m->name);
+  if (inputs.correspondences && inputs.source && inputs.target)
+    validate(*inputs.correspondences, inputs.source->num_vertices(), inputs.target->num_vertices(),
+             "metric input correspondences");
   Evaluation e = do_evaluate(inputs, context);
   for (const auto& [name, value] : e.summary)
     if (!std::isfinite(value)) throw RunError("metric: its figure '" + name + "' is not finite");

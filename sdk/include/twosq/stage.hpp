@@ -181,8 +181,8 @@ class Metric : public Stage {
   /// The inputs evaluate() needs, from input_ports(StageKind::metric); asked after configure() (graph validation
   /// requires them to be connected).
   virtual std::vector<std::string_view> needs() const = 0;
-  /// Evaluates; checks that the needed inputs are there, and that every figure is finite and every series as
-  /// long as `times`.
+  /// Evaluates; checks that the needed inputs are there and valid (meshes; correspondences against both meshes),
+  /// and that every figure is finite and every series as long as `times`.
   Evaluation evaluate(const MetricInputs& inputs, Context& context);
 
  private:
