@@ -117,6 +117,10 @@ TEST(VertexError, NeedsOneTimePerMeshAndReadableFiles) {
               create<Metric>("vertex_error", params_of({a}, {1.5}));
             }).find("violates the constraint 0 <= times <= 1"),
             std::string::npos);
+  const std::string none = twosq::test::error_text([&] { create<Metric>("chamfer", params_of({}, {})); });
+  ASSERT_NE(none.find(": params."), std::string::npos) << none;
+  EXPECT_EQ(none.substr(none.find(": params.")),
+            ": params.ground_truth: no ground-truth mesh given (at least one is needed)");
 }
 
 // ---- chamfer and hausdorff ---------------------------------------------------------------------------------

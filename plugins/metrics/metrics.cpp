@@ -60,7 +60,9 @@ void declare_truth(OptionSpecs<O>& s, TruthOptions O::*member, bool required) {
   if (required) truth.required(), times.required();
 }
 
-void check_truth(const TruthOptions& o, const Params& params) {
+void check_truth(const TruthOptions& o, const Params& params, bool required) {
+  if (required && o.ground_truth.empty())
+    throw params.error("ground_truth", "no ground-truth mesh given (at least one is needed)");
   if (o.ground_truth.size() != o.times.size())
     throw params.error("times", std::to_string(o.times.size()) + " times for " + std::to_string(o.ground_truth.size()) +
                                     " ground-truth meshes (one time per mesh)");
@@ -142,7 +144,7 @@ class VertexError final : public WithOptions<Metric, VertexErrorOptions> {
   void declare(OptionSpecs<VertexErrorOptions>& s) const override {
     declare_truth(s, &VertexErrorOptions::truth, true);
   }
-  void check_options(VertexErrorOptions& o, const Params& params) const override { check_truth(o.truth, params); }
+  void check_options(VertexErrorOptions& o, const Params& params) const override { check_truth(o.truth, params, true); }
   std::vector<std::string_view> needs() const override { return {port::deformation, port::source}; }
 
   Evaluation do_evaluate(const MetricInputs& in, Context&) override {
@@ -192,7 +194,7 @@ class SampledDistance final : public WithOptions<Metric, SampledOptions> {
         .at_most(double(kMaxSamples));
     declare_threads(s, &SampledOptions::threads, "threads");
   }
-  void check_options(SampledOptions& o, const Params& params) const override { check_truth(o.truth, params); }
+  void check_options(SampledOptions& o, const Params& params) const override { check_truth(o.truth, params, true); }
   std::vector<std::string_view> needs() const override { return {port::deformation, port::source}; }
 
   Evaluation do_evaluate(const MetricInputs& in, Context& context) override {
@@ -246,7 +248,7 @@ class AreaDeviation final : public WithOptions<Metric, AreaOptions> {
         .at_most(double(kMaxFrames));
     declare_truth(s, &AreaOptions::truth, false);
   }
-  void check_options(AreaOptions& o, const Params& params) const override { check_truth(o.truth, params); }
+  void check_options(AreaOptions& o, const Params& params) const override { check_truth(o.truth, params, false); }
   std::vector<std::string_view> needs() const override { return {port::deformation, port::source}; }
 
   static double sigma_over_mean(const std::vector<double>& areas) {
