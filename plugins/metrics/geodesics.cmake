@@ -11,3 +11,8 @@ set_target_properties(twosq_geodesics PROPERTIES POSITION_INDEPENDENT_CODE ON CX
                                                  VISIBILITY_INLINES_HIDDEN ON)
 target_include_directories(twosq_geodesics PUBLIC ${CMAKE_CURRENT_LIST_DIR})
 target_link_libraries(twosq_geodesics PUBLIC twosquared::sdk PRIVATE CGAL::CGAL CGAL::Eigen3_support)
+if(TWOSQ_SANITIZE OR TWOSQ_BUILD_FUZZERS)
+  # CGAL 5.5's Eigen_sparse_matrix default constructor leaves m_is_symmetric unset and its swap() reads it (the heat
+  # method's build() swaps a default-constructed matrix in): UBSan's bool check reports CGAL's header, not this code.
+  target_compile_options(twosq_geodesics PRIVATE -fno-sanitize=bool)
+endif()
