@@ -25,18 +25,8 @@ void MeshFile::declare(OptionSpecs<MeshFileOptions>& s) const {
 }
 
 void MeshFile::check_options(MeshFileOptions& o, const Params& params) const {
-  const fs::path& path = o.path;
-  if (const std::string problem = regular_file_problem(path, "mesh file"); !problem.empty())
+  if (const std::string problem = readable_mesh_problem(o.path, "mesh file"); !problem.empty())
     throw params.error("path", problem);
-  std::string ext = path.extension().string();
-  if (!ext.empty()) ext.erase(0, 1);
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  const auto& accepted = readable_mesh_extensions();
-  if (std::find(accepted.begin(), accepted.end(), ext) == accepted.end()) {
-    std::string list;
-    for (const auto& a : accepted) list += (list.empty() ? "" : ", ") + a;
-    throw params.error("path", "'" + path.string() + "' has an unsupported extension (accepted: " + list + ")");
-  }
 }
 
 Mesh MeshFile::do_generate(Context& context) {

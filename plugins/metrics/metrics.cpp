@@ -69,16 +69,9 @@ void check_truth(const TruthOptions& o, const Params& params, bool required) {
   if (std::int64_t(o.ground_truth.size()) > kMaxTruthFrames)
     throw params.error("ground_truth", std::to_string(o.ground_truth.size()) + " meshes, at most " +
                                            std::to_string(kMaxTruthFrames) + " are accepted");
-  const auto& accepted = readable_mesh_extensions();
-  for (const fs::path& p : o.ground_truth) {
-    if (const std::string problem = regular_file_problem(p, "ground-truth mesh"); !problem.empty())
+  for (const fs::path& p : o.ground_truth)
+    if (const std::string problem = readable_mesh_problem(p, "ground-truth mesh"); !problem.empty())
       throw params.error("ground_truth", problem);
-    std::string ext = p.extension().string();
-    if (!ext.empty()) ext.erase(0, 1);
-    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-    if (std::find(accepted.begin(), accepted.end(), ext) == accepted.end())
-      throw params.error("ground_truth", "'" + p.string() + "' has an unsupported extension");
-  }
 }
 
 Mesh read_truth(const fs::path& path) {

@@ -141,6 +141,18 @@ const std::vector<std::string>& readable_mesh_extensions() {
   return readable;
 }
 
+std::string readable_mesh_problem(const fs::path& path, const std::string& what) {
+  if (std::string problem = regular_file_problem(path, what); !problem.empty()) return problem;
+  const std::string extension = lowercase_extension(path);
+  const meshio::Format* format = format_of(extension);
+  if (format && format->read) return "";
+  std::string message(1, '\'');
+  message.append(path.string()).append("' has an unsupported extension (accepted: ");
+  for (std::size_t i = 0; i < readable_mesh_extensions().size(); ++i)
+    message.append(i ? ", " : "").append(readable_mesh_extensions()[i]);
+  return message.append(")");
+}
+
 Mesh read_mesh(const fs::path& path) {
   if (!is_regular(path)) {
     const std::string kind = file_kind(path);

@@ -13,6 +13,10 @@ namespace twosq {
 /// Extensions read_mesh accepts: obj, ply, off, stl, gltf, glb (case-insensitive).
 const std::vector<std::string>& readable_mesh_extensions();
 
+/// Why `path` cannot be a mesh to read, checked before reading it: regular_file_problem(path, what) (missing, a
+/// directory, a FIFO, a device …) or "'<path>' has an unsupported extension (accepted: …)"; "" when it can.
+std::string readable_mesh_problem(const std::filesystem::path& path, const std::string& what);
+
 /// Reads a mesh. Polygons are fan-triangulated. Throws InputError naming the file for a missing file,
 /// an unknown extension (listing the accepted ones), an unreadable or truncated file, or a file with no
 /// vertices or no faces. The result is not otherwise validated (see validate()).
