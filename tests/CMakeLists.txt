@@ -90,6 +90,18 @@ if(_have)
   gtest_discover_tests(integration_test)
 endif()
 
+# Ablation grids: grid files, datasets and whole grids through the twosq executable.
+add_executable(grid_test grid_test.cpp)
+target_link_libraries(grid_test PRIVATE twosquared::core twosquared::testing nlohmann_json::nlohmann_json
+                      GTest::gtest_main)
+target_compile_definitions(grid_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>" TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(grid_test twosq ${TWOSQ_BUILTIN_PLUGINS})
+gtest_discover_tests(grid_test TEST_PREFIX core. PROPERTIES TIMEOUT 600)
+# The Slurm backend against a single-node Slurm the test starts itself (skipped, exit 77, where it cannot).
+add_test(NAME core.grid_slurm COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/grid_slurm_test.sh $<TARGET_FILE:twosq>
+                                          ${PROJECT_SOURCE_DIR})
+set_tests_properties(core.grid_slurm PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RESOURCE_LOCK slurm_ports)
+
 # The example images are what scripts/make-example-images renders from the shipped meshes (within the tolerance of
 # other CPUs' ray arithmetic).
 add_test(NAME example_images_reproducible

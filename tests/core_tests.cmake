@@ -58,3 +58,14 @@ target_link_libraries(twosq_cli_test PRIVATE twosquared::testing twosquared::mes
 target_compile_definitions(twosq_cli_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>" ${TWOSQ_BAD_PLUGIN_DEFINITIONS})
 add_dependencies(twosq_cli_test twosq ${TWOSQ_BAD_PLUGIN_TARGETS} ${TWOSQ_BUILTIN_PLUGIN_TARGETS})
 gtest_discover_tests(twosq_cli_test TEST_PREFIX core.)
+
+# The node cache through the twosq executable: fpfh and nearest_neighbour on the example pair.
+twosq_have_plugins(_have_cache_plugins pcl_descriptors nearest_neighbour)
+if(_have_cache_plugins)
+  add_executable(twosq_cache_test ${CMAKE_CURRENT_SOURCE_DIR}/cache_test.cpp)
+  target_link_libraries(twosq_cache_test PRIVATE twosquared::testing nlohmann_json::nlohmann_json GTest::gtest_main)
+  target_compile_definitions(twosq_cache_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>"
+                             TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(twosq_cache_test twosq ${TWOSQ_BUILTIN_PLUGIN_TARGETS} pcl_descriptors nearest_neighbour)
+  gtest_discover_tests(twosq_cache_test TEST_PREFIX core.)
+endif()

@@ -5,14 +5,26 @@
 #include <iomanip>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
+#include "commands.hpp"
 #include "twosq/core/config.hpp"
 #include "twosq/core/graph.hpp"
 #include "twosq/core/loader.hpp"
+#include "twosq/core/node_cache.hpp"
 #include "twosq/core/runner.hpp"
 #include "twosq/error.hpp"
 #include "twosq/io.hpp"
 #include "twosq/version.hpp"
+
+namespace twosq::cli {
+core::Registry load_registry() {
+  core::Registry registry;
+  core::load_plugins(core::plugin_search_path(), registry, core::registry_cache_path(),
+                     [](const std::string& warning) { std::cerr << "twosq: warning: " << warning << "\n"; });
+  return registry;
+}
+}  // namespace twosq::cli
 
 namespace po = boost::program_options;
 namespace fs = std::filesystem;
@@ -24,10 +36,13 @@ const char* kUsage =
     "usage: twosq <command> [options]\n"
     "\n"
     "commands:\n"
-    "  run CONFIG [--out DIR] [--set key.path=value]... [--resume|--overwrite]\n"
+    "  run CONFIG [--out DIR] [--set key.path=value]... [--resume|--overwrite] [--cache DIR|default]\n"
     "                                                     run a pipeline graph\n"
     "  validate CONFIG [--set key.path=value]...          check a graph without running it\n"
+    "  grid GRID [--out DIR] [--jobs N] [--backend local|slurm]\n"
+    "                                                     run an ablation grid (cells × dataset cases)\n"
     "  plugins [NAME] [--json]                            list plugin types and their parameters\n"
+    "  cache list|clear [--cache DIR] [--json]            show or empty the node cache\n"
     "\n"
     "options:\n"
     "  -h, --help       this help (or `twosq <command> --help`)\n"
@@ -37,18 +52,13 @@ const char* kUsage =
     "(':'-separated directories or library files); a library is loaded only when a graph uses one of its\n"
     "types. What each library provides is kept in a registry cache (TWOSQ_REGISTRY_CACHE=FILE moves it,\n"
     "TWOSQ_REGISTRY_CACHE= turns it off; default $XDG_CACHE_HOME/twosquared or ~/.cache/twosquared).\n"
+    "The node cache (run --cache) keeps descriptor and matcher outputs for later runs; `default` is\n"
+    "$TWOSQ_NODE_CACHE, else $XDG_CACHE_HOME/twosquared/nodes, else ~/.cache/twosquared/nodes (a local\n"
+    "filesystem: concurrent runs coordinate through flock).\n"
     "Exit codes: 0 success, 2 bad config, usage or input, 1 run failure.\n";
 
-struct UsageError : Error {
-  using Error::Error;
-};
-
-core::Registry load_registry() {
-  core::Registry registry;
-  core::load_plugins(core::plugin_search_path(), registry, core::registry_cache_path(),
-                     [](const std::string& warning) { std::cerr << "twosq: warning: " << warning << "\n"; });
-  return registry;
-}
+using cli::load_registry;
+using cli::UsageError;
 
 ConfigNode load_with_overrides(const fs::path& config, const std::vector<std::string>& overrides) {
   ConfigNode root = core::load_config(config);
@@ -78,13 +88,29 @@ fs::path config_argument(const po::variables_map& vm, const std::string& command
   return vm["config"].as<std::string>();
 }
 
+/// The --cache DIR of run and cache: `default` (or, for `cache`, no --cache) names default_node_cache().
+fs::path cache_argument(const po::variables_map& vm, const std::string& command) {
+  const std::string value = vm.count("cache") ? vm["cache"].as<std::string>() : "default";
+  if (value.empty())
+    throw UsageError("twosq " + command + ": --cache is empty (it names the node cache directory, or 'default')");
+  if (value != "default") return value;
+  fs::path cache = core::default_node_cache();
+  if (cache.empty())
+    throw UsageError("twosq " + command +
+                     ": no default node cache: set TWOSQ_NODE_CACHE, XDG_CACHE_HOME or HOME, or pass --cache DIR");
+  return cache;
+}
+
 int cmd_run(const std::vector<std::string>& args) {
   po::options_description options("twosq run CONFIG [options]");
   options.add_options()("config", po::value<std::string>(), "graph config (YAML)")(
       "out,o", po::value<std::string>(), "run directory (default: runs/<config name>)")(
       "set,s", po::value<std::vector<std::string>>()->composing(), "override key.path=value (repeatable)")(
       "resume", "continue the run in --out: completed nodes keep their outputs (the config must be unchanged)")(
-      "overwrite", "replace a run already in --out");
+      "overwrite", "replace a run already in --out")(
+      "cache", po::value<std::string>(),
+      "node cache directory: descriptor and matcher outputs are reused from it and stored in it ('default': the "
+      "location `twosq --help` names)");
   po::positional_options_description positional;
   positional.add("config", 1);
   auto vm = parse(args, options, positional, "run");
@@ -97,13 +123,16 @@ int cmd_run(const std::vector<std::string>& args) {
   if (out.empty()) throw UsageError("twosq run: --out is empty (it names the run directory)");
   if (std::error_code ec; fs::exists(out, ec) && !fs::is_directory(out, ec))
     throw UsageError("twosq run: --out " + out.string() + " is " + file_kind(out) + ", not a directory");
+  const fs::path cache = vm.count("cache") ? cache_argument(vm, "run") : fs::path();
+  if (std::error_code ec; !cache.empty() && fs::exists(cache, ec) && !fs::is_directory(cache, ec))
+    throw UsageError("twosq run: --cache " + cache.string() + " is " + file_kind(cache) + ", not a directory");
 
   core::Registry registry = load_registry();
   core::Graph graph = core::build_graph(load_with_overrides(config, overrides), registry);
   const auto existing = vm.count("resume")      ? core::ExistingRun::resume
                         : vm.count("overwrite") ? core::ExistingRun::overwrite
                                                 : core::ExistingRun::refuse;
-  const auto report = core::run_graph(graph, {out, overrides, &std::cout, existing});
+  const auto report = core::run_graph(graph, {out, overrides, &std::cout, existing, cache});
   std::cout << "twosq: done in " << std::fixed << std::setprecision(2) << report.wall_seconds << " s; outputs in "
             << fs::absolute(out).string() << "/\n";
   for (const auto& node : report.nodes)
@@ -193,6 +222,79 @@ int cmd_plugins(const std::vector<std::string>& args) {
   return 0;
 }
 
+/// "0 B", "512 B", "33.0 KiB", "1.5 MiB", "2.0 GiB".
+std::string byte_size(std::uintmax_t bytes) {
+  if (bytes < 1024) return std::to_string(bytes) + " B";
+  double value = double(bytes) / 1024;
+  const char* unit = "KiB";
+  for (const char* larger : {"MiB", "GiB", "TiB"})
+    if (value >= 1024) value /= 1024, unit = larger;
+  std::ostringstream text;
+  text << std::fixed << std::setprecision(1) << value << " " << unit;
+  return text.str();
+}
+
+int cmd_cache(const std::vector<std::string>& args) {
+  po::options_description options("twosq cache list|clear [options]");
+  options.add_options()("action", po::value<std::string>(), "list (the entries) or clear (remove them)")(
+      "cache", po::value<std::string>(),
+      "node cache directory (default: $TWOSQ_NODE_CACHE, else $XDG_CACHE_HOME/twosquared/nodes, else "
+      "~/.cache/twosquared/nodes)")("json", "list: print JSON");
+  po::positional_options_description positional;
+  positional.add("action", 1);
+  auto vm = parse(args, options, positional, "cache");
+  if (vm.count("help")) return std::cout << options, 0;
+  const std::string action = vm.count("action") ? vm["action"].as<std::string>() : "";
+  if (action.empty())
+    throw UsageError(
+        "twosq cache: missing the action (usage: twosq cache list|clear [--cache DIR]; see twosq cache --help)");
+  if (action != "list" && action != "clear") {
+    const std::string guess = closest_match(action, {"list", "clear"});
+    throw UsageError("twosq cache: unknown action '" + action + "' (accepted: list, clear)" +
+                     (guess.empty() ? std::string() : "; did you mean '" + guess + "'?"));
+  }
+  const fs::path cache = cache_argument(vm, "cache");
+  if (action == "clear") {
+    if (vm.count("json")) throw UsageError("twosq cache clear: --json is an option of list");
+    const std::size_t removed = core::clear_node_cache(cache);
+    std::cout << "twosq: removed " << removed << (removed == 1 ? " cache entry" : " cache entries") << " from "
+              << cache.string() << "\n";
+    return 0;
+  }
+  const std::vector<core::CacheEntryInfo> entries = core::list_node_cache(cache);
+  std::uintmax_t bytes = 0;
+  std::size_t corrupt = 0;
+  for (const auto& e : entries) bytes += e.bytes, corrupt += e.valid ? 0 : 1;
+  if (vm.count("json")) {
+    nlohmann::json list = nlohmann::json::array();
+    for (const auto& e : entries) {
+      nlohmann::json j = {{"kind", e.kind},
+                          {"key", e.key},
+                          {"plugin", e.plugin},
+                          {"library", e.library},
+                          {"plugin_version", e.plugin_version},
+                          {"bytes", e.bytes},
+                          {"valid", e.valid}};
+      if (!e.valid) j["problem"] = e.problem;
+      list.push_back(j);
+    }
+    std::cout << nlohmann::json{{"cache", cache.string()}, {"entries", list}, {"bytes", bytes}}.dump(2) << "\n";
+    return 0;
+  }
+  for (const auto& e : entries) {
+    std::cout << e.kind << " " << e.key << " " << (e.plugin.empty() ? "?" : e.plugin);
+    if (!e.library.empty() || !e.plugin_version.empty())
+      std::cout << " (" << e.library << " " << e.plugin_version << ")";
+    std::cout << " " << byte_size(e.bytes);
+    if (!e.valid) std::cout << "  corrupt: " << e.problem;
+    std::cout << "\n";
+  }
+  std::cout << entries.size() << (entries.size() == 1 ? " entry" : " entries");
+  if (corrupt) std::cout << " (" << corrupt << " corrupt)";
+  std::cout << ", " << byte_size(bytes) << " in " << cache.string() << "\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -214,7 +316,9 @@ int main(int argc, char** argv) {
     if (command == "run") return cmd_run(rest);
     if (command == "validate") return cmd_validate(rest);
     if (command == "plugins") return cmd_plugins(rest);
-    const std::string guess = closest_match(command, {"run", "validate", "plugins"});
+    if (command == "cache") return cmd_cache(rest);
+    if (command == "grid") return cli::cmd_grid(rest);
+    const std::string guess = closest_match(command, {"run", "validate", "plugins", "grid", "cache"});
     throw UsageError("twosq: unknown command '" + command + "'" +
                      (guess.empty() ? std::string() : "; did you mean '" + guess + "'?") + " (see twosq --help)");
   } catch (const UsageError& e) {

@@ -243,6 +243,19 @@ void apply_override(ConfigNode& root, const std::string& assignment) {
     for (auto& [k, v] : n.entries) strip(v);
   };
   strip(value);
+  set_value(root, key_path, std::move(value));
+}
+
+void set_value(ConfigNode& root, const std::string& key_path, ConfigNode value) {
+  const Mark source = value.mark;
+  std::vector<std::string> keys;
+  for (std::size_t start = 0;;) {
+    const auto dot = key_path.find('.', start);
+    keys.push_back(key_path.substr(start, dot == std::string::npos ? std::string::npos : dot - start));
+    if (keys.back().empty()) throw ConfigError(source, key_path, "empty key in the key path '" + key_path + "'");
+    if (dot == std::string::npos) break;
+    start = dot + 1;
+  }
   ConfigNode* node = &root;
   std::string path;
   for (std::size_t i = 0; i + 1 < keys.size(); ++i) {
@@ -251,17 +264,18 @@ void apply_override(ConfigNode& root, const std::string& assignment) {
     if (!next) {
       ConfigNode map;
       map.kind = ConfigNode::Kind::map;
-      map.mark = map.key_mark = Mark{source};
+      map.mark = map.key_mark = source;
       map.path = path;
       next = &node->set(keys[i], std::move(map));
     } else if (next->is_null()) {
       next->kind = ConfigNode::Kind::map;
     } else if (!next->is_map()) {
-      throw ConfigError(Mark{source}, path,
+      throw ConfigError(source, path,
                         "cannot set '" + key_path + "': '" + path + "' is " + next->describe() + ", not a map");
     }
     node = next;
   }
+  if (!value.key_mark.known()) value.key_mark = source;
   node->set(keys.back(), std::move(value));
   set_paths(root, "");
 }

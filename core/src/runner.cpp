@@ -1,9 +1,12 @@
 #include "twosq/core/runner.hpp"
 
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <iomanip>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -14,6 +17,7 @@
 #include <variant>
 
 #include "twosq/core/config.hpp"
+#include "twosq/core/node_cache.hpp"
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
 #include "twosq/io.hpp"
@@ -56,27 +60,42 @@ const char* const kManifest = ".twosq-manifest";
 
 // ---- 1. the run directory ---------------------------------------------------------------------------------
 
-/// FNV-1a over bytes: what a node's outputs were computed from, to tell on --resume whether they still hold.
-struct Key {
-  std::uint64_t value = 14695981039346656037ull;
-  Key& bytes(const void* data, std::size_t size) {
-    const auto* p = static_cast<const unsigned char*>(data);
-    for (std::size_t i = 0; i < size; ++i) value = (value ^ p[i]) * 1099511628211ull;
+/// FNV-1a over bytes in N independent streams (from different offset bases): what a node's outputs were computed
+/// from. One stream (Key) tells on --resume whether a node's outputs still hold; two (WideKey, 128 bits) name its
+/// entry in the node cache, which many runs share.
+template <std::size_t N>
+struct FnvKey {
+  std::array<std::uint64_t, N> value = offsets();
+  FnvKey& bytes(const void* data, std::size_t size) {
+    for (std::uint64_t& v : value) v = fnv1a(data, size, v);
     return *this;
   }
-  Key& text(const std::string& s) { return bytes(s.data(), s.size()).bytes("\0", 1); }
+  FnvKey& text(const std::string& s) { return bytes(s.data(), s.size()).bytes("\0", 1); }
   template <class M>
-  Key& matrix(const M& m) {
+  FnvKey& matrix(const M& m) {
     const Index rows = m.rows(), cols = m.cols();
     bytes(&rows, sizeof rows).bytes(&cols, sizeof cols);
     return bytes(m.data(), std::size_t(m.size()) * sizeof(typename M::Scalar));
   }
   std::string hex() const {
-    char out[17];
-    std::snprintf(out, sizeof out, "%016llx", static_cast<unsigned long long>(value));
+    std::string out;
+    for (const std::uint64_t v : value) {
+      char digits[17];
+      std::snprintf(digits, sizeof digits, "%016llx", static_cast<unsigned long long>(v));
+      out += digits;
+    }
     return out;
   }
+
+ private:
+  static std::array<std::uint64_t, N> offsets() {
+    std::array<std::uint64_t, N> o;
+    for (std::size_t i = 0; i < N; ++i) o[i] = kFnv1aOffset ^ (0x9e3779b97f4a7c15ull * i);  // stream 0: FNV's own
+    return o;
+  }
 };
+using Key = FnvKey<1>;
+using WideKey = FnvKey<2>;
 
 /// The files a run wrote, one relative path a line in <out>/.twosq-manifest, appended (and flushed) as each is
 /// written: a run killed at any moment has listed everything it completed (a torn last line names no file).
@@ -249,6 +268,18 @@ nlohmann::json evaluation_json(const Evaluation& e) {
   return {{"summary", e.summary}, {"times", e.times}, {"per_frame", e.per_frame}};
 }
 
+/// The file that holds a descriptor's or a matcher's output in its folder (and in the node cache); "" for the
+/// other kinds.
+std::string output_file(StageKind kind) {
+  return kind == StageKind::descriptor ? "features.npy" : kind == StageKind::matcher ? "correspondences.csv" : "";
+}
+
+/// Marks a node's folder complete: its key and, for a descriptor, the descriptor's name.
+void mark_complete(const fs::path& dir, const std::string& key, const Output& output) {
+  const auto* features = std::get_if<Features>(&output);
+  write_file_atomically(dir / kCompleteMarker, key + "\n" + (features ? features->descriptor + "\n" : ""));
+}
+
 /// Writes the node's output into its folder (generators: mesh.ply, descriptors: features.npy, matchers:
 /// correspondences.csv, metrics: evaluation.json; deformers keep nothing, exporters wrote their files themselves).
 void store(const Node& node, const Output& output, const fs::path& dir, const std::string& key, NodeReport& report) {
@@ -258,11 +289,11 @@ void store(const Node& node, const Output& output, const fs::path& dir, const st
       write_mesh(report.files.back(), std::get<Mesh>(output));
       break;
     case StageKind::descriptor:
-      report.files.push_back(dir / "features.npy");
+      report.files.push_back(dir / output_file(node.kind));
       write_npy(report.files.back(), std::get<Features>(output).values);
       break;
     case StageKind::matcher:
-      report.files.push_back(dir / "correspondences.csv");
+      report.files.push_back(dir / output_file(node.kind));
       write_correspondences_csv(report.files.back(), std::get<Correspondences>(output));
       break;
     case StageKind::metric:
@@ -273,8 +304,7 @@ void store(const Node& node, const Output& output, const fs::path& dir, const st
     case StageKind::exporter:
       break;
   }
-  const auto* features = std::get_if<Features>(&output);
-  write_file_atomically(dir / kCompleteMarker, key + "\n" + (features ? features->descriptor + "\n" : ""));
+  mark_complete(dir, key, output);
 }
 
 /// The key in a completed node's marker ("" when there is none).
@@ -285,6 +315,17 @@ std::string stored_key(const fs::path& dir) {
   return key;
 }
 
+/// A descriptor's or matcher's output read back from its file in `dir` (a descriptor named `descriptor`).
+Output read_output(const Node& node, const fs::path& dir, std::string descriptor) {
+  if (node.kind == StageKind::descriptor) {
+    Features f;
+    f.descriptor = std::move(descriptor);
+    f.values = read_npy(dir / output_file(node.kind));
+    return Output(std::move(f));
+  }
+  return Output(read_correspondences_csv(dir / output_file(node.kind)));
+}
+
 /// The stored output of a node that a previous run completed from the same inputs (`key`), when resuming can
 /// reuse it: descriptors and matchers are read back, exporters are skipped (monostate). Generators (cheap, and
 /// their meshes carry more than mesh.ply keeps) and deformers (a Deformation has no file form yet) are
@@ -293,16 +334,14 @@ std::optional<Output> stored(const Node& node, const fs::path& dir, const std::s
   if (stored_key(dir) != key) return std::nullopt;
   switch (node.kind) {
     case StageKind::descriptor: {
-      Features f;
       std::ifstream marker(dir / kCompleteMarker);
-      std::string ignored;
+      std::string ignored, descriptor;
       std::getline(marker, ignored);  // the key
-      std::getline(marker, f.descriptor);
-      f.values = read_npy(dir / "features.npy");
-      return Output(std::move(f));
+      std::getline(marker, descriptor);
+      return read_output(node, dir, descriptor);
     }
     case StageKind::matcher:
-      return Output(read_correspondences_csv(dir / "correspondences.csv"));
+      return read_output(node, dir, "");
     case StageKind::exporter:
       return Output();
     case StageKind::generator:
@@ -311,6 +350,76 @@ std::optional<Output> stored(const Node& node, const fs::path& dir, const std::s
       break;
   }
   return std::nullopt;
+}
+
+// ---- 3b. the node cache -----------------------------------------------------------------------------------
+
+/// The kinds the node cache keeps: those whose output has a file form and costs more than reading it.
+bool cacheable(StageKind kind) { return kind == StageKind::descriptor || kind == StageKind::matcher; }
+
+/// A cache hit: the entry's file goes into the node's folder byte for byte and is read back as the node's output;
+/// then the folder is marked complete. Throws (InputError) when the file does not read back.
+Output restore(const Node& node, const NodeCacheEntry& entry, const fs::path& dir, const std::string& key,
+               NodeReport& report) {
+  const std::string name = output_file(node.kind);
+  const auto file = entry.files.find(name);
+  if (file == entry.files.end()) throw InputError("the entry holds no " + name);
+  report.files.push_back(dir / name);
+  write_file_atomically(report.files.back(), file->second);
+  Output output = read_output(node, dir, entry.descriptor);
+  mark_complete(dir, key, output);
+  return output;
+}
+
+/// What the node cache keeps of a node that just ran: the file its output was stored in, and its stage metrics.
+NodeCacheEntry cache_entry(const Node& node, const Output& output, const fs::path& dir, const std::string& key,
+                           const std::map<std::string, double>& metrics) {
+  NodeCacheEntry entry;
+  entry.kind = to_string(node.kind);
+  entry.key = key;
+  entry.plugin = node.plugin;
+  entry.library = node.type->plugin;
+  entry.plugin_version = node.type->plugin_version;
+  if (const auto* features = std::get_if<Features>(&output)) entry.descriptor = features->descriptor;
+  const std::string name = output_file(node.kind);
+  entry.files[name] = read_whole_file(dir / name, name, std::numeric_limits<std::uintmax_t>::max());
+  entry.metrics = metrics;
+  return entry;
+}
+
+/// Runs a descriptor or a matcher through the node cache. Under the entry's lock (one process at a time looks an
+/// entry up and computes it when it is missing), a valid entry is a hit: its file goes into `dir` and becomes
+/// `output`, and `figures` are the stage metrics of the run that computed it. Otherwise `compute` runs the stage
+/// (storing its output in `dir`), and the output is published for later runs. Returns "hit", "stored", or "" when
+/// the entry could not be published.
+std::string through_cache(const NodeCache& cache, const Node& node, const fs::path& dir, const std::string& key,
+                          const std::function<void()>& compute, const RunContext& context, RunLog& say, Output& output,
+                          NodeReport& report, std::map<std::string, double>& figures) {
+  const std::string kind = to_string(node.kind), name = kind + "/" + report.cache_key;
+  const NodeCache::Lock lock = cache.lock(kind, report.cache_key, [&] {
+    say("twosq: node '" + node.id + "' waits for another twosq computing cache entry " + name);
+  });
+  std::string problem;
+  if (std::optional<NodeCacheEntry> entry = cache.find(kind, report.cache_key, problem)) {
+    try {
+      output = restore(node, *entry, dir, key, report);
+      report.cached = true;
+      figures = std::move(entry->metrics);
+      return "hit";
+    } catch (const std::exception& e) {
+      problem = output_file(node.kind).append(" does not read back: ").append(e.what());
+      cache.remove(kind, report.cache_key);
+      report.files.clear();
+    }
+  }
+  if (!problem.empty()) say("twosq: cache entry " + name + " is corrupt (" + problem + "); recomputed");
+  compute();
+  try {  // a node cache that cannot be written costs the reuse, not the run
+    return cache.publish(cache_entry(node, output, dir, report.cache_key, context.metrics())) ? "stored" : "";
+  } catch (const std::exception& e) {
+    say("twosq: warning: cannot store cache entry " + name + ": " + e.what());
+    return "";
+  }
 }
 
 // ---- 4. running one node ----------------------------------------------------------------------------------
@@ -387,13 +496,19 @@ class MetricsFile {
   void resumed(const std::string& id) {
     if (previous_.contains(id)) nodes_[id] = previous_[id];
   }
+  /// `cache`: "hit" or "stored" for a node the node cache served or now keeps ("": none), recorded with its entry's
+  /// key; a hit's `metrics` are those of the run that computed it.
   void node(const Node& node, const NodeReport& report, const std::map<std::string, double>& metrics,
-            const Evaluation* evaluation) {
+            const Evaluation* evaluation, const std::string& cache) {
     nodes_[node.id] = {{"stage", to_string(node.kind)},
                        {"plugin", node.plugin},
                        {"wall_seconds", report.wall_seconds},
                        {"peak_rss_mb", report.peak_rss_mb},
                        {"metrics", metrics}};
+    if (!cache.empty()) {
+      nodes_[node.id]["cache"] = cache;
+      nodes_[node.id]["cache_key"] = report.cache_key;
+    }
     if (evaluation && !evaluation->times.empty()) {
       nodes_[node.id]["times"] = evaluation->times;
       nodes_[node.id]["per_frame"] = evaluation->per_frame;
@@ -417,22 +532,28 @@ class MetricsFile {
   std::optional<double> wall_seconds_;
 };
 
-std::string progress_line(std::size_t i, std::size_t total, const Node& node, const NodeReport& r) {
+/// `cache`: "hit", "stored" or "" as for metrics.json.
+std::string progress_line(std::size_t i, std::size_t total, const Node& node, const NodeReport& r,
+                          const std::string& cache) {
   std::ostringstream line;
   line << "[" << i + 1 << "/" << total << "] " << node.id << " (" << to_string(node.kind) << " " << node.plugin
        << "): ";
+  const std::string key = r.cache_key.substr(0, 8) + "…";
   if (r.resumed)
     line << "resumed (outputs of the previous run kept)";
+  else if (r.cached)
+    line << "cached (key " << key << ")";
   else
     line << std::fixed << std::setprecision(3) << r.wall_seconds << " s, peak " << std::setprecision(1) << r.peak_rss_mb
          << " MiB";
+  if (cache == "stored") line << "; stored in the node cache (key " << key << ")";
   return line.str();
 }
 
-/// What a node's outputs are computed from: its plugin, its parameters, the keys of its inputs and, for a
-/// generator, the mesh it made (so a changed input file changes every key downstream).
-std::string node_key(const Node& node, const std::map<std::string, std::string>& keys, const Mesh* generated) {
-  Key k;
+/// Adds what a node's outputs are computed from to `k`: its plugin, its parameters, the keys of its inputs (in
+/// `keys`) and, for a generator, the mesh it made (so a changed input file changes every key downstream).
+template <class K>
+void add_node(K& k, const Node& node, const std::map<std::string, std::string>& keys, const Mesh* generated) {
   k.text(node.plugin);
   for (const auto& [name, value] : node.params->values()) k.text(name).text(format_value(value));
   for (const auto& [port, id] : node.inputs) k.text(port).text(keys.at(id));
@@ -443,6 +564,46 @@ std::string node_key(const Node& node, const std::map<std::string, std::string>&
         .matrix(generated->uvs)
         .matrix(generated->colours)
         .bytes(generated->texture.pixels.data(), generated->texture.pixels.size());
+}
+
+/// The key --resume compares with a node folder's marker.
+std::string node_key(const Node& node, const std::map<std::string, std::string>& keys, const Mesh* generated) {
+  Key k;
+  add_node(k, node, keys, generated);
+  return k.hex();
+}
+
+/// Adds the content of a file (in 1 MiB reads) to `k`, or a mark that there is none.
+void add_file(WideKey& k, const std::string& path) {
+  if (path.empty() || !is_regular(path)) {
+    k.text("no file");
+    return;
+  }
+  std::ifstream in(path, std::ios::binary);
+  std::vector<char> buffer(std::size_t(1) << 20);
+  while (in.read(buffer.data(), std::streamsize(buffer.size())) || in.gcount() > 0)
+    k.bytes(buffer.data(), std::size_t(in.gcount()));
+  k.text("end of file");
+}
+
+/// The name of a node's entry in the node cache (128 bits): the resume key's ingredients (with the input nodes'
+/// cache keys in `keys`), the plugin library and its version, the run's seed and, but for a generator (whose mesh
+/// is in the key), the content of the files its path parameters name (a changed correspondence file misses the
+/// cache; the files those files name are not read). For the generators, descriptors and matchers of a cached run.
+std::string cache_key(const Node& node, const std::map<std::string, std::string>& keys, const Mesh* generated,
+                      const RunSettings& settings) {
+  WideKey k;
+  k.text("twosq node cache 1").text(to_string(node.kind)).text(node.type->plugin).text(node.type->plugin_version);
+  k.bytes(&settings.seed, sizeof settings.seed);
+  add_node(k, node, keys, generated);
+  if (generated) return k.hex();  // its mesh stands for the files it read
+  for (const ParamSpec& spec : node.type->params.specs()) {
+    const ParamValue& value = node.params->value(spec.name);
+    if (spec.type == ParamType::path)
+      add_file(k, std::get<std::string>(value));
+    else if (spec.type == ParamType::path_list)
+      for (const std::string& path : std::get<std::vector<std::string>>(value)) add_file(k, path);
+  }
   return k.hex();
 }
 
@@ -475,9 +636,15 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
     say("twosq: run.threads = " + std::to_string(graph.settings.requested_threads) + " clamped to " +
         std::to_string(graph.settings.threads) + " (4 × the hardware threads)");
 
+  std::optional<NodeCache> cache;
+  if (!options.cache.empty()) {
+    cache.emplace(options.cache);
+    say("twosq: node cache " + options.cache.string());
+  }
+
   RunReport report;
   Outputs outputs;
-  std::map<std::string, std::string> keys;
+  std::map<std::string, std::string> keys, cache_keys;
   for (std::size_t i = 0; i < graph.nodes.size(); ++i) {
     Node& node = graph.nodes[i];
     const std::string label = "node '" + node.id + "' (" + to_string(node.kind) + " " + node.plugin + ")";
@@ -486,15 +653,20 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
     RunContext context(dir, graph.settings, say);
     NodeReport nr;
     nr.id = node.id;
+    std::string cache_status;  // "hit", "stored" or "" (no cache, or not a cached kind)
+    std::map<std::string, double> cached_metrics;
     reset_peak();
     const auto t0 = Clock::now();
     try {
       if (node.kind == StageKind::generator) {  // always run: its mesh is part of every key downstream
         outputs[node.id] = run(node, graph, outputs, context, nr);
-        keys[node.id] = node_key(node, keys, &std::get<Mesh>(outputs[node.id]));
+        const Mesh& mesh = std::get<Mesh>(outputs[node.id]);
+        keys[node.id] = node_key(node, keys, &mesh);
+        if (cache) cache_keys[node.id] = cache_key(node, cache_keys, &mesh, graph.settings);
         store(node, outputs[node.id], dir, keys[node.id], nr);
       } else {
         keys[node.id] = node_key(node, keys, nullptr);
+        if (cache && cacheable(node.kind)) cache_keys[node.id] = cache_key(node, cache_keys, nullptr, graph.settings);
         std::optional<Output> kept = resume ? stored(node, dir, keys[node.id]) : std::nullopt;
         nr.resumed = kept.has_value();
         if (kept) {
@@ -503,8 +675,17 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
           if (const std::string previous = resume ? stored_key(dir) : "";
               !previous.empty() && previous != keys[node.id])
             say("twosq: node '" + node.id + "' was completed from other inputs (a changed input file); recomputed");
-          outputs[node.id] = run(node, graph, outputs, context, nr);
-          store(node, outputs[node.id], dir, keys[node.id], nr);
+          auto compute = [&] {
+            outputs[node.id] = run(node, graph, outputs, context, nr);
+            store(node, outputs[node.id], dir, keys[node.id], nr);
+          };
+          if (cache && cacheable(node.kind)) {
+            nr.cache_key = cache_keys[node.id];
+            cache_status = through_cache(*cache, node, dir, keys[node.id], compute, context, say, outputs[node.id], nr,
+                                         cached_metrics);
+          } else {
+            compute();
+          }
         }
       }
     } catch (const ConfigError& e) {
@@ -516,11 +697,12 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
     }
     nr.wall_seconds = since(t0);
     nr.peak_rss_mb = peak_rss_mb();
-    say(progress_line(i, graph.nodes.size(), node, nr));
+    say(progress_line(i, graph.nodes.size(), node, nr, cache_status));
     if (nr.resumed)
       metrics.resumed(node.id);
     else
-      metrics.node(node, nr, context.metrics(), std::get_if<Evaluation>(&outputs[node.id]));
+      metrics.node(node, nr, nr.cached ? cached_metrics : context.metrics(), std::get_if<Evaluation>(&outputs[node.id]),
+                   cache_status);
     report.nodes.push_back(std::move(nr));
   }
   report.wall_seconds = since(start);

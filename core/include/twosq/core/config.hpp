@@ -23,6 +23,11 @@ ConfigNode load_config(const std::filesystem::path& path);
 /// way are created. Throws ConfigError for a malformed override.
 void apply_override(ConfigNode& root, const std::string& assignment);
 
+/// Sets the value at a dotted key path (`nodes.deform.params.w`), creating missing maps on the way; the value
+/// keeps its marks (so a relative path stays relative to the file it was written in). ConfigError (at the
+/// value's mark) when a key on the way is not a map or a key is empty.
+void set_value(ConfigNode& root, const std::string& key_path, ConfigNode value);
+
 /// Emits a tree as YAML text.
 std::string to_yaml(const ConfigNode& node);
 

@@ -3,6 +3,10 @@
 //   <out>/log.txt         progress and stage logs       <out>/metrics.json     per-node timings + stage metrics
 //   <out>/<node_id>/      each node's outputs: mesh.ply, features.npy, correspondences.csv, frame_0000.ply …,
 //                         evaluation.json (a metric's summary and per-frame figures, also in metrics.json)
+// With a node cache (RunOptions::cache, twosq/core/node_cache.hpp), descriptor and matcher outputs computed by any
+// earlier run from the same plugin version, parameters, inputs and seed are read from the cache instead of
+// recomputed, and what is computed is published there for later runs (and concurrent ones: one process computes an
+// entry while the others wait for it).
 #pragma once
 #include <filesystem>
 #include <iosfwd>
@@ -25,11 +29,14 @@ struct RunOptions {
   std::vector<std::string> overrides;  ///< recorded in overrides.yaml
   std::ostream* progress = nullptr;    ///< progress lines (also written to log.txt)
   ExistingRun existing = ExistingRun::refuse;
+  std::filesystem::path cache;  ///< node cache directory (created; empty: no cache); default_node_cache() names one
 };
 
 struct NodeReport {
   std::string id;
-  bool resumed = false;  ///< outputs loaded from a previous run instead of recomputed
+  bool resumed = false;   ///< outputs loaded from a previous run instead of recomputed
+  bool cached = false;    ///< outputs read from the node cache instead of recomputed
+  std::string cache_key;  ///< the node's entry in the node cache (descriptors and matchers, with a cache), else ""
   double wall_seconds = 0;
   double peak_rss_mb = 0;  ///< peak resident memory while the node ran
   std::vector<std::filesystem::path> files;
@@ -43,10 +50,12 @@ struct RunReport {
 /// Runs every node in order: prepares the run directory (refuse / resume / overwrite), then per node either
 /// reuses what a previous run stored (resuming: descriptor and matcher outputs are read back, completed
 /// exporters skipped; generators, cheap and carrying more than mesh.ply keeps, and deformers, which have no
-/// file form yet, are recomputed — deterministically, under the same seed) or runs its stage and stores the
-/// output, then records its figures in metrics.json. A stage failure is rethrown as RunError ("node 'x'
-/// (descriptor fpfh): ...") unless it is an InputError or ConfigError, which keep their type (bad input, exit
-/// code 2) with the node prefixed.
+/// file form yet, are recomputed — deterministically, under the same seed), or, with a node cache, reads a
+/// descriptor's or matcher's output from its cache entry ("cache": "hit" in metrics.json, with the figures of the
+/// run that computed it), or runs its stage and stores the output (and publishes it in the node cache: "cache":
+/// "stored"), then records its figures in metrics.json. A corrupt cache entry is logged, removed and recomputed. A
+/// stage failure is rethrown as RunError ("node 'x' (descriptor fpfh): ...") unless it is an InputError or ConfigError,
+/// which keep their type (bad input, exit code 2) with the node prefixed.
 RunReport run_graph(Graph& graph, const RunOptions& options);
 
 }  // namespace twosq::core

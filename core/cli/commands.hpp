@@ -1,0 +1,22 @@
+// What the twosq commands share.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "twosq/core/registry.hpp"
+#include "twosq/error.hpp"
+
+namespace twosq::cli {
+
+/// A bad command line: printed as it is, exit code 2.
+struct UsageError : Error {
+  using Error::Error;
+};
+
+/// The plugin registry (warnings to stderr).
+core::Registry load_registry();
+
+/// `twosq grid`: runs an ablation grid (see grid_command.cpp).
+int cmd_grid(const std::vector<std::string>& args);
+
+}  // namespace twosq::cli
