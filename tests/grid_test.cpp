@@ -3,8 +3,10 @@
 // cell, the node cache shared by cells, Slurm missing).
 #include "twosq/core/grid.hpp"
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -178,7 +180,7 @@ TEST_F(Grids, RunsEveryCellAndTabulatesTheFigures) {
   const fs::path grid = grid_file(dir, base_grid + "report: [truth.vertex_error, area.area_deviation]\n");
   const auto r = run_grid(dir, quote(grid.string()) + " --out out --jobs 2 --cache cache");
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_NE(r.out.find("twosq grid: 4 of 4 runs succeeded"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("twosq grid: 4 of 4 runs succeeded ("), std::string::npos) << r.out;
   for (const char* cell : {"c000", "c001", "c002", "c003"}) {
     const fs::path run = dir / "out" / "cells" / cell;
     EXPECT_TRUE(fs::exists(run / "config.yaml")) << cell;
@@ -241,7 +243,7 @@ TEST_F(Grids, AFailedCellIsRecordedAndTheOthersRun) {
                                   "grid:\n  nodes.area.params.frames: [5, 11]\n");
   const auto r = run_grid(dir, quote(grid.string()) + " --out out --no-cache --jobs 2");
   EXPECT_EQ(r.code, 1) << r.err;
-  EXPECT_NE(r.out.find("twosq grid: 2 of 4 runs succeeded"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("twosq grid: 2 of 4 runs succeeded ("), std::string::npos) << r.out;
   const std::string csv = read_text(dir / "out" / "results.csv");
   EXPECT_NE(csv.find("\nc000,bull,5,ok,,"), std::string::npos) << csv;
   EXPECT_NE(csv.find("\nc001,broken,11,failed,"), std::string::npos) << csv;
@@ -291,6 +293,13 @@ TEST_F(Grids, BadCommandLines) {
   EXPECT_EQ(run_grid(dir, quote(grid.string()) + " --jobs 0").err, "twosq grid: --jobs 0 is out of range (1 … 256)\n");
   EXPECT_EQ(run_grid(dir, quote(grid.string()) + " --backend pbs").err,
             "twosq grid: unknown --backend 'pbs' (accepted: local, slurm)\n");
+  // A second coordinator on the same grid directory is refused while the first holds its lock.
+  write(dir / "busy" / "grid.json", "{}\n");
+  const int fd = ::open((dir / "busy" / ".grid.lock").c_str(), O_RDWR | O_CREAT, 0644);
+  ASSERT_EQ(::flock(fd, LOCK_EX), 0);
+  EXPECT_EQ(run_grid(dir, quote(grid.string()) + " --out busy --no-cache").err,
+            "twosq grid: another twosq grid is running in busy (it holds busy/.grid.lock); wait for it to finish\n");
+  ::close(fd);
   write(dir / "full" / "mine.txt", "mine");
   const auto r = run_grid(dir, quote(grid.string()) + " --out full --no-cache");
   EXPECT_EQ(r.code, 2);

@@ -2,6 +2,7 @@
 // array, each through `twosq grid --run ID`), and keeps results.csv / results.md current; plot.png at the end.
 #include <fcntl.h>
 #include <spawn.h>
+#include <sys/file.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -239,7 +240,15 @@ struct Coordinator {
   void refresh() { core::write_results(plan.grid, plan.runs, outcomes, out); }
 };
 
-std::string self_exe() { return fs::read_symlink("/proc/self/exe").string(); }
+/// This executable, for the workers. A twosq rebuilt while a grid runs is unlinked and written anew: the link then
+/// reads "<path> (deleted)", and the workers run the new file at <path>.
+std::string self_exe() {
+  std::string path = fs::read_symlink("/proc/self/exe").string();
+  const std::string deleted = " (deleted)";
+  if (path.size() > deleted.size() && path.compare(path.size() - deleted.size(), deleted.size(), deleted) == 0)
+    path.resize(path.size() - deleted.size());
+  return path;
+}
 
 std::vector<std::string> worker_args(const fs::path& grid_file, const fs::path& out, const fs::path& cache) {
   std::vector<std::string> args = {self_exe(), "grid", fs::absolute(grid_file).string(), "--out",
@@ -281,6 +290,8 @@ void run_local(Coordinator& c, const std::vector<std::size_t>& pending, int jobs
         for (auto& a : args) argv.push_back(a.data());
         argv.push_back(nullptr);
         ::execv(argv[0], argv.data());
+        const std::string why = std::string("twosq grid: cannot run ") + argv[0] + ": " + std::strerror(errno) + "\n";
+        [[maybe_unused]] const auto written = ::write(2, why.data(), why.size());
         ::_exit(127);
       }
       live[pid] = {i, Clock::now()};
@@ -508,6 +519,7 @@ int cmd_grid(const std::vector<std::string>& args) {
   const fs::path out = vm.count("out") ? fs::path(vm["out"].as<std::string>()) : fs::path("runs") / grid_file.stem();
   if (out.empty()) throw UsageError("twosq grid: --out is empty (it names the grid's directory)");
 
+  const auto started = Clock::now();
   core::Registry registry = load_registry();
 
   // A worker: one run, by id (local jobs) or by array index into a task file (Slurm).
@@ -546,6 +558,11 @@ int cmd_grid(const std::vector<std::string>& args) {
                      " is not empty and holds no grid (no grid.json); nothing in it is touched: choose a new or "
                      "empty directory");
   fs::create_directories(out);
+  // One coordinator per grid directory: a second would run the same cells into the same run directories.
+  const int lock_fd = ::open((out / ".grid.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock_fd < 0 || ::flock(lock_fd, LOCK_EX | LOCK_NB) != 0)
+    throw UsageError("twosq grid: another twosq grid is running in " + out.string() + " (it holds " +
+                     (out / ".grid.lock").string() + "); wait for it to finish");
   write_file_atomically(
       out / kGridMarker,
       nlohmann::json({{"grid", fs::absolute(grid_file).lexically_normal().string()}, {"runs", plan.runs.size()}})
@@ -591,8 +608,9 @@ int cmd_grid(const std::vector<std::string>& args) {
   for (const auto& o : c.outcomes) ok += o.status == "ok";
   if (const std::string why = core::write_plot(plan.grid, plan.runs, c.outcomes, out); !why.empty())
     std::cerr << "twosq grid: no plot: " << why << "\n";
-  std::cout << "twosq grid: " << ok << " of " << plan.runs.size() << " runs succeeded; results in "
-            << fs::absolute(out).string() << "/results.md\n";
+  std::cout << "twosq grid: " << ok << " of " << plan.runs.size() << " runs succeeded (" << std::fixed
+            << std::setprecision(1) << std::chrono::duration<double>(Clock::now() - started).count()
+            << " s); results in " << fs::absolute(out).string() << "/results.md\n";
   return ok == plan.runs.size() ? 0 : 1;
 }
 
