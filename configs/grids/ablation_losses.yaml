@@ -26,4 +26,4 @@ zip:
       - {preset: cpu, stretching_weight: 0}
       - {}
       - {}
-report: [inbetween.chamfer, inbetween.hausdorff, vertices.vertex_error, area.area_deviation]
+report: [inbetween.chamfer, vertices.vertex_error, area.area_deviation]
