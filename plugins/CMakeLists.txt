@@ -6,7 +6,8 @@ set(TWOSQ_PLUGIN_INSTALL_DIRECTORY ${TWOSQ_PLUGIN_SUBDIR})
 set(TWOSQ_PLUGIN_INSTALL_RPATH "$ORIGIN/../..")  # <prefix>/lib/twosquared/plugins → <prefix>/lib
 
 foreach(plugin mesh_file sequence_exporters correspondence_file linear_interpolation metrics nearest_neighbour
-               pcl_descriptors spectral_descriptors ceres_arap functional_map velocity_mlp diff3f_onnx image_to_3d)
+               pcl_descriptors spectral_descriptors ceres_arap functional_map velocity_mlp diff3f_onnx image_to_3d
+               gltf_exporter)
   if(TWOSQ_PLUGINS STREQUAL "all" OR plugin IN_LIST TWOSQ_PLUGINS)
     add_subdirectory(${plugin})
   endif()

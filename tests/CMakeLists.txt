@@ -3,7 +3,7 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/mesh_io_test.cmake)
   include(${CMAKE_CURRENT_SOURCE_DIR}/mesh_io_test.cmake)
 endif()
 
-set(TWOSQ_BUILTIN_PLUGINS mesh_file sequence_exporters correspondence_file linear_interpolation metrics)
+set(TWOSQ_BUILTIN_PLUGINS mesh_file sequence_exporters correspondence_file linear_interpolation metrics gltf_exporter)
 # twosq_have_plugins(<var> <plugin>...): <var> is TRUE when every named plugin is part of this build (TWOSQ_PLUGINS
 # may leave some out, as the sanitizer build does); tests that need them are registered only then.
 function(twosq_have_plugins var)
@@ -78,7 +78,8 @@ if(_have)
   target_link_libraries(integration_test PRIVATE twosquared::testing twosquared::meshio twosquared::image
                         GTest::gtest_main)
   target_compile_definitions(integration_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>"
-                             TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+                             TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             TWOSQ_NODE_MODULES="${PROJECT_SOURCE_DIR}/third_party/node/node_modules")
   add_dependencies(integration_test twosq ${TWOSQ_BUILTIN_PLUGINS} ${_integration_plugins})
   if(TARGET diff3f_onnx)  # the diff3f graph with the tests' identity network
     target_compile_definitions(integration_test PRIVATE TWOSQ_TEST_ONNX_MODELS="${TWOSQ_TEST_ONNX_MODELS}")

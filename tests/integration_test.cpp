@@ -153,6 +153,14 @@ TEST(Integration, ImagesGraphTurnsTheTwoPicturesIntoASequence) {
   }
   EXPECT_TRUE(fs::exists(out / "export" / "frame_0002.ply"));
   EXPECT_GT(read_correspondences_csv(out / "match" / "correspondences.csv").size(), 0);
+  // The glTF animation of the same sequence, with the images' colours, passes the Khronos validator.
+  ASSERT_TRUE(fs::exists(out / "animation" / "animation.glb"));
+  if (fs::exists(fs::path(TWOSQ_NODE_MODULES) / "gltf-validator")) {
+    const std::string validate = "node '" + std::string(TWOSQ_SOURCE_DIR) + "/tests/gltf/validate.cjs' '" +
+                                 TWOSQ_NODE_MODULES + "' '" + (out / "animation" / "animation.glb").string() + "'";
+    const int status = std::system((validate + " > '" + (out / "validator.txt").string() + "'").c_str());
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << twosq::test::read_text(out / "validator.txt");
+  }
 
   // The same graph with onnx_image_to_3d is a plugin edit (and its card): the tests' sphere network.
   const fs::path out2 = out.parent_path() / "images_onnx";

@@ -128,6 +128,33 @@ TEST(ObjSequence, WritesObjFrames) {
   EXPECT_NEAR(read_mesh(files[1]).vertices.col(0).mean(), 1.0, 1e-8);
 }
 
+TEST(ObjSequence, TexturedFramesShareOneMaterialAndTexture) {
+  auto exporter = create<Exporter>("obj_sequence", "{frames: 3}");
+  const fs::path dir = fixture_dir() / "obj_sequence_textured";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  BasicContext context(dir);
+  Mesh mesh = twosq::testing::icosphere(1);
+  mesh.uvs = (mesh.vertices.leftCols(2).array() * 0.5 + 0.5).matrix();
+  mesh.texture.width = 2, mesh.texture.height = 2, mesh.texture.channels = 3;
+  mesh.texture.pixels = {255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 255, 255};
+  const auto files = exporter->write(
+      *twosq::testing::affine_deformation(Eigen::Matrix3d::Identity(), Eigen::Vector3d(1, 0, 0)), mesh, context);
+  ASSERT_EQ(files.size(), 6u);  // texture, material, 3 frames, sequence.json
+  EXPECT_EQ(files[0].filename(), "sequence_texture.png");
+  EXPECT_EQ(files[1].filename(), "sequence.mtl");
+  EXPECT_FALSE(fs::exists(dir / "frame_0001_texture.png"));
+  EXPECT_FALSE(fs::exists(dir / "frame_0001.mtl"));
+  EXPECT_GT(fs::file_size(files[0]), 0u);
+  for (int k = 0; k < 3; ++k) {
+    const Mesh frame = read_mesh(files[std::size_t(k + 2)]);
+    EXPECT_TRUE(frame.uvs.isApprox(mesh.uvs, 1e-6)) << k;
+    EXPECT_NEAR(frame.vertices.col(0).mean(), mesh.vertices.col(0).mean() + k / 2.0, 1e-7) << k;  // 9 digits
+    const std::string text = twosq::test::read_text(files[std::size_t(k + 2)]);
+    EXPECT_NE(text.find("\nmtllib sequence.mtl\nusemtl textured\n"), std::string::npos) << k;
+  }
+}
+
 TEST(ObjSequence, HasNoBinaryParameter) {
   EXPECT_EQ(message_of([] { create<Exporter>("obj_sequence", "{binary: true}"); }),
             "<test>:1:2: params.binary: unknown parameter 'binary' of obj_sequence (accepted: frames, normals)");
@@ -258,7 +285,7 @@ TEST(ObjSequence, CarriesUVsAndTextureThrough) {
                   context);
   const Mesh back = read_mesh(dir / "frame_0001.obj");
   ASSERT_TRUE(back.has_uvs());
-  EXPECT_TRUE(back.uvs.isApprox(m.uvs, 1e-6));  // the texture coordinates move with the surface unchanged
-  EXPECT_TRUE(fs::exists(dir / "frame_0001.mtl"));
-  EXPECT_TRUE(fs::exists(dir / "frame_0001_texture.png"));
+  EXPECT_TRUE(back.uvs.isApprox(m.uvs, 1e-6));    // the texture coordinates move with the surface unchanged
+  EXPECT_TRUE(fs::exists(dir / "sequence.mtl"));  // one material and texture for all frames
+  EXPECT_TRUE(fs::exists(dir / "sequence_texture.png"));
 }

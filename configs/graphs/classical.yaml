@@ -41,3 +41,10 @@ nodes:
     inputs: {deformation: deform}
     params:
       frames: 10
+  # The same sequence as one glTF animation (morph targets, 24 frames per second): plays in Blender and three.js.
+  animation:
+    stage: exporter
+    plugin: gltf
+    inputs: {deformation: deform}
+    params:
+      frames: 30

@@ -1,5 +1,6 @@
 // `ply_sequence` and `obj_sequence` exporters (one library, two types): sample the deformation at
-// `frames` evenly spaced times and write frame_0000.<ext> … plus sequence.json, each file atomically.
+// `frames` evenly spaced times and write frame_0000.<ext> … plus sequence.json, each file atomically. Textured
+// OBJ frames share one material and texture (sequence.mtl, sequence_texture.png) written before the first frame.
 #include <cstdio>
 
 #include "twosq/geometry.hpp"
@@ -35,15 +36,31 @@ class SequenceExporter : public WithOptions<Exporter, SequenceOptions> {
     write_options.normals = o.normals;
     write_options.binary = o.binary;
     std::vector<fs::path> files;
+    // OBJ frames of a textured mesh share one material and texture (sequence.mtl, sequence_texture.png).
+    const bool shared_texture = extension_ == "obj" && mesh.has_uvs() && !mesh.texture.empty();
+    if (shared_texture) {
+      write_obj_material(context.output_dir(), "sequence", mesh.texture);
+      files.push_back(context.output_dir() / "sequence_texture.png");
+      files.push_back(context.output_dir() / "sequence.mtl");
+    }
+    Mesh frame;  // the mesh without its texture: frames copy positions, not pixels
+    frame.triangles = mesh.triangles;
+    frame.uvs = mesh.uvs;
+    frame.colours = mesh.colours;
+    frame.name = mesh.name;
+    if (!shared_texture) frame.texture = mesh.texture;
     std::string index = "{\n  \"frames\": [\n";
     // Each frame is written as soon as the deformation produces it: memory stays at one frame.
     deformation.for_each_frame(mesh.vertices, o.frames, [&](Index k, double t, const Points& positions) {
       char name[64];
       std::snprintf(name, sizeof name, "frame_%04d.%s", int(k), extension_.c_str());
-      Mesh frame = moved(mesh, positions);
-      if (o.normals) frame.normals = vertex_normals(frame);
+      frame.vertices = positions;
+      frame.normals = o.normals ? vertex_normals(frame) : Points();
       files.push_back(context.output_dir() / name);
-      write_mesh(files.back(), frame, write_options);
+      if (shared_texture)
+        write_obj_frame(files.back(), frame, "sequence", write_options);
+      else
+        write_mesh(files.back(), frame, write_options);
       index += "    {\"file\": \"" + std::string(name) + "\", \"t\": " + std::to_string(t) + "}" +
                (k + 1 < o.frames ? ",\n" : "\n");
     });

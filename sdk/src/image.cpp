@@ -152,11 +152,30 @@ Image decode_image(const std::string& bytes, const std::string& name, std::int64
   return apply_orientation(decode_jpeg(bytes, name, max_pixels), exif_orientation(bytes));
 }
 
-void write_png(const fs::path& path, const Image& image) {
+namespace {
+void check_encodable(const Image& image, const std::string& name) {
   if (image.width < 1 || image.height < 1 || (image.channels != 1 && image.channels != 3 && image.channels != 4) ||
       image.pixels.size() != std::size_t(image.width) * image.height * image.channels)
-    throw Error(path.string() + ": cannot write an image of " + std::to_string(image.width) + " x " +
+    throw Error(name + ": cannot write an image of " + std::to_string(image.width) + " x " +
                 std::to_string(image.height) + " x " + std::to_string(image.channels) + " as PNG");
+}
+void append_bytes(void* context, void* data, int size) {
+  auto* out = static_cast<std::vector<std::uint8_t>*>(context);
+  out->insert(out->end(), static_cast<std::uint8_t*>(data), static_cast<std::uint8_t*>(data) + size);
+}
+}  // namespace
+
+std::vector<std::uint8_t> encode_png(const Image& image, const std::string& name) {
+  check_encodable(image, name);
+  std::vector<std::uint8_t> out;
+  if (!stbi_write_png_to_func(append_bytes, &out, image.width, image.height, image.channels, image.pixels.data(),
+                              image.width * image.channels))
+    throw RunError(name + ": encoding the PNG failed");
+  return out;
+}
+
+void write_png(const fs::path& path, const Image& image) {
+  check_encodable(image, path.string());
   write_atomically(path, [&](const fs::path& temporary) {
     if (!stbi_write_png(temporary.c_str(), image.width, image.height, image.channels, image.pixels.data(),
                         image.width * image.channels))

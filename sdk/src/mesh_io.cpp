@@ -173,4 +173,15 @@ void write_mesh(const fs::path& path, const Mesh& mesh, const MeshWriteOptions& 
   format->write(path, mesh, options);
 }
 
+void write_obj_material(const fs::path& directory, const std::string& name, const Image& texture) {
+  meshio::write_obj_material(directory, name, texture);
+}
+
+void write_obj_frame(const fs::path& path, const Mesh& mesh, const std::string& material,
+                     const MeshWriteOptions& options) {
+  if (lowercase_extension(path) != "obj") fail_extension(path, " for an OBJ frame", {"obj"});
+  check_writable(path, mesh);
+  meshio::write_obj_frame(path, mesh, material, options);
+}
+
 }  // namespace twosq

@@ -52,5 +52,8 @@ void write_ply(const fs::path& path, const Mesh& mesh, const MeshWriteOptions& o
 Mesh read_gltf(const fs::path& path, const std::string& extension);
 /// OBJ with its material and PNG texture (mesh_io_obj.cpp).
 void write_obj(const fs::path& path, const Mesh& mesh, const MeshWriteOptions& options);
+void write_obj_material(const fs::path& directory, const std::string& name, const Image& texture);
+void write_obj_frame(const fs::path& path, const Mesh& mesh, const std::string& material,
+                     const MeshWriteOptions& options);
 
 }  // namespace twosq::meshio

@@ -27,25 +27,52 @@ void write_png(const fs::path& path, const Image& image) {
 /// (`precision` counts decimals, so small values lose digits), writes texture coordinates deduplicated by
 /// value instead of one per vertex, and cannot reference a texture map; its material file would also be
 /// named after the temporary file write_atomically hands it.
+namespace {
+
+/// `<directory>/<stem>.mtl` and `<stem>_texture.png`: the texture first, so the material never names a missing file.
+void write_material(const fs::path& directory, const std::string& stem, const Image& texture,
+                    const fs::path& for_file) {
+  if (texture.width <= 0 || texture.height <= 0 || texture.channels < 1 || texture.channels > 4 ||
+      texture.pixels.size() != static_cast<std::size_t>(texture.width) * static_cast<std::size_t>(texture.height) *
+                                   static_cast<std::size_t>(texture.channels))
+    fail(for_file, "cannot write: the texture is " + std::to_string(texture.width) + "x" +
+                       std::to_string(texture.height) + "x" + std::to_string(texture.channels) + " but holds " +
+                       std::to_string(texture.pixels.size()) + " bytes");
+  write_png(directory / (stem + "_texture.png"), texture);
+  write_file_atomically(directory / (stem + ".mtl"),
+                        "newmtl textured\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nmap_Kd " + stem + "_texture.png\n");
+}
+
+/// The OBJ itself; `material` names the material library's stem ("" for none).
+void write_obj_text(const fs::path& path, const Mesh& mesh, const MeshWriteOptions& options,
+                    const std::string& material);
+
+}  // namespace
+
 void write_obj(const fs::path& path, const Mesh& mesh, const MeshWriteOptions& options) {
+  const bool textured = options.uvs && mesh.has_uvs() && !mesh.texture.empty();
+  if (textured) write_material(path.parent_path(), path.stem().string(), mesh.texture, path);
+  write_obj_text(path, mesh, options, textured ? path.stem().string() : "");
+}
+
+void write_obj_material(const fs::path& directory, const std::string& name, const Image& texture) {
+  write_material(directory, name, texture, directory / (name + ".mtl"));
+}
+
+void write_obj_frame(const fs::path& path, const Mesh& mesh, const std::string& material,
+                     const MeshWriteOptions& options) {
+  write_obj_text(path, mesh, options, options.uvs && mesh.has_uvs() ? material : "");
+}
+
+namespace {
+
+void write_obj_text(const fs::path& path, const Mesh& mesh, const MeshWriteOptions& options,
+                    const std::string& material) {
   const bool normals = options.normals && mesh.has_normals();
   const bool colours = options.colours && mesh.has_colours();
   const bool uvs = options.uvs && mesh.has_uvs();
-  const std::string stem = path.stem().string();
-  const bool textured = uvs && !mesh.texture.empty();
-  if (textured) {
-    const Image& texture = mesh.texture;
-    if (texture.width <= 0 || texture.height <= 0 || texture.channels < 1 || texture.channels > 4 ||
-        texture.pixels.size() != static_cast<std::size_t>(texture.width) * static_cast<std::size_t>(texture.height) *
-                                     static_cast<std::size_t>(texture.channels))
-      fail(path, "cannot write: the texture is " + std::to_string(texture.width) + "x" +
-                     std::to_string(texture.height) + "x" + std::to_string(texture.channels) + " but holds " +
-                     std::to_string(texture.pixels.size()) + " bytes");
-    // The texture and the material first, so that the OBJ never refers to missing files.
-    write_png(path.parent_path() / (stem + "_texture.png"), texture);
-    write_file_atomically(path.parent_path() / (stem + ".mtl"),
-                          "newmtl textured\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nmap_Kd " + stem + "_texture.png\n");
-  }
+  const bool textured = !material.empty();
+  const std::string& stem = material;
 
   write_atomically(path, [&](const fs::path& temporary) {
     std::ofstream out(temporary, std::ios::binary);
@@ -78,5 +105,7 @@ void write_obj(const fs::path& path, const Mesh& mesh, const MeshWriteOptions& o
     if (!out) write_failed(path);
   });
 }
+
+}  // namespace
 
 }  // namespace twosq::meshio

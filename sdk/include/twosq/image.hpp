@@ -30,6 +30,8 @@ int exif_orientation(const std::string& jpeg_bytes);
 Image apply_orientation(const Image& image, int orientation);
 /// Writes an 8-bit image (1, 3 or 4 channels) as PNG, atomically (write_atomically).
 void write_png(const std::filesystem::path& path, const Image& image);
+/// The same image as PNG bytes in memory (`name` starts the messages): textures inside a GLB, for one.
+std::vector<std::uint8_t> encode_png(const Image& image, const std::string& name);
 /// Resamples to width × height (stb_image_resize: Mitchell filter up, box down; alpha-weighted for RGBA).
 Image resize(const Image& image, int width, int height);
 

@@ -35,4 +35,11 @@ struct MeshWriteOptions {
 /// Throws InputError for an unsupported extension, Error if writing fails.
 void write_mesh(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& options = {});
 
+/// The frames of one OBJ sequence share one texture: write_obj_material writes `<directory>/<name>.mtl` and
+/// `<name>_texture.png` once (atomically), and each write_obj_frame refers to that material library instead of
+/// writing its own copy (when the mesh has UVs; `material` is the library's name without ".mtl").
+void write_obj_material(const std::filesystem::path& directory, const std::string& name, const Image& texture);
+void write_obj_frame(const std::filesystem::path& path, const Mesh& mesh, const std::string& material,
+                     const MeshWriteOptions& options = {});
+
 }  // namespace twosq
