@@ -7,7 +7,7 @@ set(TWOSQ_PLUGIN_INSTALL_RPATH "$ORIGIN/../..")  # <prefix>/lib/twosquared/plugi
 
 foreach(plugin mesh_file sequence_exporters correspondence_file linear_interpolation metrics nearest_neighbour
                pcl_descriptors spectral_descriptors ceres_arap functional_map velocity_mlp diff3f_onnx image_to_3d
-               gltf_exporter)
+               gltf_exporter preview)
   if(TWOSQ_PLUGINS STREQUAL "all" OR plugin IN_LIST TWOSQ_PLUGINS)
     add_subdirectory(${plugin})
   endif()

@@ -3,7 +3,8 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/mesh_io_test.cmake)
   include(${CMAKE_CURRENT_SOURCE_DIR}/mesh_io_test.cmake)
 endif()
 
-set(TWOSQ_BUILTIN_PLUGINS mesh_file sequence_exporters correspondence_file linear_interpolation metrics gltf_exporter)
+set(TWOSQ_BUILTIN_PLUGINS mesh_file sequence_exporters correspondence_file linear_interpolation metrics gltf_exporter
+                          preview)
 # twosq_have_plugins(<var> <plugin>...): <var> is TRUE when every named plugin is part of this build (TWOSQ_PLUGINS
 # may leave some out, as the sanitizer build does); tests that need them are registered only then.
 function(twosq_have_plugins var)

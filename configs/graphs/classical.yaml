@@ -48,3 +48,11 @@ nodes:
     inputs: {deformation: deform}
     params:
       frames: 30
+  # Pictures of the sequence (Embree): preview_0000.png … and contact_sheet.png (front, side, above).
+  pictures:
+    stage: exporter
+    plugin: preview
+    inputs: {deformation: deform}
+    params:
+      frames: 6
+      size: 256
