@@ -47,19 +47,6 @@ std::string shell_quote(const std::string& s) {
   return out.append("'");
 }
 
-std::string find_program(const std::string& name) {
-  const char* path = std::getenv("PATH");
-  const std::string dirs = path ? path : "/usr/bin:/bin";
-  for (std::size_t start = 0; start <= dirs.size();) {
-    const auto colon = dirs.find(':', start);
-    const std::string dir = dirs.substr(start, colon == std::string::npos ? std::string::npos : colon - start);
-    if (!dir.empty() && ::access((fs::path(dir) / name).c_str(), X_OK) == 0) return (fs::path(dir) / name).string();
-    if (colon == std::string::npos) break;
-    start = colon + 1;
-  }
-  return "";
-}
-
 /// Runs a program and returns its exit status and stdout (stderr joins stdout).
 std::pair<int, std::string> capture(const std::vector<std::string>& args) {
   int pipe_fds[2];
@@ -361,7 +348,7 @@ bool job_queued(const std::string& job) {
 
 SlurmJob submit(const Plan& plan, const std::vector<std::size_t>& pending, const fs::path& out,
                 const fs::path& grid_file, const fs::path& cache, int jobs, const std::vector<std::string>& extra) {
-  const std::string sbatch = find_program("sbatch");
+  const std::string sbatch = core::find_program("sbatch");
   if (sbatch.empty())
     throw UsageError(
         "twosq grid: --backend slurm needs Slurm's sbatch, and there is none on PATH; nothing was submitted "

@@ -89,19 +89,6 @@ Summary summarise(const std::vector<std::size_t>& members, const std::vector<Run
   return s;
 }
 
-std::string find_program(const std::string& name) {
-  const char* path = std::getenv("PATH");
-  std::string dirs = path ? path : "/usr/bin:/bin";
-  for (std::size_t start = 0; start <= dirs.size();) {
-    const auto colon = dirs.find(':', start);
-    const std::string dir = dirs.substr(start, colon == std::string::npos ? std::string::npos : colon - start);
-    if (!dir.empty() && ::access((fs::path(dir) / name).c_str(), X_OK) == 0) return (fs::path(dir) / name).string();
-    if (colon == std::string::npos) break;
-    start = colon + 1;
-  }
-  return "";
-}
-
 std::string gnuplot_text(const std::string& text) {
   std::string out;
   for (char c : text) out.append(c == '"' ? "\\\"" : c == '\\' ? "\\\\" : std::string(1, c));
@@ -109,6 +96,20 @@ std::string gnuplot_text(const std::string& text) {
 }
 
 }  // namespace
+
+std::string find_program(const std::string& name) {
+  const char* path = std::getenv("PATH");
+  std::string dirs = path ? path : "/usr/bin:/bin";
+  for (std::size_t start = 0; start <= dirs.size();) {
+    const auto colon = dirs.find(':', start);
+    const std::string dir = dirs.substr(start, colon == std::string::npos ? std::string::npos : colon - start);
+    const fs::path candidate = fs::path(dir) / name;
+    if (!dir.empty() && is_regular(candidate) && ::access(candidate.c_str(), X_OK) == 0) return candidate.string();
+    if (colon == std::string::npos) break;
+    start = colon + 1;
+  }
+  return "";
+}
 
 std::string run_config_hash(const std::string& resolved) {
   std::uint64_t h = 14695981039346656037ull;

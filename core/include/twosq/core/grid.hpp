@@ -126,6 +126,9 @@ void write_outcome(const std::filesystem::path& run_dir, const std::string& conf
 /// figure) and <out>/results.md (per cell: mean ± std over its cases, best per column in bold), atomically.
 void write_results(const Grid& grid, const std::vector<GridRun>& runs, const std::vector<RunOutcome>& outcomes,
                    const std::filesystem::path& out);
+/// The full path of an executable on PATH ("" when there is none): gnuplot, sbatch.
+std::string find_program(const std::string& name);
+
 /// Writes <out>/plot.png with gnuplot (one panel per report column: the cells' means with their std, grouped
 /// and coloured by the first swept column). Returns "" or why there is no plot (no gnuplot, no figures).
 std::string write_plot(const Grid& grid, const std::vector<GridRun>& runs, const std::vector<RunOutcome>& outcomes,
