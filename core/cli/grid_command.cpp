@@ -87,6 +87,7 @@ std::string trim(std::string s) {
 }
 
 std::string last_lines(const fs::path& file, int lines) {
+  if (!is_regular(file)) return "";  // a log replaced by a FIFO or a device is not read
   std::ifstream in(file);
   std::vector<std::string> all;
   for (std::string line; std::getline(in, line);) all.push_back(line);
@@ -516,7 +517,8 @@ int cmd_grid(const std::vector<std::string>& args) {
       id = vm["run"].as<std::string>();
     } else {
       if (!vm.count("task")) throw UsageError("twosq grid: --task-file needs --task N");
-      std::ifstream in(vm["task-file"].as<std::string>());
+      // The task file is read whole through the regular-file check (a FIFO or a device is refused, not read).
+      std::istringstream in(read_whole_file(vm["task-file"].as<std::string>(), "task file", std::size_t(1) << 26));
       long n = vm["task"].as<long>();
       for (std::string line; n >= 0 && std::getline(in, line); --n) id = n == 0 ? line : "";
       if (id.empty())

@@ -12,6 +12,7 @@
 #include <set>
 
 #include "twosq/core/grid.hpp"
+#include "twosq/core/node_cache.hpp"
 #include "twosq/error.hpp"
 #include "twosq/io.hpp"
 
@@ -112,7 +113,7 @@ std::string find_program(const std::string& name) {
 }
 
 std::string run_config_hash(const std::string& resolved) {
-  std::uint64_t h = 14695981039346656037ull;
+  std::uint64_t h = kFnv1aOffset;
   std::size_t start = 0;
   bool in_run = false;
   while (start < resolved.size()) {
@@ -122,8 +123,8 @@ std::string run_config_hash(const std::string& resolved) {
     start = end + 1;
     if (!line.empty() && line[0] != ' ') in_run = line.rfind("run:", 0) == 0;
     if (in_run && line.find("threads:") != std::string::npos) continue;
-    for (unsigned char c : line) h = (h ^ c) * 1099511628211ull;
-    h = (h ^ '\n') * 1099511628211ull;
+    h = fnv1a(line.data(), line.size(), h);
+    h = fnv1a("\n", 1, h);
   }
   char out[17];
   std::snprintf(out, sizeof out, "%016llx", static_cast<unsigned long long>(h));
