@@ -1,6 +1,6 @@
 # The SDK: installed headers plus small shared libraries. Plugins link only these (as twosquared::<name>, the
 # names an installed or add_subdirectory'd twosquared gives).
-set(TWOSQ_ABI_VERSION 3)
+set(TWOSQ_ABI_VERSION 4)
 configure_file(include/twosq/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/include/twosq/version.hpp @ONLY)
 
 function(twosq_sdk_library target export_name)

@@ -367,6 +367,28 @@ TEST_F(Cli, FullRunWritesTheRunDirectory) {
   EXPECT_EQ(middle.triangles, a.triangles);
 }
 
+// On a terminal (a pseudo-terminal from script(1)) a long step's progress is a bar redrawn in place that the next
+// line replaces; log.txt gets the plain lines instead.
+TEST_F(Cli, ProgressIsABarOnATerminalAndLinesInTheLog) {
+  if (std::system("command -v script > /dev/null") != 0) GTEST_SKIP() << "script(1) is not installed";
+  std::ofstream(config_) << kPipeline;
+  const std::string command = quote(TWOSQ_EXE) + " run " + quote(config_) + " --out " + quote(run_dir_.string());
+  const Result r = twosq::test::run_in(dir_, "script -qec " + quote(command) + " /dev/null", "-u TWOSQ_PLUGIN_PATH");
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("\r\33[K  export [########################] 3/3 frames\r\33[K[5/5] export (exporter "
+                       "ply_sequence)"),
+            std::string::npos)
+      << r.out;
+  EXPECT_EQ(r.out.find("  export: 100% ("), std::string::npos) << r.out;
+  EXPECT_NE(read_text(run_dir_ / "log.txt").find("\n  export: 100% (3/3 frames)\n[5/5] export (exporter ply_sequence)"),
+            std::string::npos);
+  // Without a terminal: the lines, no bar.
+  const Result plain = twosq("run " + quote(config_) + " --out " + quote(run_dir_.string()) + " --overwrite");
+  ASSERT_EQ(plain.code, 0) << plain.err;
+  EXPECT_NE(plain.out.find("\n  export: 100% (3/3 frames)\n[5/5] export"), std::string::npos) << plain.out;
+  EXPECT_EQ(plain.out.find('\r'), std::string::npos);
+}
+
 TEST_F(Cli, SetOverrideChangesTheRunAndIsRecorded) {
   const Result r = run_config(kPipeline, " --set nodes.export.params.frames=4");
   ASSERT_EQ(r.code, 0) << r.err;

@@ -43,6 +43,13 @@ TEST(Integration, ClassicalGraphTakesTheExampleOntoItsTarget) {
   ASSERT_GT(pair_difference / diagonal, 1e-3) << "the pair must actually differ";
   EXPECT_LT(mean_error(first.vertices, s0.vertices) / diagonal, 1e-6);
   EXPECT_LT(mean_error(last.vertices, s1.vertices), 0.1 * pair_difference);  // measured: 2.8% of it
+  // The matches as colours on both keyframes, beside the sequence's pictures.
+  EXPECT_TRUE(fs::exists(out / "pictures" / "correspondences.png"));
+  // Progress of the long steps in log.txt (stdout is no terminal here): at each tenth at most (a quick step: its end).
+  const std::string log = read_whole_file(out / "log.txt", "log.txt", 1 << 24);
+  EXPECT_NE(log.find("  export: 100% (10/10 frames)\n"), std::string::npos) << log;
+  EXPECT_NE(log.find("  deform: 100% (9/9 frames, "), std::string::npos) << log;
+  EXPECT_EQ(log.find("  export: 100% (10/10 frames)\n"), log.rfind("  export: 100% (")) << "one line per tenth";
   fs::remove_all(out.parent_path());
 }
 

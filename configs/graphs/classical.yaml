@@ -48,7 +48,8 @@ nodes:
     inputs: {deformation: deform}
     params:
       frames: 30
-  # Pictures of the sequence (Embree): preview_0000.png … and contact_sheet.png (front, side, above).
+  # Pictures of the sequence (Embree): preview_0000.png …, contact_sheet.png (front, side, above) and
+  # correspondences.png (the matches as matching colours on source and target).
   pictures:
     stage: exporter
     plugin: preview

@@ -1,5 +1,7 @@
 // twosq — run, validate and inspect twosquared pipeline graphs.
 // Exit codes: 0 ok, 2 config/usage/input error, 1 run failure.
+#include <unistd.h>
+
 #include <boost/program_options.hpp>
 #include <csignal>
 #include <iomanip>
@@ -132,7 +134,14 @@ int cmd_run(const std::vector<std::string>& args) {
   const auto existing = vm.count("resume")      ? core::ExistingRun::resume
                         : vm.count("overwrite") ? core::ExistingRun::overwrite
                                                 : core::ExistingRun::refuse;
-  const auto report = core::run_graph(graph, {out, overrides, &std::cout, existing, cache});
+  core::RunOptions run_options;
+  run_options.out = out;
+  run_options.overrides = overrides;
+  run_options.progress = &std::cout;
+  run_options.existing = existing;
+  run_options.cache = cache;
+  run_options.progress_bars = ::isatty(STDOUT_FILENO) == 1;
+  const auto report = core::run_graph(graph, run_options);
   std::cout << "twosq: done in " << std::fixed << std::setprecision(2) << report.wall_seconds << " s; outputs in "
             << fs::absolute(out).string() << "/\n";
   for (const auto& node : report.nodes)

@@ -1,5 +1,6 @@
 #include "twosq/core/runner.hpp"
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cstdio>
@@ -229,26 +230,72 @@ bool prepare_run_directory(const Graph& graph, const RunOptions& options, const 
 
 // ---- 2. the log -------------------------------------------------------------------------------------------
 
-/// log.txt (appended to on resume) and the progress stream.
+/// log.txt (appended to on resume) and the progress stream. A long step's progress is a line at each tenth of the
+/// way in both (but none sooner than 2 s after the step's previous one, so a quick step logs only its end), or, on a
+/// terminal, a bar redrawn in place (at most ten times a second) that the next line replaces (and lines in log.txt).
 class RunLog {
  public:
   RunLog(const RunOptions& options, bool resume)
-      : file_(options.out / "log.txt", resume ? std::ios::app : std::ios::trunc), progress_(options.progress) {}
+      : file_(options.out / "log.txt", resume ? std::ios::app : std::ios::trunc),
+        progress_(options.progress),
+        bars_(options.progress && options.progress_bars) {}
   void operator()(const std::string& line) {
-    file_ << line << '\n' << std::flush;
-    if (progress_) *progress_ << line << '\n' << std::flush;
+    const std::lock_guard<std::mutex> lock(mutex_);
+    write(line, true);
+  }
+  /// Progress of `task` in node `node`.
+  void progress(const std::string& node, std::string_view task, std::int64_t done, std::int64_t total,
+                std::string_view status) {
+    if (total <= 0) return;
+    done = std::clamp<std::int64_t>(done, 0, total);
+    const std::lock_guard<std::mutex> lock(mutex_);
+    const std::string key = node + '\n' + std::string(task);
+    const auto now = std::chrono::steady_clock::now();
+    if (key != task_) task_ = key, tenth_ = 0, line_ = now;
+    const int tenth = int(done * 10 / total);
+    const std::string figures = std::to_string(done) + "/" + std::to_string(total) + " " + std::string(task) +
+                                (status.empty() ? std::string() : ", " + std::string(status));
+    if (tenth > tenth_ && (done == total || now - line_ >= std::chrono::seconds(2))) {
+      tenth_ = tenth;
+      line_ = now;
+      write("  " + node + ": " + std::to_string(tenth * 10) + "% (" + figures + ")", !bars_);
+    }
+    if (!bars_) return;
+    if (done < total && now - drawn_ < std::chrono::milliseconds(100)) return;
+    drawn_ = now;
+    const int width = 24, filled = int(done * width / total);
+    *progress_ << "\r\33[K  " << node << " [" << std::string(std::size_t(filled), '#')
+               << std::string(std::size_t(width - filled), '.') << "] " << figures << std::flush;
+    bar_ = true;
   }
 
  private:
+  /// A line into log.txt and, with `shown`, onto the progress stream (replacing the bar).
+  void write(const std::string& line, bool shown) {
+    file_ << line << '\n' << std::flush;
+    if (!progress_ || !shown) return;
+    if (bar_) *progress_ << "\r\33[K";
+    bar_ = false;
+    *progress_ << line << '\n' << std::flush;
+  }
+
+  std::mutex mutex_;
   std::ofstream file_;
   std::ostream* progress_;
+  bool bars_, bar_ = false;
+  std::string task_;
+  int tenth_ = 0;
+  std::chrono::steady_clock::time_point line_{}, drawn_{};
 };
 
 class RunContext final : public Context {
  public:
-  RunContext(fs::path dir, const RunSettings& settings, RunLog& log)
-      : dir_(std::move(dir)), settings_(settings), log_(log) {}
+  RunContext(std::string node, fs::path dir, const RunSettings& settings, RunLog& log)
+      : node_(std::move(node)), dir_(std::move(dir)), settings_(settings), log_(log) {}
   void log(const std::string& line) override { log_("  " + line); }
+  void progress(std::string_view task, std::int64_t done, std::int64_t total, std::string_view status) override {
+    log_.progress(node_, task, done, total, status);
+  }
   void metric(const std::string& name, double value) override { metrics_[name] = value; }
   std::uint64_t seed() const override { return settings_.seed; }
   int threads() const override { return settings_.threads; }
@@ -256,6 +303,7 @@ class RunContext final : public Context {
   const std::map<std::string, double>& metrics() const { return metrics_; }
 
  private:
+  std::string node_;
   fs::path dir_;
   const RunSettings& settings_;
   RunLog& log_;
@@ -455,7 +503,13 @@ Output run(Node& node, const Graph& graph, const Outputs& outputs, Context& cont
       const Mesh& mesh = node.inputs.count(std::string(port::mesh)) ? input<Mesh>(outputs, node, port::mesh)
                                                                     : input<Mesh>(outputs, deformer, port::source);
       const auto& deformation = std::get<std::shared_ptr<const Deformation>>(outputs.at(deformer_id));
-      report.files = static_cast<Exporter&>(*node.stage).write(*deformation, mesh, context);
+      ExportInputs in;
+      in.deformation = deformation.get();
+      in.mesh = &mesh;
+      in.source = &input<Mesh>(outputs, deformer, port::source);
+      in.target = &input<Mesh>(outputs, deformer, port::target);
+      in.correspondences = &input<Correspondences>(outputs, deformer, port::correspondences);
+      report.files = static_cast<Exporter&>(*node.stage).write(in, context);
       return Output();
     }
     case StageKind::metric: {
@@ -650,7 +704,7 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
     const std::string label = "node '" + node.id + "' (" + to_string(node.kind) + " " + node.plugin + ")";
     const fs::path dir = options.out / node.id;
     fs::create_directories(dir);
-    RunContext context(dir, graph.settings, say);
+    RunContext context(node.id, dir, graph.settings, say);
     NodeReport nr;
     nr.id = node.id;
     std::string cache_status;  // "hit", "stored" or "" (no cache, or not a cached kind)

@@ -69,11 +69,14 @@ class ArapDeformation final : public Deformation {
   ArapDeformation(std::shared_ptr<const ArapSystem> system, Settings settings)
       : system_(std::move(system)), settings_(settings) {}
 
+  /// Called after each frame a solve computes: its index k (1 … frames − 1), the count and its result.
+  using FrameProgress = std::function<void(int k, int frames, const FrameResult& result)>;
+
   /// The sequence of `count` frames (solved on first use, then cached; thread-safe). Under arap_interpolation,
   /// deform()'s `frames` solve up to t = 1, keeping only its end pose.
-  std::shared_ptr<const Trajectory> solved(int count) const {
+  std::shared_ptr<const Trajectory> solved(int count, const FrameProgress& progress = {}) const {
     std::lock_guard<std::mutex> lock(mutex_);
-    return solved_locked(count);
+    return solved_locked(count, progress);
   }
 
   bool interpolating() const { return settings_.in_betweens == InBetweens::arap_interpolation; }
@@ -96,13 +99,14 @@ class ArapDeformation final : public Deformation {
   double frame_bytes(int count) const { return double(count) * double(system_->num_vertices()) * 3 * sizeof(double); }
 
  private:
-  std::shared_ptr<const Trajectory> solved_locked(int count) const {
+  std::shared_ptr<const Trajectory> solved_locked(int count, const FrameProgress& progress = {}) const {
     auto& slot = cache_[count];
     if (!slot) {
       if (interpolating() && count == settings_.frames)
-        slot = solve(count, [](Index, const Points&) {});  // only the end pose is kept
+        slot = solve(
+            count, [](Index, const Points&) {}, progress);  // only the end pose is kept
       else
-        slot = solve(count, nullptr);
+        slot = solve(count, nullptr, progress);
     }
     return slot;
   }
@@ -110,7 +114,8 @@ class ArapDeformation final : public Deformation {
   /// Solves `count` frames in increasing t. With `sink`, each frame goes to it as soon as it is solved and the
   /// returned trajectory keeps none (streaming); without, it keeps them all. Either way it keeps the last
   /// frame's pose and rotations. The caller holds mutex_.
-  std::shared_ptr<Trajectory> solve(int count, const std::function<void(Index, const Points&)>& sink) const {
+  std::shared_ptr<Trajectory> solve(int count, const std::function<void(Index, const Points&)>& sink,
+                                    const FrameProgress& progress = {}) const {
     const auto start = std::chrono::steady_clock::now();
     auto out = std::make_shared<Trajectory>();
     const Index n = system_->num_vertices();
@@ -141,6 +146,7 @@ class ArapDeformation final : public Deformation {
         r.iterations = iterations;
       }
       keep(Index(k));
+      if (progress) progress(int(k), int(times.size()), r);
       out->results.push_back(r);
       out->refinements.push_back(refined);
     }
@@ -369,7 +375,9 @@ class CeresArap final : public WithOptions<Deformer, CeresArapOptions> {
                    "; lower `frames` (positions(t) interpolates between them; exporters stream any count)");
 
     // Solve the `frames` sequence now: positions(t) interpolates it, and it gives the metrics.
-    const auto trajectory = deformation->solved(settings.frames);
+    const auto trajectory = deformation->solved(settings.frames, [&](int k, int frames, const FrameResult& r) {
+      context.progress("frames", k, frames - 1, std::to_string(r.iterations) + " iterations");
+    });
     const FrameResult& last = trajectory->results.back();
     ArapSummary summary;
     summary.factorisation_seconds = system->factorisation_seconds();

@@ -474,6 +474,7 @@ class Diff3fOnnx final : public WithOptions<Descriptor, Diff3fOptions> {
         }
       }
       unproject_s += seconds_since(t0);
+      context.progress("views", std::int64_t(first + count), std::int64_t(cameras.size()), "");
     }
     if (foreground == 0)
       throw InputError(mesh.name + ": no view sees the mesh (" + plural(Index(cameras.size()), "view") + " of " +

@@ -104,7 +104,9 @@ class GltfExporter final : public WithOptions<Exporter, GltfOptions> {
     s.boolean("normals", &O::normals, "per-frame vertex normals (NORMAL and its morph deltas)");
   }
 
-  std::vector<fs::path> do_write(const Deformation& deformation, const Mesh& mesh, Context& context) override {
+  std::vector<fs::path> do_write(const ExportInputs& inputs, Context& context) override {
+    const Deformation& deformation = *inputs.deformation;
+    const Mesh& mesh = *inputs.mesh;
     const O& o = options();
     const Index n = mesh.num_vertices();
     const std::size_t targets = std::size_t(o.frames - 1);
@@ -133,6 +135,7 @@ class GltfExporter final : public WithOptions<Exporter, GltfOptions> {
     std::vector<std::map<std::string, int>> morphs;
     std::vector<std::string> names;
     deformation.for_each_frame(mesh.vertices, o.frames, [&](Index k, double, const Points& positions) {
+      context.progress("frames", k + 1, o.frames, "");  // frame k is computed
       Points normals;
       if (o.normals) normals = vertex_normals(moved(mesh, positions));
       if (k == 0) {

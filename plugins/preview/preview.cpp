@@ -2,6 +2,11 @@
 //   preview_0000.png …   each frame from the front (RGBA, transparent background)
 //   contact_sheet.png    up to `sheet_frames` frames evenly spread over the sequence (columns) from the front, the
 //                        side and above (rows), on white
+//   correspondences.png  the deformer's source (left) and target (right) from the front and the side (rows), each
+//                        framed on its own: the source coloured by a ramp along one coordinate axis (blue at its
+//                        lowest, red at its highest), each target vertex in the confidence-weighted mean colour of
+//                        the source vertices matched to it, vertices without a match grey — a flipped or collapsed
+//                        map shows as a reversed or smeared ramp (when the correspondences are given)
 // The cameras are fixed for the whole sequence: they look at the centre of the bounding box of the first and last
 // frames from a distance that fits both, so the pictures show the motion, not a re-framed object. Surfaces are
 // Lambert-shaded (light at the camera) over the mesh's base colour: its texture (nearest texel at the hit's UV), else
@@ -22,12 +27,72 @@ namespace twosq::plugins {
 
 namespace {
 
+TWOSQ_ENUM(Axis, x, y, z);
+
 struct PreviewOptions {
   int frames = 10;
   int size = 384;
   int sheet_frames = 6;
   double fov = 30;
+  bool correspondences = true;
+  Axis colour_axis = Axis::x;
 };
+
+/// The colour ramp of the correspondence picture at s in [0, 1]: blue, cyan, green, yellow, red.
+Eigen::Vector3f ramp(double s) {
+  static const float stops[5][3] = {{0.12f, 0.22f, 0.85f},
+                                    {0.10f, 0.75f, 0.90f},
+                                    {0.25f, 0.78f, 0.30f},
+                                    {0.95f, 0.85f, 0.15f},
+                                    {0.85f, 0.12f, 0.10f}};
+  const double x = std::clamp(s, 0.0, 1.0) * 4;
+  const int i = std::min(int(x), 3);
+  const float f = float(x - i);
+  Eigen::Vector3f c;
+  for (int k = 0; k < 3; ++k) c[k] = (1 - f) * stops[i][k] + f * stops[i + 1][k];
+  return c;
+}
+
+/// Grey: the colour of a vertex without a match.
+const Eigen::RowVector3d kUnmatched(0.6, 0.6, 0.6);
+
+/// Source and target coloured as the correspondence picture shows them (their textures and UVs dropped).
+std::pair<Mesh, Mesh> match_colours(const Mesh& source, const Mesh& target, const Correspondences& c, int axis) {
+  Mesh s = source, t = target;
+  for (Mesh* m : {&s, &t}) m->uvs.resize(0, 2), m->texture = Image();
+  const Eigen::VectorXd coordinate = source.vertices.col(axis);
+  const double lo = coordinate.minCoeff(), span = std::max(coordinate.maxCoeff() - lo, 1e-300);
+  Points along(source.num_vertices(), 3);
+  for (Index i = 0; i < source.num_vertices(); ++i)
+    along.row(i) = ramp((coordinate[i] - lo) / span).cast<double>().transpose();
+  s.colours = Points::Zero(source.num_vertices(), 3);
+  t.colours = Points::Zero(target.num_vertices(), 3);
+  Eigen::VectorXd s_weight = Eigen::VectorXd::Zero(source.num_vertices());
+  Eigen::VectorXd t_weight = Eigen::VectorXd::Zero(target.num_vertices());
+  for (Index k = 0; k < c.size(); ++k) {
+    const int i = c.source[k], j = c.target[k];
+    // A zero confidence still marks the pair (so a map without confidences is drawn).
+    const double w = std::max(double(c.confidence.size() ? c.confidence[k] : 1.0f), 1e-6);
+    s.colours.row(i) = along.row(i);
+    s_weight[i] = 1;
+    t.colours.row(j) += w * along.row(i);
+    t_weight[j] += w;
+  }
+  for (Index i = 0; i < s.num_vertices(); ++i)
+    if (s_weight[i] == 0) s.colours.row(i) = kUnmatched;
+  for (Index j = 0; j < t.num_vertices(); ++j)
+    t.colours.row(j) = t_weight[j] > 0 ? Eigen::RowVector3d(t.colours.row(j) / t_weight[j]) : kUnmatched;
+  return {std::move(s), std::move(t)};
+}
+
+/// A camera looking along `direction` (from the eye towards the mesh) that fits `mesh`'s bounding sphere.
+render::Camera framing(const Mesh& mesh, const Eigen::Vector3d& direction, double fov) {
+  const Eigen::RowVector3d lo = mesh.vertices.colwise().minCoeff(), hi = mesh.vertices.colwise().maxCoeff();
+  const Eigen::Vector3d centre = (0.5 * (lo + hi)).transpose();
+  const double radius = std::max(0.5 * (hi - lo).norm(), 1e-12);
+  const double distance = radius / std::sin(0.5 * fov * M_PI / 180.0);
+  return render::Camera::look_at(centre - distance * direction, centre, fov);
+}
 
 /// The base colour at a hit: texture, vertex colours or a tint.
 Eigen::Vector3f base_colour(const Mesh& mesh, int triangle, float u, float v) {
@@ -90,9 +155,38 @@ class Preview final : public WithOptions<Exporter, PreviewOptions> {
         .at_least(2)
         .at_most(32);
     s.real("fov", &O::fov, "the cameras' field of view in degrees").at_least(5).at_most(120);
+    s.boolean("correspondences", &O::correspondences,
+              "also draw the deformer's correspondences as matching colours on source and target "
+              "(correspondences.png)");
+    s.choice("colour_axis", &O::colour_axis, "the source's coordinate axis the correspondence colours run along");
   }
 
-  std::vector<fs::path> do_write(const Deformation& deformation, const Mesh& mesh, Context& context) override {
+  /// correspondences.png: source and target (columns) from the front and the side (rows).
+  fs::path write_correspondences(const ExportInputs& in, Context& context) const {
+    const O& o = options();
+    const auto [source, target] = match_colours(*in.source, *in.target, *in.correspondences, int(o.colour_axis));
+    Image sheet;
+    sheet.width = o.size * 2;
+    sheet.height = o.size * 2;
+    sheet.channels = 3;
+    sheet.pixels.assign(std::size_t(sheet.width) * sheet.height * 3, 255);
+    const Eigen::Vector3d directions[2] = {Eigen::Vector3d(0, 0, -1), Eigen::Vector3d(-1, 0, 0)};  // front, side
+    int column = 0;
+    for (const Mesh* m : {&source, &target}) {
+      const render::Renderer renderer(*m, vertex_normals(*m), context.threads());
+      for (int row = 0; row < 2; ++row)
+        paste(sheet, shade(*m, renderer.render(framing(*m, directions[row], o.fov), o.size)), column * o.size,
+              row * o.size);
+      ++column;
+    }
+    const fs::path file = context.output_dir() / "correspondences.png";
+    write_png(file, sheet);
+    return file;
+  }
+
+  std::vector<fs::path> do_write(const ExportInputs& inputs, Context& context) override {
+    const Deformation& deformation = *inputs.deformation;
+    const Mesh& mesh = *inputs.mesh;
     const O& o = options();
     const int sheet_frames = std::min(o.sheet_frames, o.frames);
     check_memory(double(o.size) * o.size * (4.0 + 3.0 * 3 * sheet_frames + 40.0), "preview",
@@ -123,6 +217,7 @@ class Preview final : public WithOptions<Exporter, PreviewOptions> {
     std::vector<fs::path> files;
     double foreground = 0;
     deformation.for_each_frame(mesh.vertices, o.frames, [&](Index k, double, const Points& positions) {
+      context.progress("frames", k + 1, o.frames, "");  // frame k is computed
       const Mesh frame = moved(mesh, positions);
       const render::Renderer renderer(frame, vertex_normals(frame), context.threads());
       const render::View front = renderer.render(cameras[0], o.size);
@@ -141,6 +236,8 @@ class Preview final : public WithOptions<Exporter, PreviewOptions> {
     });
     files.push_back(context.output_dir() / "contact_sheet.png");
     write_png(files.back(), sheet);
+    if (o.correspondences && inputs.source && inputs.target && inputs.correspondences)
+      files.push_back(write_correspondences(inputs, context));
     context.metric("frames", double(o.frames));
     context.metric("mean_foreground", foreground / o.frames);  // share of the front view the surface covers
     return files;
@@ -151,6 +248,6 @@ class Preview final : public WithOptions<Exporter, PreviewOptions> {
 
 TWOSQ_PLUGIN("preview", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
   r.add<twosq::plugins::Preview>("preview",
-                                 "renders the sequence with Embree: preview_0000.png … and a contact sheet (front, "
-                                 "side, above)");
+                                 "renders the sequence with Embree: preview_0000.png …, a contact sheet (front, "
+                                 "side, above) and the correspondences as matching colours");
 })

@@ -30,7 +30,9 @@ class SequenceExporter : public WithOptions<Exporter, SequenceOptions> {
     if (extension_ == "ply") s.boolean("binary", &O::binary, "binary little-endian PLY (false: ascii)");
   }
 
-  std::vector<fs::path> do_write(const Deformation& deformation, const Mesh& mesh, Context& context) override {
+  std::vector<fs::path> do_write(const ExportInputs& inputs, Context& context) override {
+    const Deformation& deformation = *inputs.deformation;
+    const Mesh& mesh = *inputs.mesh;
     const O& o = options();
     MeshWriteOptions write_options;
     write_options.normals = o.normals;
@@ -52,6 +54,7 @@ class SequenceExporter : public WithOptions<Exporter, SequenceOptions> {
     std::string index = "{\n  \"frames\": [\n";
     // Each frame is written as soon as the deformation produces it: memory stays at one frame.
     deformation.for_each_frame(mesh.vertices, o.frames, [&](Index k, double t, const Points& positions) {
+      context.progress("frames", k + 1, o.frames, "");  // frame k is computed
       char name[64];
       std::snprintf(name, sizeof name, "frame_%04d.%s", int(k), extension_.c_str());
       frame.vertices = positions;

@@ -455,7 +455,7 @@ VelocityField train(const TrainingData& data, const TrainOptions& o, TrainReport
       last_terms.clear();
       for (const auto& [name, value] : terms) last_terms.emplace_back(name, value.item<double>());
     }
-    if (progress && (step + 1) % 100 == 0) progress(step + 1, total_value);
+    if (progress) progress(step + 1, total_value);
   }
 
   rep.seconds = seconds_since(t_start);

@@ -139,8 +139,8 @@ struct TrainReport {
 };
 
 /// Trains a field with the six losses: a fresh one (seeded with options.seed), or `start` (e.g. from
-/// fit_trajectory), whose parameters are trained in place and returned. `progress(step, loss)` is called every 100
-/// steps when set.
+/// fit_trajectory), whose parameters are trained in place and returned. `progress(step, loss)` is called after every
+/// step (1-based) when set.
 VelocityField train(const TrainingData& data, const TrainOptions& options, TrainReport* report = nullptr,
                     const std::function<void(int, double)>& progress = {}, VelocityField start = nullptr);
 

@@ -322,6 +322,7 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
       field = vf::train(
           data, o, &report,
           [&](int step, double loss) {
+            context.progress("training steps", step, o.steps, "loss " + format_number(loss, 4));
             if (step % 500 == 0)
               context.log("velocity_mlp: step " + std::to_string(step) + ", loss " + format_number(loss, 4));
           },

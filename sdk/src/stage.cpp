@@ -49,12 +49,16 @@ const std::vector<Port>& input_ports(StageKind kind) {
 }
 
 Context::~Context() = default;
+void Context::progress(std::string_view, std::int64_t, std::int64_t, std::string_view) {}
 Registrar::~Registrar() = default;
 
 BasicContext::BasicContext(std::filesystem::path output_dir, std::uint64_t seed, int threads)
     : output_dir_(std::move(output_dir)), seed_(seed), threads_(threads) {}
 void BasicContext::log(const std::string& line) { lines_.push_back(line); }
 void BasicContext::metric(const std::string& name, double value) { metrics_[name] = value; }
+void BasicContext::progress(std::string_view task, std::int64_t done, std::int64_t total, std::string_view status) {
+  progress_.push_back({std::string(task), done, total, std::string(status)});
+}
 
 Stage::~Stage() = default;
 Generator::~Generator() = default;
@@ -124,10 +128,24 @@ std::shared_ptr<const Deformation> Deformer::deform(const Mesh& source, const Me
   return d;
 }
 
-std::vector<std::filesystem::path> Exporter::write(const Deformation& deformation, const Mesh& mesh, Context& context) {
+std::vector<std::filesystem::path> Exporter::write(const ExportInputs& inputs, Context& context) {
   require_configured();
-  validate(mesh, mesh.name.empty() ? "exported mesh" : mesh.name);
-  return do_write(deformation, mesh, context);
+  if (!inputs.deformation) throw InputError("exporter: no deformation given");
+  if (!inputs.mesh) throw InputError("exporter: no mesh given");
+  validate(*inputs.mesh, inputs.mesh->name.empty() ? "exported mesh" : inputs.mesh->name);
+  for (const Mesh* m : {inputs.source, inputs.target})
+    if (m) validate(*m, m->name.empty() ? "exporter input" : m->name);
+  if (inputs.correspondences && inputs.source && inputs.target)
+    validate(*inputs.correspondences, inputs.source->num_vertices(), inputs.target->num_vertices(),
+             "exporter input correspondences");
+  return do_write(inputs, context);
+}
+
+std::vector<std::filesystem::path> Exporter::write(const Deformation& deformation, const Mesh& mesh, Context& context) {
+  ExportInputs inputs;
+  inputs.deformation = &deformation;
+  inputs.mesh = &mesh;
+  return write(inputs, context);
 }
 
 Evaluation Metric::evaluate(const MetricInputs& inputs, Context& context) {

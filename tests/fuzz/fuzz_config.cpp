@@ -65,7 +65,7 @@ struct Deformer final : Fuzzed<twosq::Deformer> {
   }
 };
 struct Exporter final : Fuzzed<twosq::Exporter> {
-  std::vector<std::filesystem::path> do_write(const Deformation&, const Mesh&, Context&) override { return {}; }
+  std::vector<std::filesystem::path> do_write(const ExportInputs&, Context&) override { return {}; }
 };
 
 const core::Registry& registry() {

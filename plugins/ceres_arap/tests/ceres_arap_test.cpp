@@ -77,6 +77,14 @@ TEST(CeresArap, RigidTargetGivesRigidFramesAndTurnsInsteadOfBlending) {
   ASSERT_EQ(frames.size(), 5u);
   for (std::size_t k = 0; k < frames.size(); ++k) EXPECT_LT(max_stretch(s, frames[k]), 1e-3) << "frame " << k;
   EXPECT_LT((frames[4] - t.vertices).rowwise().norm().maxCoeff() / bounding_box_diagonal(t.vertices), 1e-6);
+  // Progress after each solved frame (1 … 4 of 4), with its iterations.
+  const auto& progress = context.progress_reports();
+  ASSERT_EQ(progress.size(), 4u);
+  EXPECT_EQ(progress[0].task, "frames");
+  EXPECT_EQ(progress[0].done, 1);
+  EXPECT_EQ(progress[3].done, 4);
+  EXPECT_EQ(progress[3].total, 4);
+  EXPECT_NE(progress[3].status.find(" iterations"), std::string::npos);
 
   const Points& mid = frames[2];
   const Eigen::ArrayXd r0 = s.vertices.leftCols(2).rowwise().norm().array();

@@ -114,6 +114,13 @@ TEST(Diff3fOnnx, TheIdentityOnTheNormalMapGivesTheVertexNormals) {
   ASSERT_EQ(tiled.features.dimension(), 3);
   EXPECT_EQ(tiled.context.metrics().at("views"), 100);
   EXPECT_EQ(tiled.context.metrics().at("network_calls"), 25);
+  // Progress after each network call: 4, 8, … 100 views.
+  const auto& progress = tiled.context.progress_reports();
+  ASSERT_EQ(progress.size(), 25u);
+  EXPECT_EQ(progress[0].task, "views");
+  EXPECT_EQ(progress[0].done, 4);
+  EXPECT_EQ(progress.back().done, 100);
+  EXPECT_EQ(progress.back().total, 100);
   // Measured: mean 0.35°, largest 1.25° (642 vertices, 32 px views).
   const std::vector<double> angles = normal_angles(tiled.features, mesh);
   EXPECT_LT(mean(angles), 1.0);

@@ -55,6 +55,14 @@ TEST(VelocityMlp, RecoversARigidRotationWithItsLengthsKept) {
   }
   EXPECT_GT(context.metrics().at("train_steps"), 0);
   EXPECT_EQ(context.metrics().at("skipped_steps"), 0);
+  // Progress after every training step, with its loss.
+  const auto& progress = context.progress_reports();
+  ASSERT_EQ(progress.size(), 400u);
+  EXPECT_EQ(progress[0].task, "training steps");
+  EXPECT_EQ(progress[0].done, 1);
+  EXPECT_EQ(progress.back().done, 400);
+  EXPECT_EQ(progress.back().total, 400);
+  EXPECT_EQ(progress.back().status.rfind("loss ", 0), 0u) << progress.back().status;
 }
 
 TEST(VelocityMlp, AnyFrameCountIntegratesTheSameFieldAndAnyMeshFollows) {

@@ -63,6 +63,10 @@ class Context {
   virtual std::uint64_t seed() const = 0;
   virtual int threads() const = 0;
   virtual const std::filesystem::path& output_dir() const = 0;
+  /// Progress of a long step: `done` of `total` units of `task` ("training steps", "views"), with a short `status`
+  /// (the loss, a cost) or "". Call it from the thread that called the stage, as often as each unit: the run
+  /// draws a bar on a terminal and logs a line at each tenth of the way. The default ignores it.
+  virtual void progress(std::string_view task, std::int64_t done, std::int64_t total, std::string_view status);
 };
 
 /// A Context that keeps everything in memory (unit tests, the testing harness, library use).
@@ -75,8 +79,18 @@ class BasicContext final : public Context {
   int threads() const override { return threads_; }
   const std::filesystem::path& output_dir() const override { return output_dir_; }
 
+  void progress(std::string_view task, std::int64_t done, std::int64_t total, std::string_view status) override;
+
+  /// One progress() call.
+  struct ProgressReport {
+    std::string task;
+    std::int64_t done = 0, total = 0;
+    std::string status;
+  };
   const std::vector<std::string>& lines() const { return lines_; }
   const std::map<std::string, double>& metrics() const { return metrics_; }
+  /// Every progress() call, in order.
+  const std::vector<ProgressReport>& progress_reports() const { return progress_; }
 
  private:
   std::filesystem::path output_dir_;
@@ -84,6 +98,7 @@ class BasicContext final : public Context {
   int threads_;
   std::vector<std::string> lines_;
   std::map<std::string, double> metrics_;
+  std::vector<ProgressReport> progress_;
 };
 
 class Stage {
@@ -189,16 +204,28 @@ class Metric : public Stage {
   virtual Evaluation do_evaluate(const MetricInputs& inputs, Context& context) = 0;
 };
 
+/// What an exporter writes: the deformation and the mesh it moves, and the deformer's own inputs (for pictures of
+/// the matches), each null where not given.
+struct ExportInputs {
+  const Deformation* deformation = nullptr;
+  const Mesh* mesh = nullptr;    ///< the mesh to move (the exporter's `mesh` input, else the deformer's source)
+  const Mesh* source = nullptr;  ///< the deformer's source (what the correspondences index)
+  const Mesh* target = nullptr;  ///< the deformer's target
+  const Correspondences* correspondences = nullptr;  ///< the deformer's correspondences, source → target
+};
+
 class Exporter : public Stage {
  public:
   ~Exporter() override;
   StageKind kind() const final { return StageKind::exporter; }
-  /// Writes `mesh` moved by `deformation` into context.output_dir(); returns the files written.
+  /// Writes inputs.mesh moved by inputs.deformation (both required) into context.output_dir(); returns the files
+  /// written. The meshes given are validated, and the correspondences against source and target when all three are.
+  std::vector<std::filesystem::path> write(const ExportInputs& inputs, Context& context);
+  /// write() with only the deformation and the mesh.
   std::vector<std::filesystem::path> write(const Deformation& deformation, const Mesh& mesh, Context& context);
 
  private:
-  virtual std::vector<std::filesystem::path> do_write(const Deformation& deformation, const Mesh& mesh,
-                                                      Context& context) = 0;
+  virtual std::vector<std::filesystem::path> do_write(const ExportInputs& inputs, Context& context) = 0;
 };
 
 }  // namespace twosq

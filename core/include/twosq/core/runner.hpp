@@ -30,6 +30,9 @@ struct RunOptions {
   std::ostream* progress = nullptr;    ///< progress lines (also written to log.txt)
   ExistingRun existing = ExistingRun::refuse;
   std::filesystem::path cache;  ///< node cache directory (created; empty: no cache); default_node_cache() names one
+  /// `progress` is a terminal: a long step's progress is a bar redrawn in place there (and lines in log.txt)
+  /// instead of a line at each tenth of the way.
+  bool progress_bars = false;
 };
 
 struct NodeReport {
