@@ -92,6 +92,16 @@ if(_have)
   gtest_discover_tests(integration_test)
 endif()
 
+# `twosq view` in headless Chromium (playwright-core from npm drives Debian's chromium; skipped, exit 77, without it).
+if(TARGET gltf_exporter AND TARGET linear_interpolation AND TARGET correspondence_file AND TARGET mesh_file)
+  find_program(TWOSQ_NODE node REQUIRED)
+  add_test(NAME core.viewer_in_chromium
+           COMMAND ${TWOSQ_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/viewer/viewer_test.cjs $<TARGET_FILE:twosq>
+                   ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/third_party/node/node_modules
+                   ${CMAKE_CURRENT_BINARY_DIR}/viewer_test)
+  set_tests_properties(core.viewer_in_chromium PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()
+
 # Ablation grids: grid files, datasets and whole grids through the twosq executable.
 add_executable(grid_test grid_test.cpp)
 target_link_libraries(grid_test PRIVATE twosquared::core twosquared::testing nlohmann_json::nlohmann_json

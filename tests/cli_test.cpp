@@ -389,6 +389,43 @@ TEST_F(Cli, ProgressIsABarOnATerminalAndLinesInTheLog) {
   EXPECT_EQ(plain.out.find('\r'), std::string::npos);
 }
 
+// ---- twosq view (the browser side: tests/viewer/viewer_test.cjs) ---------------------------------------------
+
+TEST_F(Cli, ViewRefusesWhatIsNotARunWithAnAnimation) {
+  EXPECT_EQ(twosq("view").err,
+            "twosq view: missing the RUN_DIR argument (usage: twosq view RUN_DIR [--port N]; see twosq view --help)\n");
+  const Result file = twosq("view tet.off");
+  EXPECT_EQ(file.code, 2);
+  EXPECT_EQ(file.err, "twosq: input error: tet.off: the run directory is a regular file, not a directory\n");
+  ASSERT_EQ(run_config(kPipeline).code, 0);  // a run without a gltf exporter
+  EXPECT_EQ(twosq("view run").err,
+            "twosq: input error: run: no node folder holds an animation.glb (add a gltf "
+            "exporter node to the graph and rerun it)\n");
+  EXPECT_EQ(twosq("view run --node export").err,
+            "twosq: input error: run/export/animation.glb: no such animation (a gltf exporter node's output)\n");
+  EXPECT_EQ(twosq("view run --port 70000").err,
+            "twosq view: --port 70000 is not a port (accepted: 0 … 65535, 0 = a free one)\n");
+  EXPECT_FALSE(fs::exists(run_dir_ / "view.html"));
+}
+
+TEST_F(Cli, ViewWritesTheBundledPage) {
+  ASSERT_EQ(run_config(kPipeline + std::string("  animation: {stage: exporter, plugin: gltf, inputs: {deformation: "
+                                               "deform}, params: {frames: 3}}\n"))
+                .code,
+            0);
+  const Result r = twosq("view run --no-serve");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.out, "twosq view: wrote run/view.html\n");
+  const std::string page = read_text(run_dir_ / "view.html");
+  // three.js and its loader and controls are inlined (no marker left), and the page loads the run's animation.
+  EXPECT_EQ(page.find("/*@"), std::string::npos);
+  EXPECT_NE(page.find("const e=\"147\""), std::string::npos);  // three.js r147
+  EXPECT_NE(page.find("THREE.GLTFLoader = GLTFLoader"), std::string::npos);
+  EXPECT_NE(page.find("THREE.OrbitControls = OrbitControls"), std::string::npos);
+  EXPECT_NE(page.find("load('animation.glb'"), std::string::npos);
+  EXPECT_EQ(page.find("<script src"), std::string::npos) << "no script from elsewhere";
+}
+
 TEST_F(Cli, SetOverrideChangesTheRunAndIsRecorded) {
   const Result r = run_config(kPipeline, " --set nodes.export.params.frames=4");
   ASSERT_EQ(r.code, 0) << r.err;

@@ -45,6 +45,7 @@ const char* kUsage =
     "                                                     run an ablation grid (cells × dataset cases)\n"
     "  plugins [NAME] [--json]                            list plugin types and their parameters\n"
     "  cache list|clear [--cache DIR] [--json]            show or empty the node cache\n"
+    "  view RUN_DIR [--port N] [--node ID] [--no-serve]   play a run's animation.glb in a browser (127.0.0.1)\n"
     "\n"
     "options:\n"
     "  -h, --help       this help (or `twosq <command> --help`)\n"
@@ -327,7 +328,8 @@ int main(int argc, char** argv) {
     if (command == "plugins") return cmd_plugins(rest);
     if (command == "cache") return cmd_cache(rest);
     if (command == "grid") return cli::cmd_grid(rest);
-    const std::string guess = closest_match(command, {"run", "validate", "plugins", "grid", "cache"});
+    if (command == "view") return cli::cmd_view(rest);
+    const std::string guess = closest_match(command, {"run", "validate", "plugins", "grid", "cache", "view"});
     throw UsageError("twosq: unknown command '" + command + "'" +
                      (guess.empty() ? std::string() : "; did you mean '" + guess + "'?") + " (see twosq --help)");
   } catch (const UsageError& e) {
