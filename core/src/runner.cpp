@@ -251,8 +251,10 @@ class RunLog {
     const std::lock_guard<std::mutex> lock(mutex_);
     const std::string key = node + '\n' + std::string(task);
     const auto now = std::chrono::steady_clock::now();
-    if (key != task_) task_ = key, tenth_ = 0, line_ = now;
-    const int tenth = int(done * 10 / total);
+    if (key != task_ || done < done_) task_ = key, tenth_ = 0, line_ = now;  // a new task, or the same anew
+    done_ = done;
+    const double share = double(done) / double(total);  // in [0, 1]: no overflow for any count
+    const int tenth = done < total ? std::min(int(share * 10), 9) : 10;
     const std::string figures = std::to_string(done) + "/" + std::to_string(total) + " " + std::string(task) +
                                 (status.empty() ? std::string() : ", " + std::string(status));
     if (tenth > tenth_ && (done == total || now - line_ >= std::chrono::seconds(2))) {
@@ -263,7 +265,7 @@ class RunLog {
     if (!bars_) return;
     if (done < total && now - drawn_ < std::chrono::milliseconds(100)) return;
     drawn_ = now;
-    const int width = 24, filled = int(done * width / total);
+    const int width = 24, filled = int(share * width);
     *progress_ << "\r\33[K  " << node << " [" << std::string(std::size_t(filled), '#')
                << std::string(std::size_t(width - filled), '.') << "] " << figures << std::flush;
     bar_ = true;
@@ -285,6 +287,7 @@ class RunLog {
   bool bars_, bar_ = false;
   std::string task_;
   int tenth_ = 0;
+  std::int64_t done_ = 0;
   std::chrono::steady_clock::time_point line_{}, drawn_{};
 };
 
