@@ -85,13 +85,21 @@ std::pair<Mesh, Mesh> match_colours(const Mesh& source, const Mesh& target, cons
   return {std::move(s), std::move(t)};
 }
 
-/// A camera looking along `direction` (from the eye towards the mesh) that fits `mesh`'s bounding sphere.
-render::Camera framing(const Mesh& mesh, const Eigen::Vector3d& direction, double fov) {
-  const Eigen::RowVector3d lo = mesh.vertices.colwise().minCoeff(), hi = mesh.vertices.colwise().maxCoeff();
+/// The views: the front (looking along −z), the side (along −x) and above (along −y).
+const Eigen::Vector3d kViews[3] = {Eigen::Vector3d(0, 0, -1), Eigen::Vector3d(-1, 0, 0), Eigen::Vector3d(0, -1, 0)};
+
+/// A camera looking along `direction` (from the eye towards the box) that fits the sphere around the box [lo, hi].
+render::Camera framing(const Eigen::RowVector3d& lo, const Eigen::RowVector3d& hi, const Eigen::Vector3d& direction,
+                       double fov) {
   const Eigen::Vector3d centre = (0.5 * (lo + hi)).transpose();
   const double radius = std::max(0.5 * (hi - lo).norm(), 1e-12);
   const double distance = radius / std::sin(0.5 * fov * M_PI / 180.0);
   return render::Camera::look_at(centre - distance * direction, centre, fov);
+}
+
+/// framing() of a mesh's bounding box.
+render::Camera framing(const Mesh& mesh, const Eigen::Vector3d& direction, double fov) {
+  return framing(mesh.vertices.colwise().minCoeff(), mesh.vertices.colwise().maxCoeff(), direction, fov);
 }
 
 /// The base colour at a hit: texture, vertex colours or a tint.
@@ -170,12 +178,11 @@ class Preview final : public WithOptions<Exporter, PreviewOptions> {
     sheet.height = o.size * 2;
     sheet.channels = 3;
     sheet.pixels.assign(std::size_t(sheet.width) * sheet.height * 3, 255);
-    const Eigen::Vector3d directions[2] = {Eigen::Vector3d(0, 0, -1), Eigen::Vector3d(-1, 0, 0)};  // front, side
     int column = 0;
     for (const Mesh* m : {&source, &target}) {
       const render::Renderer renderer(*m, vertex_normals(*m), context.threads());
       for (int row = 0; row < 2; ++row)
-        paste(sheet, shade(*m, renderer.render(framing(*m, directions[row], o.fov), o.size)), column * o.size,
+        paste(sheet, shade(*m, renderer.render(framing(*m, kViews[row], o.fov), o.size)), column * o.size,
               row * o.size);
       ++column;
     }
@@ -196,14 +203,8 @@ class Preview final : public WithOptions<Exporter, PreviewOptions> {
     const Points last = deformation.positions(mesh.vertices, 1.0);
     const Eigen::RowVector3d lo = mesh.vertices.colwise().minCoeff().cwiseMin(last.colwise().minCoeff());
     const Eigen::RowVector3d hi = mesh.vertices.colwise().maxCoeff().cwiseMax(last.colwise().maxCoeff());
-    const Eigen::Vector3d centre = (0.5 * (lo + hi)).transpose();
-    const double radius = std::max(0.5 * (hi - lo).norm(), 1e-12);
-    const double distance = 1.0 * radius / std::sin(0.5 * o.fov * M_PI / 180.0);
-    const std::vector<render::Camera> cameras = {
-        render::Camera::look_at(centre + Eigen::Vector3d(0, 0, distance), centre, o.fov),  // front (+z)
-        render::Camera::look_at(centre + Eigen::Vector3d(distance, 0, 0), centre, o.fov),  // side (+x)
-        render::Camera::look_at(centre + Eigen::Vector3d(0, distance, 0), centre, o.fov),  // above (+y)
-    };
+    const std::vector<render::Camera> cameras = {framing(lo, hi, kViews[0], o.fov), framing(lo, hi, kViews[1], o.fov),
+                                                 framing(lo, hi, kViews[2], o.fov)};
     // Which rendered frames go on the sheet: evenly spread, first and last included.
     std::vector<int> on_sheet;
     for (int j = 0; j < sheet_frames; ++j)
