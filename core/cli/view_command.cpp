@@ -76,6 +76,11 @@ bool send_header(int fd, const std::string& status, const std::string& type, std
   return send_all(fd, head.data(), head.size());
 }
 
+/// A whole answer: the header, then the body unless `with_body` is false (HEAD).
+void reply(int fd, const std::string& status, const std::string& type, std::string_view body, bool with_body = true) {
+  if (send_header(fd, status, type, body.size()) && with_body) send_all(fd, body.data(), body.size());
+}
+
 /// Answers one request on `fd`.
 void serve_one(int fd, std::string_view page, const fs::path& glb) {
   const timeval timeout{10, 0};
@@ -96,13 +101,11 @@ void serve_one(int fd, std::string_view page, const fs::path& glb) {
   target = target.substr(0, target.find('?'));
   const bool head = method == "HEAD";
   if (method != "GET" && !head) {
-    const std::string body = "only GET and HEAD\n";
-    if (send_header(fd, "405 Method Not Allowed", "text/plain", body.size())) send_all(fd, body.data(), body.size());
+    reply(fd, "405 Method Not Allowed", "text/plain", "only GET and HEAD\n");
     return;
   }
   if (target == "/" || target == "/index.html" || target == "/view.html") {
-    if (send_header(fd, "200 OK", "text/html; charset=utf-8", page.size()) && !head)
-      send_all(fd, page.data(), page.size());
+    reply(fd, "200 OK", "text/html; charset=utf-8", page, !head);
     return;
   }
   if (target == "/animation.glb") {
@@ -111,8 +114,7 @@ void serve_one(int fd, std::string_view page, const fs::path& glb) {
     const std::uintmax_t size = problem.empty() ? fs::file_size(glb, ec) : 0;
     std::ifstream in(glb, std::ios::binary);
     if (!problem.empty() || ec || size > kMaxGlbBytes || !in) {
-      const std::string body = (problem.empty() ? glb.string() + ": cannot be read" : problem) + "\n";
-      if (send_header(fd, "404 Not Found", "text/plain", body.size())) send_all(fd, body.data(), body.size());
+      reply(fd, "404 Not Found", "text/plain", (problem.empty() ? glb.string() + ": cannot be read" : problem) + "\n");
       return;
     }
     if (!send_header(fd, "200 OK", "model/gltf-binary", size) || head) return;
@@ -126,11 +128,10 @@ void serve_one(int fd, std::string_view page, const fs::path& glb) {
     return;
   }
   if (target == "/favicon.ico") {  // none: an empty answer instead of a 404 in the browser's console
-    send_header(fd, "204 No Content", "image/x-icon", 0);
+    reply(fd, "204 No Content", "image/x-icon", "");
     return;
   }
-  const std::string body = "not found: " + target + "\n";
-  if (send_header(fd, "404 Not Found", "text/plain", body.size())) send_all(fd, body.data(), body.size());
+  reply(fd, "404 Not Found", "text/plain", "not found: " + target + "\n");
 }
 
 }  // namespace
