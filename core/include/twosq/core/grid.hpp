@@ -15,7 +15,7 @@
 //   report: [truth.vertex_error]         # optional: the metric columns of results.md and the plot
 //
 // A dataset file:
-//   root: ../../shared/data              # optional: what relative paths are relative to (default: this file)
+//   root: /data/meshes                   # optional: what relative paths are relative to (default: this file)
 //   cases:
 //     - id: cat-1                        # unique; letters, digits, '-', '_', '.'
 //       source: cat-poses/cat-00.obj     # a text value is a path (checked: a regular file must exist)
