@@ -1,12 +1,16 @@
-// Shape-matching accuracy and speed on TOSCA (remeshed, ~5k vertices, BCICP's isometric set).
+// Shape-matching accuracy and speed on TOSCA and FAUST (remeshed, ~5k vertices, BCICP's sets).
 //
 //   twosq_bench_matching [DATA_DIR] [--pairs N] [--quick] [--symmetric] [--methods a,b,...] [--threads T]
+//   twosq_bench_matching --faust [--pairs N] [--methods a,b,...]
 //   twosq_bench_matching --scaling [--methods a,b,...]
 //
-// DATA_DIR defaults to ../shared/data/TOSCA_r5k_isometric beside the source tree. A map X←Y (for each vertex
-// of Y a vertex of X) is the matcher run with source = Y, target = X: a pair (y, x) means T(y) = x. Its error,
-// as in the functional-map literature, is, for each ground-truth row k (corres/<shape>.vts, one-based ids;
-// row k of two shapes of one class correspond),
+// DATA_DIR defaults to ../shared/data/TOSCA_r5k_isometric beside the source tree. A folder with `pairs.txt` (and
+// no `test_pairs.txt`), such as FAUST_r5k_subjects0-4 (--faust names it), is a listed set: every pair of the
+// file in its order (the first N with --pairs), always against the mirrored truth too, summarised per group
+// (FAUST: same subject / across subjects, subject = registration id / 10) with the pairs above 0.05. A map X←Y (for
+// each vertex of Y a vertex of X) is the matcher run with source = Y, target = X: a pair (y, x) means T(y) = x. Its
+// error, as in the functional-map literature, is, for each ground-truth row k (corres/<shape>.vts, one-based ids; row k
+// of two shapes of one class correspond),
 //     e_k = geodesic_X(T(vts_Y[k]), vts_X[k]) / sqrt(area(X)),
 // reported as the mean over k and the fraction of rows with e_k ≤ t, t = 0, 0.025, …, 0.25. Geodesics are
 // CGAL's heat method on the intrinsic Delaunay triangulation (checked once against CGAL's exact
@@ -327,8 +331,11 @@ const std::vector<Method>& all_methods() {
        "as wks_fmap_smooth, exact global search at the first iteration of each size", false},
       {"fpfh_fmap", "fpfh", "functional_map", "", fmap_dense, "default recipe"},
       {"shot_fmap", "shot", "functional_map", "", fmap_dense, "default recipe"},
-      {"shot_check", "shot", "functional_map", "orientation_check: true", fmap_dense,
-       "default recipe with the orientation check", false},
+      {"shot_nocheck", "shot", "functional_map", "orientation_check: false", fmap_dense,
+       "default recipe without the orientation check", false},
+      {"shot_mirrored", "shot", "functional_map",
+       "orientation_check: true, orientation_check_threshold: 1e-6, orientation_check_keep: repaired", fmap_dense,
+       "default recipe, the turned-over regions always re-seeded from the symmetries and kept", false},
       {"shot_fminit", "shot", "functional_map", "initialization: functional_map, orientation_weight: 0", fmap_dense,
        "functional-map initialization without the orientation term + smooth_discrete", false},
       {"shot_fminit_orient", "shot", "functional_map", "initialization: functional_map, orientation_weight: 0.3",
@@ -376,13 +383,15 @@ std::string yaml_params(const Method& m, const std::string& dense) {
 struct Options {
   fs::path data;
   std::size_t pairs = 20;
+  bool pairs_given = false;  ///< --pairs on the command line
   bool quick = false, self_check = false, symmetric = false, scaling = false;
   std::vector<std::string> methods;
   int threads = 2;
-  fs::path diff3f_card;         ///< --diff3f: the ISNet model card
-  std::vector<std::string> xs;  ///< --x: the X shapes (instead of the selection rule's)
-  int views = 4;                ///< --views E: E elevations × E azimuths
-  std::string diff3f_extra;     ///< --diff3f-params: more diff3f_onnx parameters ("unprojection: ball_query")
+  fs::path diff3f_card;             ///< --diff3f: the ISNet model card
+  std::vector<std::string> xs;      ///< --x: the X shapes (instead of the selection rule's)
+  std::vector<std::string> select;  ///< --select: a listed set's pairs by label (X<-Y)
+  int views = 4;                    ///< --views E: E elevations × E azimuths
+  std::string diff3f_extra;         ///< --diff3f-params: more diff3f_onnx parameters ("unprojection: ball_query")
   int resolution = 512;
 };
 
@@ -775,6 +784,79 @@ std::vector<std::string> split(const std::string& s, char sep) {
   return out;
 }
 
+/// FAUST's subject of a shape named tr_reg_NNN (NNN / 10), or −1 for any other name.
+int faust_subject(const std::string& name) {
+  const std::string prefix = "tr_reg_";
+  if (name.rfind(prefix, 0) != 0 || name.size() == prefix.size()) return -1;
+  const std::string digits = name.substr(prefix.size());
+  if (digits.find_first_not_of("0123456789") != std::string::npos || digits.size() > 6) return -1;
+  return std::stoi(digits) / 10;
+}
+
+/// A listed set's summary per group of pairs (FAUST: same subject / across subjects; every pair otherwise): pairs,
+/// mean and largest error, the pairs above 0.05 and the flipped ones, the median seconds per pair; then the pairs
+/// above 0.05 by name.
+constexpr double kBadPair = 0.05;
+void print_groups(const std::vector<const Method*>& methods, const std::vector<PairSpec>& pairs,
+                  const std::map<std::string, std::map<std::string, PairResult>>& results) {
+  auto group_of = [](const PairSpec& p) -> std::string {
+    const int a = faust_subject(p.x), b = faust_subject(p.y);
+    if (a < 0 || b < 0) return "all pairs";
+    return a == b ? "same subject" : "across subjects";
+  };
+  std::vector<std::string> groups;
+  for (const auto& p : pairs)
+    if (std::find(groups.begin(), groups.end(), group_of(p)) == groups.end()) groups.push_back(group_of(p));
+  if (groups.size() > 1) groups.push_back("all pairs");
+  std::printf(
+      "\n== per group (error / sqrt(area); > %.2f: pairs above it; flipped: more than %.0f %% of the rows closer "
+      "to the mirrored truth; turned: the matcher's reversed_area_share)\n",
+      kBadPair, 100 * kFlipRows);
+  std::printf("  %-15s %-16s %6s %9s %9s %7s %8s %9s %9s\n", "method", "group", "pairs", "mean", "max", "> 0.05",
+              "flipped", "median s", "mean s");
+  for (const Method* m : methods) {
+    const auto found = results.find(m->id);
+    if (found == results.end()) continue;
+    std::vector<std::string> bad;
+    for (const auto& group : groups) {
+      std::vector<double> seconds;
+      double sum = 0, worst = 0;
+      std::size_t n = 0, above = 0, flipped = 0;
+      for (const auto& p : pairs) {
+        if (group != "all pairs" && group_of(p) != group) continue;
+        const auto it = found->second.find(p.label());
+        if (it == found->second.end() || !it->second.ok) continue;
+        const PairResult& r = it->second;
+        ++n;
+        sum += r.accuracy.mean_error;
+        worst = std::max(worst, r.accuracy.mean_error);
+        seconds.push_back(r.seconds_per_pair());
+        if (r.flipped > kFlipRows) ++flipped;
+        if (r.accuracy.mean_error > kBadPair) {
+          ++above;
+          if (group == groups.back()) {
+            char line[200];
+            const auto t = r.metrics.find("reversed_area_share");
+            std::snprintf(line, sizeof line, "%s %.4f (flipped rows %.2f, turned %.3f)", r.label.c_str(),
+                          r.accuracy.mean_error, r.flipped, t == r.metrics.end() ? NAN : t->second);
+            bad.push_back(line);
+          }
+        }
+      }
+      if (n == 0) continue;
+      double total = 0;
+      for (double v : seconds) total += v;
+      std::sort(seconds.begin(), seconds.end());
+      const double median = seconds.size() % 2 ? seconds[seconds.size() / 2]
+                                               : 0.5 * (seconds[seconds.size() / 2 - 1] + seconds[seconds.size() / 2]);
+      std::printf("  %-15s %-16s %6zu %9.5f %9.5f %7zu %8zu %9.3f %9.3f\n", m->id.c_str(), group.c_str(), n,
+                  sum / double(n), worst, above, flipped, median, total / double(n));
+    }
+    for (const auto& line : bad) std::printf("  %-15s   above %.2f: %s\n", "", kBadPair, line.c_str());
+  }
+  std::printf("  (s: the whole match, both meshes' descriptors + the matcher)\n");
+}
+
 int usage(const char* message) {
   if (message) std::fprintf(stderr, "twosq_bench_matching: %s\n", message);
   std::fprintf(
@@ -784,6 +866,9 @@ int usage(const char* message) {
       "  DATA_DIR   TOSCA_r5k_isometric folder (default %s/TOSCA_r5k_isometric)\n"
       "  --pairs N  test pairs averaged (default 20)\n"
       "  --quick    cat0<-cat1 and cat1<-cat0 only\n"
+      "  --faust    DATA_DIR = %s/FAUST_r5k_subjects0-4: its 97 listed pairs (pairs.txt), against the\n"
+      "             mirrored truth too, per group (same subject / across subjects)\n"
+      "  --select X<-Y,...  a listed set's pairs by label\n"
       "  --symmetric  also the error against the mirrored ground truth (<shape>.sym.vts): a map that\n"
       "             swaps left and right scores well there (more geodesic sources per X)\n"
       "  --diff3f CARD  the ISNet rows (implies --symmetric; default rows then: shot_fmap and the ISNet rows):\n"
@@ -795,7 +880,7 @@ int usage(const char* message) {
       "  --scaling  cat0<-cat1 at about 5k, 10k and 20k vertices (longest-edge splits): whole-match time, peak\n"
       "             memory, accuracy and each step's work\n"
       "  --methods  rows by id:",
-      TWOSQ_SHARED_DATA);
+      TWOSQ_SHARED_DATA, TWOSQ_SHARED_DATA);
   for (const auto& m : all_methods()) std::fprintf(stderr, " %s%s", m.id.c_str(), m.by_default ? "" : "(*)");
   std::fprintf(stderr, "\n             (*: not run by default)\n");
   return 2;
@@ -862,14 +947,17 @@ int main(int argc, char** argv) {
       opt.symmetric = true;
     } else if (arg == "--scaling") {
       opt.scaling = true;
+    } else if (arg == "--faust") {
+      opt.data = fs::path(TWOSQ_SHARED_DATA) / "FAUST_r5k_subjects0-4";
     } else if (arg == "--self-check") {  // hidden: the harness on ground truth
       opt.self_check = true;
     } else if (arg == "--pairs" || arg == "--threads" || arg == "--methods" || arg == "--x" || arg == "--diff3f" ||
-               arg == "--diff3f-params" || arg == "--fmap-params" || arg == "--views" || arg == "--resolution") {
+               arg == "--diff3f-params" || arg == "--fmap-params" || arg == "--views" || arg == "--resolution" ||
+               arg == "--select") {
       if (i + 1 >= argc) return usage((arg + " needs a value").c_str());
       const std::string v = argv[++i];
-      if (arg == "--methods" || arg == "--x") {
-        (arg == "--x" ? opt.xs : opt.methods) = split(v, ',');
+      if (arg == "--methods" || arg == "--x" || arg == "--select") {
+        (arg == "--x" ? opt.xs : arg == "--select" ? opt.select : opt.methods) = split(v, ',');
         continue;
       }
       if (arg == "--diff3f-params") {
@@ -888,7 +976,7 @@ int main(int argc, char** argv) {
       const int n = std::atoi(v.c_str());
       if (n < 1) return usage((arg + " needs a positive integer").c_str());
       if (arg == "--pairs")
-        opt.pairs = std::size_t(n);
+        opt.pairs = std::size_t(n), opt.pairs_given = true;
       else if (arg == "--views")
         opt.views = std::min(n, 64);
       else if (arg == "--resolution")
@@ -920,18 +1008,33 @@ int main(int argc, char** argv) {
     std::printf("sgemm peak (twosq::multiply 2048x352 . 352x2048 float, %s, %d threads): %.1f GFLOP/s\n",
                 blas_is_openblas() ? "OpenBLAS" : "Eigen", opt.threads, g_sgemm_peak);
     if (opt.scaling) return scaling(opt, methods);
+    const bool listed = fs::exists(opt.data / "pairs.txt") && !fs::exists(opt.data / "test_pairs.txt");
+    if (listed) opt.symmetric = true;
     // The pairs, grouped by X (the geodesics are per X).
     std::vector<PairSpec> pairs;
     if (opt.quick || opt.self_check) {
       pairs = {{"cat0", "cat1"}};
       if (opt.quick) pairs.push_back({"cat1", "cat0"});
+    } else if (listed) {
+      pairs = read_test_pairs(opt.data / "pairs.txt");
+      if (!opt.select.empty())
+        pairs.erase(std::remove_if(pairs.begin(), pairs.end(),
+                                   [&](const PairSpec& p) {
+                                     return std::find(opt.select.begin(), opt.select.end(), p.label()) ==
+                                            opt.select.end();
+                                   }),
+                    pairs.end());
+      if (opt.pairs_given && pairs.size() > opt.pairs) pairs.resize(opt.pairs);
+      opt.pairs = pairs.size();
     } else {
       pairs = select_pairs(read_test_pairs(opt.data / "test_pairs.txt"), opt.pairs, opt.xs);
     }
     std::printf("twosq_bench_matching: %s, %d threads\n", opt.data.c_str(), opt.threads);
     if (!opt.quick && !opt.self_check) {
       std::printf("pairs (X<-Y, the map is from Y to X): %s\n ",
-                  opt.xs.empty() ? kSelectionRule : "the X shapes given by --x, round-robin over test_pairs.txt");
+                  listed           ? "the lines of pairs.txt in order (X = first shape, Y = second)"
+                  : opt.xs.empty() ? kSelectionRule
+                                   : "the X shapes given by --x, round-robin over test_pairs.txt");
       for (const auto& p : pairs) std::printf(" %s", p.label().c_str());
       std::printf("  (%zu pairs)\n", pairs.size());
       if (pairs.size() < opt.pairs) std::printf("  (only %zu pairs available)\n", pairs.size());
@@ -997,9 +1100,15 @@ int main(int argc, char** argv) {
               std::printf("  vs mirrored gt %.5f  flipped rows %.3f", r.symmetric->mean_error, r.flipped);
             if (const auto it = r.metrics.find("reversed_area_share"); it != r.metrics.end())
               std::printf("  turned over %.3f%s", it->second,
-                          r.metrics.count("orientation_restarted") && r.metrics.at("orientation_restarted") > 0
-                              ? " (restarted)"
+                          r.metrics.count("orientation_repaired") && r.metrics.at("orientation_repaired") > 0
+                              ? " (repaired)"
+                          : r.metrics.count("orientation_repair_tried") && r.metrics.at("orientation_repair_tried") > 0
+                              ? " (repair rejected)"
                               : "");
+            if (const auto it2 = r.metrics.find("turned_over_region_share"); it2 != r.metrics.end())
+              std::printf("  region %.3f", it2->second);
+            if (const auto it3 = r.metrics.find("intrinsic_distortion"); it3 != r.metrics.end())
+              std::printf("  distortion %.4f", it3->second);
             std::printf("  (%.2f s)\n", r.seconds_per_pair());
           }
           if (detail && r.ok) print_speed(*m, r);
@@ -1092,6 +1201,7 @@ int main(int argc, char** argv) {
           "  flip rate: the fraction of pairs with more than %.0f %% of their ground-truth rows matched closer "
           "to the left/right-mirrored truth than to the truth\n",
           100 * kFlipRows);
+    if (listed) print_groups(runner.usable(), pairs, results);
     if (!runner.diff3f_seconds().empty()) {
       double sum = 0;
       for (double t : runner.diff3f_seconds()) sum += t;

@@ -9,6 +9,7 @@
 #include "twosq/dense.hpp"
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
+#include "twosq/spectral.hpp"
 
 namespace twosq::fmap {
 
@@ -185,7 +186,7 @@ VectorXd apply_orientation(const Shape& s, const VectorXd& f, const VectorXd& g)
   return out;
 }
 
-double reversed_area_share(const Shape& s1, const Shape& s2, const Map& p12) {
+std::vector<signed char> triangle_sides(const Shape& s1, const Shape& s2, const Map& p12) {
   // Area-weighted vertex normals of 2 (outward), unnormalised: only their direction's sign against the image's
   // normal matters.
   MatrixXd normals2 = MatrixXd::Zero(s2.size(), 3);
@@ -195,11 +196,8 @@ double reversed_area_share(const Shape& s1, const Shape& s2, const Map& p12) {
     const Eigen::RowVector3d n = s2.outward * (p1 - p0).cross(p2 - p0).transpose();
     for (int a = 0; a < 3; ++a) normals2.row(s2.triangles(t, a)) += n;
   }
-  double reversed = 0, oriented = 0;
+  std::vector<signed char> sides(std::size_t(s1.triangles.rows()), 0);
   for (Index t = 0; t < s1.triangles.rows(); ++t) {
-    const Eigen::Vector3d p0 = s1.points.row(s1.triangles(t, 0)), p1 = s1.points.row(s1.triangles(t, 1)),
-                          p2 = s1.points.row(s1.triangles(t, 2));
-    const double area = (p1 - p0).cross(p2 - p0).norm() / 2;
     const int a = p12[std::size_t(s1.triangles(t, 0))], b = p12[std::size_t(s1.triangles(t, 1))],
               c = p12[std::size_t(s1.triangles(t, 2))];
     if (a == b || b == c || a == c) continue;  // degenerate image: no orientation
@@ -207,11 +205,116 @@ double reversed_area_share(const Shape& s1, const Shape& s2, const Map& p12) {
     const Eigen::Vector3d image = s1.outward * (q1 - q0).cross(q2 - q0);
     const Eigen::Vector3d normal = (normals2.row(a) + normals2.row(b) + normals2.row(c)).transpose();
     const double side = image.dot(normal);
-    if (side == 0) continue;
+    sides[std::size_t(t)] = side > 0 ? 1 : side < 0 ? -1 : 0;
+  }
+  return sides;
+}
+
+namespace {
+double triangle_area(const Shape& s, Index t) {
+  const Eigen::Vector3d p0 = s.points.row(s.triangles(t, 0)), p1 = s.points.row(s.triangles(t, 1)),
+                        p2 = s.points.row(s.triangles(t, 2));
+  return (p1 - p0).cross(p2 - p0).norm() / 2;
+}
+}  // namespace
+
+double reversed_area_share(const Shape& s1, const Shape& s2, const Map& p12) {
+  const std::vector<signed char> sides = triangle_sides(s1, s2, p12);
+  double reversed = 0, oriented = 0;
+  for (Index t = 0; t < s1.triangles.rows(); ++t) {
+    if (sides[std::size_t(t)] == 0) continue;
+    const double area = triangle_area(s1, t);
     oriented += area;
-    if (side < 0) reversed += area;
+    if (sides[std::size_t(t)] < 0) reversed += area;
   }
   return oriented > 0 ? reversed / oriented : 0.0;
+}
+
+std::vector<char> turned_over_region(const Shape& s1, const Shape& s2, const Map& p12, int smoothing) {
+  const std::vector<signed char> sides = triangle_sides(s1, s2, p12);
+  VectorXd reversed = VectorXd::Zero(s1.size()), oriented = VectorXd::Zero(s1.size());
+  for (Index t = 0; t < s1.triangles.rows(); ++t) {
+    if (sides[std::size_t(t)] == 0) continue;
+    const double area = triangle_area(s1, t);
+    for (int a = 0; a < 3; ++a) {
+      oriented[s1.triangles(t, a)] += area;
+      if (sides[std::size_t(t)] < 0) reversed[s1.triangles(t, a)] += area;
+    }
+  }
+  // A vertex with no oriented triangle around it counts as half turned: it does not pull the filter either way.
+  VectorXd share(s1.size());
+  for (Index v = 0; v < s1.size(); ++v) share[v] = oriented[v] > 0 ? reversed[v] / oriented[v] : 0.5;
+  const int k = int(std::min<Index>(smoothing, s1.basis->eigenvectors.cols()));
+  const auto phi = s1.phi(k);
+  const VectorXd smooth = phi * (phi.transpose() * s1.mass.cwiseProduct(share));
+  std::vector<char> region(std::size_t(s1.size()));
+  for (Index v = 0; v < s1.size(); ++v) region[std::size_t(v)] = smooth[v] > 0.5;
+  return region;
+}
+
+double area_share(const Shape& s, const std::vector<char>& region) {
+  double inside = 0;
+  for (Index v = 0; v < s.size(); ++v)
+    if (region[std::size_t(v)]) inside += s.mass[v];
+  const double total = s.mass.sum();
+  return total > 0 ? inside / total : 0.0;
+}
+
+MatrixXd wave_kernel_signatures(const Shape& s, int k, int energies) {
+  const Index zeros = spectral::zero_eigenvalue_count(s.basis->eigenvalues.head(k));
+  const Index used = k - zeros;
+  if (used < 2 || energies < 1)
+    throw InputError("functional_map: the wave kernel signature needs two non-zero eigenvalues (" +
+                     std::to_string(used) + " among " + std::to_string(k) + ")");
+  const Eigen::ArrayXd log_lambda = s.basis->eigenvalues.segment(zeros, used).array().log();
+  const double range = log_lambda[used - 1] - log_lambda[0];
+  const double sigma = 0.07 * range;  // pyFM's width at its 100 energies, whatever the count sampled
+  const Eigen::VectorXd e =
+      Eigen::VectorXd::LinSpaced(energies, log_lambda[0] + 2 * sigma, log_lambda[used - 1] - 2 * sigma);
+  MatrixXd weights(used, energies);  // per energy, the filter normalised to sum 1
+  for (Index j = 0; j < energies; ++j) {
+    const Eigen::ArrayXd w = (-(e[j] - log_lambda).square() / (2 * sigma * sigma)).exp();
+    weights.col(j) = w.matrix() / std::max(w.sum(), 1e-300);
+  }
+  return s.basis->eigenvectors.middleCols(zeros, used).cwiseAbs2() * weights;
+}
+
+double intrinsic_distortion(const Shape& s1, const Shape& s2, const Map& p12, const Map& p21, int k, int energies) {
+  auto rows = [&](const Shape& s) {
+    MatrixXd w = wave_kernel_signatures(s, std::min<int>(k, int(s.basis->eigenvectors.cols())), energies);
+    for (Index i = 0; i < w.rows(); ++i)
+      if (const double sum = w.row(i).sum(); sum > 0) w.row(i) /= sum;
+    return w;
+  };
+  const MatrixXd w1 = rows(s1), w2 = rows(s2);
+  auto one_way = [](const Shape& a, const MatrixXd& wa, const MatrixXd& wb, const Map& p) {
+    double sum = 0;
+    for (Index i = 0; i < a.size(); ++i) sum += a.mass[i] * (wa.row(i) - wb.row(p[std::size_t(i)])).lpNorm<1>();
+    return sum / a.mass.sum();
+  };
+  return 0.5 * (one_way(s1, w1, w2, p12) + one_way(s2, w2, w1, p21));
+}
+
+Map self_symmetry(const Shape& s, int fmap_size, int refined_size, const Search& search, SymmetryReport* report) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int available = int(s.basis->eigenvectors.cols());
+  const int k = std::min(refined_size, available), kf = std::min(fmap_size, k);
+  const MatrixXd wks = wave_kernel_signatures(s, k, 20);
+  DescriptorEnergy energy;
+  energy.orientation_reversing = true;
+  energy.orientation_weight = 1;
+  const MatrixXd c = descriptor_functional_map(s, s, wks, wks, kf, energy);
+  Map p = point_map_21(s, s, c, search), q = p;
+  zoomout(s, s, p, q, spectral_sizes(kf, k, std::max(1, (k - kf) / 5)), 1, search);
+  if (report) {
+    report->reversed_share = reversed_area_share(s, s, p);
+    double sum = 0;
+    for (Index v = 0; v < s.size(); ++v)
+      sum += s.mass[v] * (s.points.row(p[std::size_t(p[std::size_t(v)])]) - s.points.row(v)).norm();
+    report->involution_error = sum / s.mass.sum();
+    report->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+  return p;
 }
 
 MapPair most_similar(const FeatureMatrix& a, const FeatureMatrix& b, bool cosine, int threads) {
@@ -265,6 +368,8 @@ MatrixXd descriptor_functional_map(const Shape& s1, const Shape& s2, const Matri
   if (e.orientation_weight > 0 && p > 0) {
     o1 = orientation_operators(s1, phi1 * a, k);
     o2 = orientation_operators(s2, phi2 * b, k);
+    if (e.orientation_reversing)  // ‖C O1 + O2 C‖²: the same solve with −O2
+      for (auto& o : o2) o = -o;
     double d_norm = 0, o_norm = 0;
     for (Index f = 0; f < p; ++f) {
       d_norm += d1[std::size_t(f)].squaredNorm() + d2[std::size_t(f)].squaredNorm();

@@ -114,6 +114,8 @@ struct DescriptorEnergy {
   /// 4 (mean error 0.126, 0.122, 0.131, 0.140, 0.154, 0.165). With WKS (intrinsic, blind to left and right)
   /// on the same 22 pairs: 17 flipped pairs without the term, 1 with it (mean error 0.221 → 0.035).
   double orientation_weight = 0.3;
+  /// The orientation term for a map that reverses orientation (a mirror image): Σ_f ‖C O1_f + O2_f C‖².
+  bool orientation_reversing = false;
   int max_iterations = 2000;
   double tolerance = 1e-10;  ///< relative residual
 };
@@ -142,6 +144,42 @@ Eigen::MatrixXd functional_map_12(const Shape& s1, const Shape& s2, const Map& p
 /// human pairs, where the two maps with 33 % and 45 % of their points closer to the mirrored truth scored
 /// 0.51 and 0.53).
 double reversed_area_share(const Shape& s1, const Shape& s2, const Map& p12);
+
+/// Per triangle of shape 1, how a point map p12 places it on shape 2 (the test of reversed_area_share): +1 when its
+/// image keeps the orientation, −1 when it is turned over, 0 when the image is degenerate or edge-on.
+std::vector<signed char> triangle_sides(const Shape& s1, const Shape& s2, const Map& p12);
+
+/// The parts of shape 1 that a point map p12 turns over: per vertex, the area-weighted share of the surrounding
+/// triangles with a turned-over image (triangle_sides; degenerate images left out), smoothed by projection on the
+/// first `smoothing` eigenfunctions (a low-pass filter, so that a turned-over limb shows as a region and the local
+/// noise of a correct map does not), above one half.
+std::vector<char> turned_over_region(const Shape& s1, const Shape& s2, const Map& p12, int smoothing);
+/// The share of shape 1's area (lumped mass) in `region`.
+double area_share(const Shape& s, const std::vector<char>& region);
+
+/// Wave kernel signatures (Aubry et al. 2011) over the first k eigenpairs at `energies` log-energies evenly spaced,
+/// with pyFM's filter width σ = 0.07 (log λ_k − log λ_1) and the energies inset by 2σ: intrinsic, so every isometry
+/// of the shape preserves them, its mirror symmetry included.
+Eigen::MatrixXd wave_kernel_signatures(const Shape& s, int k, int energies);
+
+/// The intrinsic bilateral symmetry of a shape as a point map σ (σ[v]: the vertex at v's mirror image): the
+/// orientation-reversing descriptor functional map of the shape to itself from its wave kernel signatures (the
+/// identity preserves orientation, so the term rules it out), its point map refined by ZoomOut up to
+/// `refined_size`. How well it worked: the share of the surface σ turns over (near 1 for a mirror symmetry) and
+/// the mean distance from v to σ(σ(v)) (unit-area units; near 0 for an involution).
+struct SymmetryReport {
+  double reversed_share = 0;
+  double involution_error = 0;
+  double seconds = 0;
+};
+Map self_symmetry(const Shape& s, int fmap_size, int refined_size, const Search& search,
+                  SymmetryReport* report = nullptr);
+
+/// How far a pair of point maps is from preserving the shapes' wave kernel signatures (intrinsic, so an isometry
+/// and its mirror image preserve them, a map that stretches does not): per vertex the L1 distance between its
+/// signature and its match's (`energies` log-energies over k eigenpairs, each signature scaled to sum 1), mass-weighted
+/// mean, averaged over both maps. 0 for an exact isometry.
+double intrinsic_distortion(const Shape& s1, const Shape& s2, const Map& p12, const Map& p21, int k, int energies);
 
 /// The spectral sizes of a refinement schedule: start, start + step, … up to end (inclusive when reached).
 std::vector<int> spectral_sizes(int start, int end, int step);

@@ -37,10 +37,15 @@ FeatureMatrix part_rows(const FeatureMatrix& f, const std::vector<int>& original
 /// The most eigenpairs, spectral sizes and functional-map sizes a config may ask for (the basis of a 100k-vertex
 /// mesh at 1000 eigenpairs is 0.8 GB, and the solver's memory is checked against the budget too).
 constexpr int kMaxEigenpairs = 1000;
+/// The eigenfunctions of the orientation check's low-pass filter (see fmap::turned_over_region).
+constexpr int kOrientationSmoothing = 20;
+/// How much more intrinsic distortion the orientation check's re-seeded maps may have and still be kept.
+constexpr double kDistortionTolerance = 0.02;
 
 TWOSQ_ENUM(Initialization, similarity, functional_map);
 TWOSQ_ENUM(Similarity, cosine, l2);
 TWOSQ_ENUM(Refinement, none, zoomout, smooth_discrete);
+TWOSQ_ENUM(KeepMaps, better, repaired);
 
 struct FunctionalMapOptions {
   // Basis.
@@ -65,8 +70,9 @@ struct FunctionalMapOptions {
   bool local_search = true;
   int trees = 1, checks = 16;
   // Orientation check of the refined maps.
-  bool orientation_check = false;
-  double orientation_check_threshold = 0.3;
+  bool orientation_check = true;
+  double orientation_check_threshold = 0.2;
+  KeepMaps orientation_check_keep = KeepMaps::better;
   // Closed-loop check and confidence.
   bool closed_loop_check = true;
   ClosedLoopParams closed_loop;
@@ -197,14 +203,20 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
         .at_most(1000000);
     // Orientation check.
     s.boolean("orientation_check", &O::orientation_check,
-              "after the refinement, when the maps turn over more than orientation_check_threshold of the surface "
-              "(their mirror-image parts), refine again from the other initialization and keep the maps that turn "
-              "over less");
+              "after the refinement, find the parts the maps turn over (sent onto their mirror image: a limb onto "
+              "its twin, or the whole shape); where they cover more than orientation_check_threshold of either "
+              "surface, match their vertices to the mirror image of their match (each shape's own bilateral "
+              "symmetry, an orientation-reversing functional map of the shape to itself), refine again, and keep "
+              "the new maps when they turn over less without more intrinsic distortion (wave kernel signatures "
+              "preserved as well)");
     s.real("orientation_check_threshold", &O::orientation_check_threshold,
-           "orientation_check: the share of the surface area, averaged over both maps, whose triangles a map may "
-           "turn over before the refinement is run again")
+           "orientation_check: the share of either surface's area in turned-over regions above which they are "
+           "re-seeded and the maps refined again")
         .greater_than(0)
         .less_than(1);
+    s.choice("orientation_check_keep", &O::orientation_check_keep,
+             "orientation_check: better keeps the maps that turn over less; repaired keeps the re-seeded maps "
+             "whenever they were made (for ablations)");
     // Closed-loop check and confidence.
     s.boolean("closed_loop_check", &O::closed_loop_check,
               "keep only matches whose loop source → target → source closes within δ (false: every vertex, "
@@ -234,7 +246,7 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
   int basis_size() const {
     const O& o = options();
     if (o.num_eigenvectors > 0) return o.num_eigenvectors;
-    // The orientation check may start again from the functional map.
+    // The orientation check's symmetries start from a functional map.
     int k = o.initialization == Initialization::functional_map || o.orientation_check ? o.fmap_size : 1;
     if (o.refinement != Refinement::none)
       k = std::max(k, fmap::spectral_sizes(o.spectral_start, o.spectral_end, o.spectral_step).back());
@@ -428,36 +440,65 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     refine(p12, p21);
     double turned = reversed(p12, p21);
     context.metric("reversed_area_share", turned);
-    // The orientation check. Where a refined map sends a part onto its mirror image (a left limb onto the
-    // right one) it turns that part's triangles over, so the share of the area it turns over measures how much
-    // of it is mirrored; elsewhere only its local noise turns triangles over (see reversed_area_share for the
-    // figures). Above the threshold, the refinement starts again from the other initialization (the
-    // descriptor functional map, whose orientation term tells a map from its mirror image, after the feature
-    // similarity, and the feature similarity after the functional map), and the maps that turn over less are
-    // kept. Measured with SHOT on the 22 TOSCA human pairs: after the functional-map initialization the check
-    // brings the pairs with more than 20 % of their points closer to the mirrored truth from 7 to 3 and the
-    // mean error from 0.149 to 0.106; after the feature similarity (the default) it finds both flipped pairs,
-    // but the functional map's maps, though they turn over less, are worse (mean error 0.036 → 0.045), so it
-    // is off by default.
-    const bool restart =
-        o.orientation_check && o.refinement != Refinement::none && turned > o.orientation_check_threshold;
-    if (restart) {
-      const Initialization other =
-          o.initialization == Initialization::similarity ? Initialization::functional_map : Initialization::similarity;
-      fmap::Map q12, q21;
-      initialize(other, q12, q21);
-      refine(q12, q21);
-      const double again = reversed(q12, q21);
-      context.log("functional_map: the refined maps turn over " + format_number(turned, 3) +
-                  " of the surface; refined again from " + to_string(other) + ": " + format_number(again, 3));
-      context.metric("orientation_restart_reversed_area_share", again);
-      if (again < turned) {
-        p12 = std::move(q12), p21 = std::move(q21);
-        turned = again;
+    auto distortion = [&](const fmap::Map& a12, const fmap::Map& a21) {
+      return fmap::intrinsic_distortion(s1, s2, a12, a21, k, 50);
+    };
+    context.metric("intrinsic_distortion", distortion(p12, p21));
+    // The orientation check. Where a refined map sends a part onto its mirror image (a left limb onto the right
+    // one, or the whole shape onto its mirror image) it turns that part's triangles over; elsewhere only its local
+    // noise turns a few over, which the low-pass filter of turned_over_region does not keep. When such regions
+    // cover more than the threshold of either surface, they are re-seeded from the shapes' own bilateral
+    // symmetries — each of their vertices matched to the mirror image of its match, which sends the part onto its
+    // twin — and the maps are refined again; the maps that turn over less are kept.
+    if (o.orientation_check && o.refinement != Refinement::none) {
+      std::vector<char> r1 = fmap::turned_over_region(s1, s2, p12, kOrientationSmoothing),
+                        r2 = fmap::turned_over_region(s2, s1, p21, kOrientationSmoothing);
+      const double share1 = fmap::area_share(s1, r1), share2 = fmap::area_share(s2, r2);
+      context.metric("turned_over_region_share", std::max(share1, share2));
+      const bool tried = std::max(share1, share2) > o.orientation_check_threshold;
+      context.metric("orientation_repair_tried", tried ? 1.0 : 0.0);
+      bool repaired = false;
+      if (tried) {
+        const auto ts = Clock::now();
+        fmap::SymmetryReport q1, q2;
+        const int kf = std::min(o.fmap_size, k);
+        const fmap::Map sym1 = fmap::self_symmetry(s1, kf, k, search, &q1);
+        const fmap::Map sym2 = fmap::self_symmetry(s2, kf, k, search, &q2);
+        context.metric("symmetry_seconds", since(ts));
+        context.metric("source_symmetry_reversed_share", q1.reversed_share);
+        context.metric("target_symmetry_reversed_share", q2.reversed_share);
+        context.metric("source_symmetry_involution_error", q1.involution_error);
+        context.metric("target_symmetry_involution_error", q2.involution_error);
+        fmap::Map q12 = p12, q21 = p21;
+        for (std::size_t i = 0; i < q12.size(); ++i)
+          if (r1[i]) q12[i] = sym2[std::size_t(p12[i])];
+        for (std::size_t j = 0; j < q21.size(); ++j)
+          if (r2[j]) q21[j] = sym1[std::size_t(p21[j])];
+        refine(q12, q21);
+        const double again = reversed(q12, q21);
+        // Kept when they turn over less without stretching more. A map that sends the front onto the back (it turns
+        // over too, but its left is left) becomes, re-seeded from the left/right symmetry, one that turns over
+        // little yet stretches more: that candidate is not kept.
+        const double before = distortion(p12, p21), after = distortion(q12, q21);
+        repaired = o.orientation_check_keep == KeepMaps::repaired ||
+                   (again < turned && after <= before * (1 + kDistortionTolerance));
+        context.metric("rejected_intrinsic_distortion", repaired ? before : after);
+        context.metric("intrinsic_distortion", repaired ? after : before);
+        context.metric("rejected_reversed_area_share", repaired ? turned : again);
+        context.log("functional_map: the refined maps turn over " + format_number(turned, 3) + " of the surface (" +
+                    format_number(share1, 3) + " and " + format_number(share2, 3) +
+                    " of the two shapes in turned-over regions); re-seeded from the shapes' symmetries and refined "
+                    "again: " +
+                    format_number(again, 3) + ", intrinsic distortion " + format_number(before, 3) + " → " +
+                    format_number(after, 3) + (repaired ? ", kept" : ", rejected"));
+        if (repaired) {
+          p12 = std::move(q12), p21 = std::move(q21);
+          turned = again;
+        }
+        context.metric("reversed_area_share", turned);
       }
-      context.metric("reversed_area_share", turned);
+      context.metric("orientation_repaired", repaired ? 1.0 : 0.0);
     }
-    context.metric("orientation_restarted", restart ? 1.0 : 0.0);
     times.refinement_seconds = since(t0);
 
     // Back to original ids; isolated vertices have no match (−1).

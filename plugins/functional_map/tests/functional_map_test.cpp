@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <random>
 
 #include "fmap_solvers.hpp"
@@ -250,25 +251,99 @@ TEST(FunctionalMap, ZoomOutFromADescriptorMapImprovesIt) {
   EXPECT_GT(c0.metrics().at("fmap_iterations"), 0);
 }
 
-TEST(FunctionalMap, OrientationCheckRestartsOnlyAboveItsThreshold) {
-  const Mesh &s0 = bull("s0"), &s1 = bull("s1");
-  const Features fs = noisy_coordinates(s0, 0.03, 1), ft = coordinates(s1);
-  // A correct map turns over little of the surface: no restart at the default threshold.
-  BasicContext c0;
-  const std::string common = "{closed_loop_check: false, spectral_end: 30, orientation_check: true";
+namespace {
+
+// The egg bent by a map that commutes with x ↦ −x: the same vertices, the same (only) symmetry, another shape.
+Mesh bent_egg() {
+  Mesh m = egg();
+  for (Index i = 0; i < m.num_vertices(); ++i) {
+    const double y = m.vertices(i, 1);
+    m.vertices(i, 2) += 0.35 * y * y - 0.1 * y;
+  }
+  return m;
+}
+
+// Features that lead the similarity initialization to the mirror image of the true map (vertex i ↔ i) on the
+// vertices `mirrored` selects: the target's coordinates with x negated there.
+Features mirrored_coordinates(const Mesh& m, const std::function<bool(Index)>& mirrored) {
+  Features f = coordinates(m);
+  for (Index i = 0; i < m.num_vertices(); ++i)
+    if (mirrored(i)) f.values(i, 0) = -f.values(i, 0);
+  return f;
+}
+
+}  // namespace
+
+TEST(FmapSolvers, SelfSymmetryOfAMirrorSymmetricShapeIsItsReflection) {
+  const Mesh m = egg();
+  const fmap::Shape s = shape(m, 60);
+  fmap::SymmetryReport report;
+  const fmap::Map sym = fmap::self_symmetry(s, 30, 60, {}, &report);
+  // σ(v) is the vertex at v's reflection x ↦ −x (the egg's vertices come in such pairs).
+  double off = 0;
+  for (Index v = 0; v < m.num_vertices(); ++v) {
+    Eigen::RowVector3d reflected = m.vertices.row(v);
+    reflected[0] = -reflected[0];
+    off += (m.vertices.row(sym[std::size_t(v)]) - reflected).norm();
+  }
+  off /= double(m.num_vertices()) * bounding_box_diagonal(m.vertices);
+  EXPECT_LT(off, 0.01);
+  EXPECT_GT(report.reversed_share, 0.95);
+  EXPECT_LT(report.involution_error, 0.02);
+}
+
+TEST(FmapSolvers, TurnedOverRegionIsThePartAMapSendsOntoItsMirrorImage) {
+  const Mesh m = egg();
+  const fmap::Shape s = shape(m, 30);
+  fmap::Map identity(std::size_t(m.num_vertices())), half = identity;
+  for (Index v = 0; v < m.num_vertices(); ++v) {
+    identity[std::size_t(v)] = int(v);
+    Eigen::RowVector3d reflected = m.vertices.row(v);
+    reflected[0] = -reflected[0];
+    Index twin = 0;
+    (m.vertices.rowwise() - reflected).rowwise().squaredNorm().minCoeff(&twin);
+    half[std::size_t(v)] = m.vertices(v, 1) > 0 ? int(twin) : int(v);  // the half y > 0 onto its mirror image
+  }
+  const std::vector<char> none = fmap::turned_over_region(s, s, identity, 20);
+  EXPECT_EQ(fmap::area_share(s, none), 0.0);
+  const std::vector<char> region = fmap::turned_over_region(s, s, half, 20);
+  std::vector<char> upper(std::size_t(m.num_vertices()));
+  Index agree = 0;
+  for (Index v = 0; v < m.num_vertices(); ++v) {
+    upper[std::size_t(v)] = m.vertices(v, 1) > 0;
+    agree += region[std::size_t(v)] == upper[std::size_t(v)];
+  }
+  EXPECT_GT(double(agree) / double(m.num_vertices()), 0.9);
+  EXPECT_NEAR(fmap::area_share(s, region), fmap::area_share(s, upper), 0.1);
+}
+
+TEST(FunctionalMap, OrientationCheckRepairsAWhollyAndAPartlyMirroredMap) {
+  const Mesh s0 = egg(), s1 = bent_egg();
+  const Features fs = coordinates(s0);
+  const std::string common = "{closed_loop_check: false, spectral_end: 40";
+  auto unchecked = create<Matcher>("functional_map", common + ", orientation_check: false}");
   auto checked = create<Matcher>("functional_map", common + "}");
-  const double e0 = identity_error(checked->match(s0, s1, &fs, &ft, c0), s1);
-  EXPECT_LT(c0.metrics().at("reversed_area_share"), 0.3);
-  EXPECT_EQ(c0.metrics().at("orientation_restarted"), 0.0);
-  EXPECT_LT(e0, 0.02);
-  // At a threshold below it, the refinement runs again from the descriptor functional map, and the maps that
-  // turn over less are kept.
-  BasicContext c1;
-  auto eager = create<Matcher>("functional_map", common + ", orientation_check_threshold: 1e-6}");
-  eager->match(s0, s1, &fs, &ft, c1);
-  EXPECT_EQ(c1.metrics().at("orientation_restarted"), 1.0);
-  EXPECT_LE(c1.metrics().at("reversed_area_share"), c0.metrics().at("reversed_area_share"));
-  EXPECT_LE(c1.metrics().at("reversed_area_share"), c1.metrics().at("orientation_restart_reversed_area_share"));
+  for (const bool whole : {true, false}) {
+    SCOPED_TRACE(whole ? "wholly mirrored" : "mirrored where y > 0");
+    const Features ft = mirrored_coordinates(s1, [&](Index i) { return whole || s1.vertices(i, 1) > 0; });
+    BasicContext c0, c1;
+    const double e0 = identity_error(unchecked->match(s0, s1, &fs, &ft, c0), s1);
+    const double e1 = identity_error(checked->match(s0, s1, &fs, &ft, c1), s1);
+    // Without the check the refinement keeps (some of) the mirror image; with it, the map is the right way round.
+    EXPECT_GT(e0, 0.05) << "unchecked " << e0;
+    EXPECT_GT(c0.metrics().at("reversed_area_share"), 0.2);
+    EXPECT_LT(e1, 0.02) << "unchecked " << e0 << ", checked " << e1;
+    EXPECT_EQ(c1.metrics().at("orientation_repair_tried"), 1.0);
+    EXPECT_EQ(c1.metrics().at("orientation_repaired"), 1.0);
+    EXPECT_LT(c1.metrics().at("reversed_area_share"), 0.1);
+    EXPECT_GT(c1.metrics().at("rejected_reversed_area_share"), 0.2);
+  }
+  // The right way round already: nothing to repair, and the check costs nothing more.
+  const Features ft = coordinates(s1);
+  BasicContext c2;
+  EXPECT_LT(identity_error(checked->match(s0, s1, &fs, &ft, c2), s1), 0.02);
+  EXPECT_EQ(c2.metrics().at("orientation_repair_tried"), 0.0);
+  EXPECT_EQ(c2.metrics().count("symmetry_seconds"), 0u);
 }
 
 TEST(FunctionalMap, FeaturePcaFitsBothMeshesInOneBasis) {
