@@ -1110,6 +1110,9 @@ int main(int argc, char** argv) {
             if (const auto it3 = r.metrics.find("intrinsic_distortion"); it3 != r.metrics.end())
               std::printf("  distortion %.4f", it3->second);
             std::printf("  (%.2f s)\n", r.seconds_per_pair());
+            for (const auto& line : r.log)  // the orientation check's candidates
+              if (line.find("turned-over regions") != std::string::npos)
+                std::printf("  %-15s   %s\n", "", line.c_str());
           }
           if (detail && r.ok) print_speed(*m, r);
           results[m->id][r.label] = std::move(r);

@@ -279,6 +279,13 @@ MatrixXd wave_kernel_signatures(const Shape& s, int k, int energies) {
   return s.basis->eigenvectors.middleCols(zeros, used).cwiseAbs2() * weights;
 }
 
+MatrixXd oriented_functional_map(const Shape& s1, const Shape& s2, const Map& p21, int low, int k,
+                                 const DescriptorEnergy& energy) {
+  const MatrixXd c_low = functional_map_12(s1, s2, p21, low);
+  const MatrixXd f1 = s1.phi(low).rightCols(low - 1), f2 = s2.phi(low) * c_low.rightCols(low - 1);
+  return descriptor_functional_map(s1, s2, f1, f2, k, energy);
+}
+
 double intrinsic_distortion(const Shape& s1, const Shape& s2, const Map& p12, const Map& p21, int k, int energies) {
   auto rows = [&](const Shape& s) {
     MatrixXd w = wave_kernel_signatures(s, std::min<int>(k, int(s.basis->eigenvectors.cols())), energies);
@@ -295,15 +302,59 @@ double intrinsic_distortion(const Shape& s1, const Shape& s2, const Map& p12, co
   return 0.5 * (one_way(s1, w1, w2, p12) + one_way(s2, w2, w1, p21));
 }
 
+namespace {
+// The eigenfunctions whose signs under the symmetry are chosen by symmetry_signs (the constant included).
+constexpr int kSymmetrySignBlock = 6;
+}  // namespace
+
+std::vector<int> symmetry_signs(const Shape& s, const MatrixXd& wks, int block) {
+  const int k0 = std::min<int>(block, int(s.basis->eigenvectors.cols()));
+  const auto phi = s.phi(k0);
+  MatrixXd w = wks;  // columns of unit M-norm
+  for (Index c = 0; c < w.cols(); ++c)
+    if (const double n = std::sqrt(w.col(c).cwiseAbs2().dot(s.mass)); n > 0) w.col(c) /= n;
+  const MatrixXd a = phi.transpose() * s.mass.asDiagonal() * w;  // k0 × p
+  const std::vector<MatrixXd> o = orientation_operators(s, phi * a, k0);
+  VectorXd row_energy = a.rowwise().squaredNorm();
+  MatrixXd pair_energy = MatrixXd::Zero(k0, k0);
+  for (const auto& m : o) pair_energy += m.cwiseAbs2();
+  const double total_d = row_energy.tail(k0 - 1).sum(), total_o = pair_energy.sum();
+  std::vector<int> best(std::size_t(k0), 1);
+  double best_energy = INFINITY;
+  for (unsigned pattern = 1; pattern < (1u << (k0 - 1)); ++pattern) {  // s_0 = +1 (the constant); not all +1
+    std::vector<int> sign(std::size_t(k0), 1);
+    for (int j = 1; j < k0; ++j)
+      if (pattern & (1u << (j - 1))) sign[std::size_t(j)] = -1;
+    double ed = 0, eo = 0;
+    for (int j = 1; j < k0; ++j)
+      if (sign[std::size_t(j)] < 0) ed += row_energy[j];
+    for (int i = 0; i < k0; ++i)
+      for (int j = 0; j < k0; ++j)
+        if (sign[std::size_t(i)] == sign[std::size_t(j)]) eo += pair_energy(i, j);
+    const double e = (total_d > 0 ? ed / total_d : 0) + (total_o > 0 ? eo / total_o : 0);
+    if (e < best_energy) best_energy = e, best = sign;
+  }
+  return best;
+}
+
 Map self_symmetry(const Shape& s, int fmap_size, int refined_size, const Search& search, SymmetryReport* report) {
   const auto t0 = std::chrono::steady_clock::now();
   const int available = int(s.basis->eigenvectors.cols());
   const int k = std::min(refined_size, available), kf = std::min(fmap_size, k);
   const MatrixXd wks = wave_kernel_signatures(s, k, 20);
+  const int k0 = std::min(kf, kSymmetrySignBlock);
+  const std::vector<int> sign = symmetry_signs(s, wks, k0);
+  // Descriptors: the signatures (the symmetry keeps them) and the low eigenfunctions with their signs under it.
+  MatrixXd d1(s.size(), wks.cols() + k0 - 1), d2(s.size(), wks.cols() + k0 - 1);
+  d1.leftCols(wks.cols()) = wks, d2.leftCols(wks.cols()) = wks;
+  for (int j = 1; j < k0; ++j) {
+    d1.col(wks.cols() + j - 1) = s.basis->eigenvectors.col(j);
+    d2.col(wks.cols() + j - 1) = sign[std::size_t(j)] * s.basis->eigenvectors.col(j);
+  }
   DescriptorEnergy energy;
   energy.orientation_reversing = true;
   energy.orientation_weight = 1;
-  const MatrixXd c = descriptor_functional_map(s, s, wks, wks, kf, energy);
+  const MatrixXd c = descriptor_functional_map(s, s, d1, d2, kf, energy);
   Map p = point_map_21(s, s, c, search), q = p;
   zoomout(s, s, p, q, spectral_sizes(kf, k, std::max(1, (k - kf) / 5)), 1, search);
   if (report) {

@@ -162,9 +162,19 @@ double area_share(const Shape& s, const std::vector<char>& region);
 /// of the shape preserves them, its mirror symmetry included.
 Eigen::MatrixXd wave_kernel_signatures(const Shape& s, int k, int energies);
 
+/// The signs of the first `block` eigenfunctions under the shape's mirror symmetry σ (φ_j ∘ σ = ±φ_j for a simple
+/// eigenvalue): the pattern, the constant's +1 and not all +1, that best explains the wave kernel signatures `wks`
+/// (which σ keeps, so an odd eigenfunction carries none of them) and their orientation operators (which σ reverses,
+/// so they couple only eigenfunctions of opposite signs), by trying every pattern: the energy is the share of the
+/// signatures' coefficients on the eigenfunctions marked odd plus the share of the operators' entries between
+/// eigenfunctions of one sign.
+std::vector<int> symmetry_signs(const Shape& s, const Eigen::MatrixXd& wks, int block);
+
 /// The intrinsic bilateral symmetry of a shape as a point map σ (σ[v]: the vertex at v's mirror image): the
-/// orientation-reversing descriptor functional map of the shape to itself from its wave kernel signatures (the
-/// identity preserves orientation, so the term rules it out), its point map refined by ZoomOut up to
+/// orientation-reversing descriptor functional map of the shape to itself (the identity preserves orientation, so
+/// the term rules it out) from its wave kernel signatures and its first eigenfunctions paired with themselves times
+/// their signs under σ (symmetry_signs; without them a map that swaps a body's front and back, which reverses
+/// orientation too, explains the signatures about as well), its point map refined by ZoomOut up to
 /// `refined_size`. How well it worked: the share of the surface σ turns over (near 1 for a mirror symmetry) and
 /// the mean distance from v to σ(σ(v)) (unit-area units; near 0 for an involution).
 struct SymmetryReport {
@@ -174,6 +184,15 @@ struct SymmetryReport {
 };
 Map self_symmetry(const Shape& s, int fmap_size, int refined_size, const Search& search,
                   SymmetryReport* report = nullptr);
+
+/// A functional map C12 (k×k) that keeps what a point map p21 does at low frequencies and orients the rest: the
+/// descriptor energy, orientation-preserving term included, with the first `low` eigenfunctions of shape 1 (the
+/// constant left out) as the descriptors of 1 and their images under the map (Φ2 C_low, C_low the map's own
+/// functional map at size `low`) as those of 2. A map that sends a shape's front onto its back but its left onto
+/// its left agrees with the right map at low frequencies (they follow the limbs) and reverses orientation: this
+/// functional map is the orientation-preserving one of the two.
+Eigen::MatrixXd oriented_functional_map(const Shape& s1, const Shape& s2, const Map& p21, int low, int k,
+                                        const DescriptorEnergy& energy);
 
 /// How far a pair of point maps is from preserving the shapes' wave kernel signatures (intrinsic, so an isometry
 /// and its mirror image preserve them, a map that stretches does not): per vertex the L1 distance between its

@@ -1,12 +1,14 @@
 // `functional_map` matcher (TwoSquared §3.2): an initial point map in both directions — from the cosine
 // similarity of the features (the paper), or from a descriptor-based functional map — refined by ZoomOut or
-// by smooth discrete optimisation (the reference `zoomout_rhm` recipe, the default), then the closed-loop
-// check and the paper's confidence. Bases come from twosquared::spectral (cached per mesh). Both meshes are
-// matched at unit area; vertices in no non-degenerate triangle are left out of the matching (they have no
-// surface): they have no match in either direction and never appear in the correspondences.
+// by smooth discrete optimisation (the reference `zoomout_rhm` recipe, the default), the orientation check (parts
+// sent onto their mirror image or seen from behind, repaired from the shapes' own symmetries or the maps' low
+// frequencies), then the closed-loop check and the paper's confidence. Bases come from twosquared::spectral (cached per
+// mesh). Both meshes are matched at unit area; vertices in no non-degenerate triangle are left out of the matching
+// (they have no surface): they have no match in either direction and never appear in the correspondences.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <optional>
 
 #include "fmap_solvers.hpp"
 #include "twosq/closed_loop.hpp"
@@ -39,8 +41,15 @@ FeatureMatrix part_rows(const FeatureMatrix& f, const std::vector<int>& original
 constexpr int kMaxEigenpairs = 1000;
 /// The eigenfunctions of the orientation check's low-pass filter (see fmap::turned_over_region).
 constexpr int kOrientationSmoothing = 20;
-/// How much more intrinsic distortion the orientation check's re-seeded maps may have and still be kept.
-constexpr double kDistortionTolerance = 0.02;
+/// The orientation check's score: the share turned over + this × the relative growth of the intrinsic distortion.
+constexpr double kDistortionWeight = 0.5;
+/// Rounds of the orientation check at most (each makes and refines two candidates).
+constexpr int kOrientationRounds = 2;
+/// The eigenfunctions whose images the orientation check's oriented candidate keeps, and its orientation weight.
+constexpr int kLowFrequencies = 10;
+constexpr double kOrientedWeight = 1.0;
+/// The spectral size of the functional map a shape's symmetry starts from (refined up to the basis size).
+constexpr int kSymmetryFmapSize = 20;
 
 TWOSQ_ENUM(Initialization, similarity, functional_map);
 TWOSQ_ENUM(Similarity, cosine, l2);
@@ -203,15 +212,16 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
         .at_most(1000000);
     // Orientation check.
     s.boolean("orientation_check", &O::orientation_check,
-              "after the refinement, find the parts the maps turn over (sent onto their mirror image: a limb onto "
-              "its twin, or the whole shape); where they cover more than orientation_check_threshold of either "
-              "surface, match their vertices to the mirror image of their match (each shape's own bilateral "
-              "symmetry, an orientation-reversing functional map of the shape to itself), refine again, and keep "
-              "the new maps when they turn over less without more intrinsic distortion (wave kernel signatures "
-              "preserved as well)");
+              "after the refinement, find the parts the maps turn over (a part sent onto its mirror image, such as a "
+              "left limb onto the right one or the whole shape, or a front sent onto a back); where they cover more "
+              "than orientation_check_threshold of either surface, refine two candidates — those parts matched to "
+              "the mirror image of their match (each shape's own bilateral symmetry), and the orientation-preserving "
+              "functional map of the maps' low frequencies — and keep the one that turns over least, counting half "
+              "the relative growth of the intrinsic distortion (wave kernel signatures not preserved) against it; "
+              "at most twice");
     s.real("orientation_check_threshold", &O::orientation_check_threshold,
-           "orientation_check: the share of either surface's area in turned-over regions above which they are "
-           "re-seeded and the maps refined again")
+           "orientation_check: the share of either surface's area in turned-over regions above which the "
+           "candidates are made and refined")
         .greater_than(0)
         .less_than(1);
     s.choice("orientation_check_keep", &O::orientation_check_keep,
@@ -443,61 +453,114 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     auto distortion = [&](const fmap::Map& a12, const fmap::Map& a21) {
       return fmap::intrinsic_distortion(s1, s2, a12, a21, k, 50);
     };
-    context.metric("intrinsic_distortion", distortion(p12, p21));
-    // The orientation check. Where a refined map sends a part onto its mirror image (a left limb onto the right
-    // one, or the whole shape onto its mirror image) it turns that part's triangles over; elsewhere only its local
-    // noise turns a few over, which the low-pass filter of turned_over_region does not keep. When such regions
-    // cover more than the threshold of either surface, they are re-seeded from the shapes' own bilateral
-    // symmetries — each of their vertices matched to the mirror image of its match, which sends the part onto its
-    // twin — and the maps are refined again; the maps that turn over less are kept.
+    // The orientation check (see the orientation_check parameter). A refined map can send a part onto the wrong
+    // twin in two ways, and both turn that part's triangles over: onto its mirror image (a left limb onto the right
+    // one, or the whole shape), or — a front onto a back — onto the part itself seen from behind, its left still
+    // left. Where the maps turn over more of either surface than the threshold (as regions: turned_over_region's
+    // low-pass filter ignores a correct map's local noise), two candidates are made and refined: the turned-over
+    // regions re-seeded from the shapes' own symmetries (each vertex matched to the mirror image of its match), and
+    // the orientation-preserving functional map of the maps' own low frequencies (oriented_functional_map). A map
+    // is scored by the share it turns over plus half the relative growth of its intrinsic distortion over the
+    // refined maps': re-seeded from the symmetries, a front sent onto a back becomes a left sent onto a right,
+    // which turns over little but stretches more. The best-scoring maps are kept, and the check runs once more on
+    // them while they still turn over regions above the threshold.
     if (o.orientation_check && o.refinement != Refinement::none) {
-      std::vector<char> r1 = fmap::turned_over_region(s1, s2, p12, kOrientationSmoothing),
-                        r2 = fmap::turned_over_region(s2, s1, p21, kOrientationSmoothing);
-      const double share1 = fmap::area_share(s1, r1), share2 = fmap::area_share(s2, r2);
-      context.metric("turned_over_region_share", std::max(share1, share2));
-      const bool tried = std::max(share1, share2) > o.orientation_check_threshold;
-      context.metric("orientation_repair_tried", tried ? 1.0 : 0.0);
-      bool repaired = false;
-      if (tried) {
-        const auto ts = Clock::now();
-        fmap::SymmetryReport q1, q2;
-        const int kf = std::min(o.fmap_size, k);
-        const fmap::Map sym1 = fmap::self_symmetry(s1, kf, k, search, &q1);
-        const fmap::Map sym2 = fmap::self_symmetry(s2, kf, k, search, &q2);
-        context.metric("symmetry_seconds", since(ts));
-        context.metric("source_symmetry_reversed_share", q1.reversed_share);
-        context.metric("target_symmetry_reversed_share", q2.reversed_share);
-        context.metric("source_symmetry_involution_error", q1.involution_error);
-        context.metric("target_symmetry_involution_error", q2.involution_error);
-        fmap::Map q12 = p12, q21 = p21;
-        for (std::size_t i = 0; i < q12.size(); ++i)
-          if (r1[i]) q12[i] = sym2[std::size_t(p12[i])];
-        for (std::size_t j = 0; j < q21.size(); ++j)
-          if (r2[j]) q21[j] = sym1[std::size_t(p21[j])];
-        refine(q12, q21);
-        const double again = reversed(q12, q21);
-        // Kept when they turn over less without stretching more. A map that sends the front onto the back (it turns
-        // over too, but its left is left) becomes, re-seeded from the left/right symmetry, one that turns over
-        // little yet stretches more: that candidate is not kept.
-        const double before = distortion(p12, p21), after = distortion(q12, q21);
-        repaired = o.orientation_check_keep == KeepMaps::repaired ||
-                   (again < turned && after <= before * (1 + kDistortionTolerance));
-        context.metric("rejected_intrinsic_distortion", repaired ? before : after);
-        context.metric("intrinsic_distortion", repaired ? after : before);
-        context.metric("rejected_reversed_area_share", repaired ? turned : again);
-        context.log("functional_map: the refined maps turn over " + format_number(turned, 3) + " of the surface (" +
-                    format_number(share1, 3) + " and " + format_number(share2, 3) +
-                    " of the two shapes in turned-over regions); re-seeded from the shapes' symmetries and refined "
-                    "again: " +
-                    format_number(again, 3) + ", intrinsic distortion " + format_number(before, 3) + " → " +
-                    format_number(after, 3) + (repaired ? ", kept" : ", rejected"));
-        if (repaired) {
-          p12 = std::move(q12), p21 = std::move(q21);
-          turned = again;
+      const double original_distortion = distortion(p12, p21);
+      auto agreement = [&](const fmap::Map& a12, const fmap::Map& a21) {  // mean cosine of matched features
+        auto one = [](const FeatureMatrix& a, const FeatureMatrix& b, const fmap::Map& p) {
+          double sum = 0;
+          for (Index i = 0; i < a.rows(); ++i) {
+            const double na = a.row(i).norm(), nb = b.row(p[std::size_t(i)]).norm();
+            if (na > 0 && nb > 0) sum += a.row(i).dot(b.row(p[std::size_t(i)])) / (na * nb);
+          }
+          return sum / double(std::max<Index>(1, a.rows()));
+        };
+        return 0.5 * (one(f1, f2, a12) + one(f2, f1, a21));
+      };
+      auto score = [&](double turned_over, double d) {
+        return turned_over + kDistortionWeight * (d / original_distortion - 1);
+      };
+      double current_score = score(turned, original_distortion), current_distortion = original_distortion;
+      double current_agreement = agreement(p12, p21);
+      std::optional<std::pair<fmap::Map, fmap::Map>> symmetries;
+      std::string kept;
+      int tries = 0;
+      for (int round = 0; round < kOrientationRounds; ++round) {
+        const std::vector<char> r1 = fmap::turned_over_region(s1, s2, p12, kOrientationSmoothing),
+                                r2 = fmap::turned_over_region(s2, s1, p21, kOrientationSmoothing);
+        const double share1 = fmap::area_share(s1, r1), share2 = fmap::area_share(s2, r2);
+        if (round == 0) context.metric("turned_over_region_share", std::max(share1, share2));
+        if (std::max(share1, share2) <= o.orientation_check_threshold) break;
+        ++tries;
+        if (!symmetries) {
+          const auto ts = Clock::now();
+          fmap::SymmetryReport q1, q2;
+          symmetries.emplace(fmap::self_symmetry(s1, kSymmetryFmapSize, k, search, &q1),
+                             fmap::self_symmetry(s2, kSymmetryFmapSize, k, search, &q2));
+          context.metric("symmetry_seconds", since(ts));
+          context.metric("source_symmetry_reversed_share", q1.reversed_share);
+          context.metric("target_symmetry_reversed_share", q2.reversed_share);
+          context.metric("source_symmetry_involution_error", q1.involution_error);
+          context.metric("target_symmetry_involution_error", q2.involution_error);
         }
-        context.metric("reversed_area_share", turned);
+        const auto& [sym1, sym2] = *symmetries;
+        struct Candidate {
+          const char* name;
+          fmap::Map p12, p21;
+          double turned = 0, distortion = 0, score = 0, agreement = 0;
+        };
+        std::vector<Candidate> candidates(2);
+        candidates[0].name = "symmetric";
+        candidates[0].p12 = p12, candidates[0].p21 = p21;
+        for (std::size_t i = 0; i < p12.size(); ++i)
+          if (r1[i]) candidates[0].p12[i] = sym2[std::size_t(p12[i])];
+        for (std::size_t j = 0; j < p21.size(); ++j)
+          if (r2[j]) candidates[0].p21[j] = sym1[std::size_t(p21[j])];
+        {
+          fmap::DescriptorEnergy energy = o.energy;
+          energy.orientation_weight = kOrientedWeight;
+          const int kf = std::min(o.fmap_size, k), low = std::min(kLowFrequencies, kf);
+          candidates[1].name = "oriented";
+          candidates[1].p21 =
+              fmap::point_map_21(s1, s2, fmap::oriented_functional_map(s1, s2, p21, low, kf, energy), search);
+          candidates[1].p12 =
+              fmap::point_map_21(s2, s1, fmap::oriented_functional_map(s2, s1, p12, low, kf, energy), search);
+        }
+        Candidate* best = nullptr;
+        std::string summary;
+        for (Candidate& c : candidates) {
+          refine(c.p12, c.p21);
+          c.turned = reversed(c.p12, c.p21), c.distortion = distortion(c.p12, c.p21);
+          c.score = score(c.turned, c.distortion);
+          c.agreement = agreement(c.p12, c.p21);
+          summary += std::string("; ") + c.name + ": turned over " + format_number(c.turned, 3) + ", distortion " +
+                     format_number(c.distortion, 3) + ", feature agreement " + format_number(c.agreement, 4);
+          if (o.orientation_check_keep == KeepMaps::repaired ? &c == &candidates[0]
+                                                             : c.score < (best ? best->score : current_score))
+            best = &c;
+        }
+        for (const Candidate& c : candidates)
+          if (&c != best)
+            context.metric("rejected_reversed_area_share", c.turned),
+                context.metric("rejected_intrinsic_distortion", c.distortion);
+        context.log("functional_map: the maps turn over " + format_number(turned, 3) + " of the surface (" +
+                    format_number(share1, 3) + " and " + format_number(share2, 3) +
+                    " of the two shapes in turned-over regions), distortion " + format_number(current_distortion, 3) +
+                    ", feature agreement " + format_number(current_agreement, 4) + summary +
+                    "; kept: " + (best ? best->name : "the maps as they were"));
+        if (!best) break;
+        kept += std::string(kept.empty() ? "" : "+") + best->name;
+        p12 = std::move(best->p12), p21 = std::move(best->p21);
+        turned = best->turned, current_distortion = best->distortion, current_score = best->score;
+        current_agreement = best->agreement;
       }
-      context.metric("orientation_repaired", repaired ? 1.0 : 0.0);
+      context.metric("orientation_check_rounds", double(tries));
+      context.metric("orientation_repaired", kept.empty() ? 0.0 : 1.0);
+      context.metric("orientation_repaired_by_symmetry", kept.find("symmetric") != std::string::npos ? 1.0 : 0.0);
+      context.metric("orientation_repaired_by_orientation", kept.find("oriented") != std::string::npos ? 1.0 : 0.0);
+      context.metric("reversed_area_share", turned);
+      context.metric("intrinsic_distortion", current_distortion);
+      if (!kept.empty()) context.log("functional_map: orientation check kept " + kept);
     }
     times.refinement_seconds = since(t0);
 

@@ -263,13 +263,19 @@ Mesh bent_egg() {
   return m;
 }
 
-// Features that lead the similarity initialization to the mirror image of the true map (vertex i ↔ i) on the
-// vertices `mirrored` selects: the target's coordinates with x negated there.
-Features mirrored_coordinates(const Mesh& m, const std::function<bool(Index)>& mirrored) {
-  Features f = coordinates(m);
-  for (Index i = 0; i < m.num_vertices(); ++i)
-    if (mirrored(i)) f.values(i, 0) = -f.values(i, 0);
-  return f;
+// Features blind to the egg's mirror symmetry (|x|, y, z: a vertex and its twin have the same row) plus a weak column
+// that leads the similarity initialization to the mirror image of the true map (vertex i ↔ i) on the vertices
+// `mirrored` selects: sign(x) on the source, −sign(x) there on the target, 0 elsewhere.
+std::pair<Features, Features> mirroring_features(const Mesh& s0, const Mesh& s1,
+                                                 const std::function<bool(Index)>& mirrored, double weight) {
+  Features a{"blind", FeatureMatrix(s0.num_vertices(), 4)}, b{"blind", FeatureMatrix(s1.num_vertices(), 4)};
+  for (Index i = 0; i < s0.num_vertices(); ++i)
+    a.values.row(i) << float(std::abs(s0.vertices(i, 0))), float(s0.vertices(i, 1)), float(s0.vertices(i, 2)),
+        float(weight * (s0.vertices(i, 0) > 0 ? 1 : -1));
+  for (Index i = 0; i < s1.num_vertices(); ++i)
+    b.values.row(i) << float(std::abs(s1.vertices(i, 0))), float(s1.vertices(i, 1)), float(s1.vertices(i, 2)),
+        float(mirrored(i) ? -weight * (s1.vertices(i, 0) > 0 ? 1 : -1) : 0.0);
+  return {a, b};
 }
 
 }  // namespace
@@ -317,15 +323,52 @@ TEST(FmapSolvers, TurnedOverRegionIsThePartAMapSendsOntoItsMirrorImage) {
   EXPECT_NEAR(fmap::area_share(s, region), fmap::area_share(s, upper), 0.1);
 }
 
+TEST(FmapSolvers, OrientedFunctionalMapTurnsAFrontSentOntoABackTheRightWayRound) {
+  // A flat, bent bean with two mirror symmetries, x ↦ −x and z ↦ −z (front and back). The map z ↦ −z reverses
+  // orientation, and at low frequencies (functions along the bean's length and width) it is the identity: the
+  // orientation-preserving functional map of its low frequencies is the identity, not the other orientation-
+  // preserving map (the rotation x, z ↦ −x, −z), which is odd on the functions across the width.
+  Mesh m = icosphere(3);
+  for (Index i = 0; i < m.num_vertices(); ++i) {
+    const double x = m.vertices(i, 0), y = m.vertices(i, 1), z = m.vertices(i, 2);
+    m.vertices.row(i) << 0.9 * x * (1 + 0.25 * y), 1.7 * y, 0.3 * z * (1 + 0.25 * y);
+  }
+  const fmap::Shape s = shape(m, 40);
+  fmap::Map front_back(std::size_t(m.num_vertices()));
+  for (Index v = 0; v < m.num_vertices(); ++v) {
+    Eigen::RowVector3d reflected = m.vertices.row(v);
+    reflected[2] = -reflected[2];
+    Index twin = 0;
+    (m.vertices.rowwise() - reflected).rowwise().squaredNorm().minCoeff(&twin);
+    front_back[std::size_t(v)] = int(twin);
+  }
+  EXPECT_GT(fmap::reversed_area_share(s, s, front_back), 0.95);
+  fmap::DescriptorEnergy energy;
+  energy.orientation_weight = 1;
+  const fmap::Map p = fmap::point_map_21(s, s, fmap::oriented_functional_map(s, s, front_back, 10, 30, energy), {});
+  // The functional map's point map, unrefined: near the identity, far from the rotation.
+  double off = 0, off_rotation = 0;
+  for (Index v = 0; v < m.num_vertices(); ++v) {
+    const Eigen::RowVector3d q = m.vertices.row(p[std::size_t(v)]);
+    off += (q - m.vertices.row(v)).norm();
+    off_rotation += (q - Eigen::RowVector3d(-m.vertices(v, 0), m.vertices(v, 1), -m.vertices(v, 2))).norm();
+  }
+  const double scale = double(m.num_vertices()) * bounding_box_diagonal(m.vertices);
+  off /= scale, off_rotation /= scale;
+  EXPECT_LT(off, 0.08);
+  EXPECT_GT(off_rotation, 3 * off);
+  EXPECT_LT(fmap::reversed_area_share(s, s, p), 0.2);
+}
+
 TEST(FunctionalMap, OrientationCheckRepairsAWhollyAndAPartlyMirroredMap) {
   const Mesh s0 = egg(), s1 = bent_egg();
-  const Features fs = coordinates(s0);
   const std::string common = "{closed_loop_check: false, spectral_end: 40";
   auto unchecked = create<Matcher>("functional_map", common + ", orientation_check: false}");
   auto checked = create<Matcher>("functional_map", common + "}");
   for (const bool whole : {true, false}) {
     SCOPED_TRACE(whole ? "wholly mirrored" : "mirrored where y > 0");
-    const Features ft = mirrored_coordinates(s1, [&](Index i) { return whole || s1.vertices(i, 1) > 0; });
+    const auto [fs, ft] = mirroring_features(
+        s0, s1, [&](Index i) { return whole || s1.vertices(i, 1) > 0; }, 0.05);
     BasicContext c0, c1;
     const double e0 = identity_error(unchecked->match(s0, s1, &fs, &ft, c0), s1);
     const double e1 = identity_error(checked->match(s0, s1, &fs, &ft, c1), s1);
@@ -333,16 +376,18 @@ TEST(FunctionalMap, OrientationCheckRepairsAWhollyAndAPartlyMirroredMap) {
     EXPECT_GT(e0, 0.05) << "unchecked " << e0;
     EXPECT_GT(c0.metrics().at("reversed_area_share"), 0.2);
     EXPECT_LT(e1, 0.02) << "unchecked " << e0 << ", checked " << e1;
-    EXPECT_EQ(c1.metrics().at("orientation_repair_tried"), 1.0);
+    EXPECT_GE(c1.metrics().at("orientation_check_rounds"), 1.0);
     EXPECT_EQ(c1.metrics().at("orientation_repaired"), 1.0);
+    EXPECT_EQ(c1.metrics().at("orientation_repaired_by_symmetry"), 1.0);
     EXPECT_LT(c1.metrics().at("reversed_area_share"), 0.1);
-    EXPECT_GT(c1.metrics().at("rejected_reversed_area_share"), 0.2);
+    EXPECT_EQ(c1.metrics().count("rejected_reversed_area_share"), 1u);
   }
   // The right way round already: nothing to repair, and the check costs nothing more.
-  const Features ft = coordinates(s1);
+  const Features fs = coordinates(s0), ft = coordinates(s1);
   BasicContext c2;
   EXPECT_LT(identity_error(checked->match(s0, s1, &fs, &ft, c2), s1), 0.02);
-  EXPECT_EQ(c2.metrics().at("orientation_repair_tried"), 0.0);
+  EXPECT_EQ(c2.metrics().at("orientation_check_rounds"), 0.0);
+  EXPECT_EQ(c2.metrics().at("orientation_repaired"), 0.0);
   EXPECT_EQ(c2.metrics().count("symmetry_seconds"), 0u);
 }
 
