@@ -465,7 +465,8 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     // which turns over little but stretches more. The best-scoring maps are kept, and the check runs once more on
     // them while they still turn over regions above the threshold.
     if (o.orientation_check && o.refinement != Refinement::none) {
-      const double original_distortion = distortion(p12, p21);
+      // The distortion and the features' agreement are only needed once a region is turned over (computed then).
+      double original_distortion = NAN;
       auto agreement = [&](const fmap::Map& a12, const fmap::Map& a21) {  // mean cosine of matched features
         auto one = [](const FeatureMatrix& a, const FeatureMatrix& b, const fmap::Map& p) {
           double sum = 0;
@@ -480,86 +481,96 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
       auto score = [&](double turned_over, double d) {
         return turned_over + kDistortionWeight * (d / original_distortion - 1);
       };
-      double current_score = score(turned, original_distortion), current_distortion = original_distortion;
-      double current_agreement = agreement(p12, p21);
+      double current_score = NAN, current_distortion = NAN, current_agreement = NAN;
       std::optional<std::pair<fmap::Map, fmap::Map>> symmetries;
       std::string kept;
       int tries = 0;
-      for (int round = 0; round < kOrientationRounds; ++round) {
-        const std::vector<char> r1 = fmap::turned_over_region(s1, s2, p12, kOrientationSmoothing),
-                                r2 = fmap::turned_over_region(s2, s1, p21, kOrientationSmoothing);
-        const double share1 = fmap::area_share(s1, r1), share2 = fmap::area_share(s2, r2);
-        if (round == 0) context.metric("turned_over_region_share", std::max(share1, share2));
-        if (std::max(share1, share2) <= o.orientation_check_threshold) break;
-        ++tries;
-        if (!symmetries) {
-          const auto ts = Clock::now();
-          fmap::SymmetryReport q1, q2;
-          symmetries.emplace(fmap::self_symmetry(s1, kSymmetryFmapSize, k, search, &q1),
-                             fmap::self_symmetry(s2, kSymmetryFmapSize, k, search, &q2));
-          context.metric("symmetry_seconds", since(ts));
-          context.metric("source_symmetry_reversed_share", q1.reversed_share);
-          context.metric("target_symmetry_reversed_share", q2.reversed_share);
-          context.metric("source_symmetry_involution_error", q1.involution_error);
-          context.metric("target_symmetry_involution_error", q2.involution_error);
+      // A shape whose basis has too few non-zero eigenvalues for its wave kernel signatures (many components, a
+      // tiny basis) is left as the refinement made it.
+      try {
+        for (int round = 0; round < kOrientationRounds; ++round) {
+          const std::vector<char> r1 = fmap::turned_over_region(s1, s2, p12, kOrientationSmoothing),
+                                  r2 = fmap::turned_over_region(s2, s1, p21, kOrientationSmoothing);
+          const double share1 = fmap::area_share(s1, r1), share2 = fmap::area_share(s2, r2);
+          if (round == 0) context.metric("turned_over_region_share", std::max(share1, share2));
+          if (std::max(share1, share2) <= o.orientation_check_threshold) break;
+          ++tries;
+          if (round == 0) {
+            original_distortion = current_distortion = distortion(p12, p21);
+            current_score = score(turned, original_distortion);
+            current_agreement = agreement(p12, p21);
+          }
+          if (!symmetries) {
+            const auto ts = Clock::now();
+            fmap::SymmetryReport q1, q2;
+            symmetries.emplace(fmap::self_symmetry(s1, kSymmetryFmapSize, k, search, &q1),
+                               fmap::self_symmetry(s2, kSymmetryFmapSize, k, search, &q2));
+            context.metric("symmetry_seconds", since(ts));
+            context.metric("source_symmetry_reversed_share", q1.reversed_share);
+            context.metric("target_symmetry_reversed_share", q2.reversed_share);
+            context.metric("source_symmetry_involution_error", q1.involution_error);
+            context.metric("target_symmetry_involution_error", q2.involution_error);
+          }
+          const auto& [sym1, sym2] = *symmetries;
+          struct Candidate {
+            const char* name;
+            fmap::Map p12, p21;
+            double turned = 0, distortion = 0, score = 0, agreement = 0;
+          };
+          std::vector<Candidate> candidates(2);
+          candidates[0].name = "symmetric";
+          candidates[0].p12 = p12, candidates[0].p21 = p21;
+          for (std::size_t i = 0; i < p12.size(); ++i)
+            if (r1[i]) candidates[0].p12[i] = sym2[std::size_t(p12[i])];
+          for (std::size_t j = 0; j < p21.size(); ++j)
+            if (r2[j]) candidates[0].p21[j] = sym1[std::size_t(p21[j])];
+          {
+            fmap::DescriptorEnergy energy = o.energy;
+            energy.orientation_weight = kOrientedWeight;
+            const int kf = std::min(o.fmap_size, k), low = std::min(kLowFrequencies, kf);
+            candidates[1].name = "oriented";
+            candidates[1].p21 =
+                fmap::point_map_21(s1, s2, fmap::oriented_functional_map(s1, s2, p21, low, kf, energy), search);
+            candidates[1].p12 =
+                fmap::point_map_21(s2, s1, fmap::oriented_functional_map(s2, s1, p12, low, kf, energy), search);
+          }
+          Candidate* best = nullptr;
+          std::string summary;
+          for (Candidate& c : candidates) {
+            refine(c.p12, c.p21);
+            c.turned = reversed(c.p12, c.p21), c.distortion = distortion(c.p12, c.p21);
+            c.score = score(c.turned, c.distortion);
+            c.agreement = agreement(c.p12, c.p21);
+            summary += std::string("; ") + c.name + ": turned over " + format_number(c.turned, 3) + ", distortion " +
+                       format_number(c.distortion, 3) + ", feature agreement " + format_number(c.agreement, 4);
+            if (o.orientation_check_keep == KeepMaps::repaired ? &c == &candidates[0]
+                                                               : c.score < (best ? best->score : current_score))
+              best = &c;
+          }
+          for (const Candidate& c : candidates)
+            if (&c != best)
+              context.metric("rejected_reversed_area_share", c.turned),
+                  context.metric("rejected_intrinsic_distortion", c.distortion);
+          context.log("functional_map: the maps turn over " + format_number(turned, 3) + " of the surface (" +
+                      format_number(share1, 3) + " and " + format_number(share2, 3) +
+                      " of the two shapes in turned-over regions), distortion " + format_number(current_distortion, 3) +
+                      ", feature agreement " + format_number(current_agreement, 4) + summary +
+                      "; kept: " + (best ? best->name : "the maps as they were"));
+          if (!best) break;
+          kept += std::string(kept.empty() ? "" : "+") + best->name;
+          p12 = std::move(best->p12), p21 = std::move(best->p21);
+          turned = best->turned, current_distortion = best->distortion, current_score = best->score;
+          current_agreement = best->agreement;
         }
-        const auto& [sym1, sym2] = *symmetries;
-        struct Candidate {
-          const char* name;
-          fmap::Map p12, p21;
-          double turned = 0, distortion = 0, score = 0, agreement = 0;
-        };
-        std::vector<Candidate> candidates(2);
-        candidates[0].name = "symmetric";
-        candidates[0].p12 = p12, candidates[0].p21 = p21;
-        for (std::size_t i = 0; i < p12.size(); ++i)
-          if (r1[i]) candidates[0].p12[i] = sym2[std::size_t(p12[i])];
-        for (std::size_t j = 0; j < p21.size(); ++j)
-          if (r2[j]) candidates[0].p21[j] = sym1[std::size_t(p21[j])];
-        {
-          fmap::DescriptorEnergy energy = o.energy;
-          energy.orientation_weight = kOrientedWeight;
-          const int kf = std::min(o.fmap_size, k), low = std::min(kLowFrequencies, kf);
-          candidates[1].name = "oriented";
-          candidates[1].p21 =
-              fmap::point_map_21(s1, s2, fmap::oriented_functional_map(s1, s2, p21, low, kf, energy), search);
-          candidates[1].p12 =
-              fmap::point_map_21(s2, s1, fmap::oriented_functional_map(s2, s1, p12, low, kf, energy), search);
-        }
-        Candidate* best = nullptr;
-        std::string summary;
-        for (Candidate& c : candidates) {
-          refine(c.p12, c.p21);
-          c.turned = reversed(c.p12, c.p21), c.distortion = distortion(c.p12, c.p21);
-          c.score = score(c.turned, c.distortion);
-          c.agreement = agreement(c.p12, c.p21);
-          summary += std::string("; ") + c.name + ": turned over " + format_number(c.turned, 3) + ", distortion " +
-                     format_number(c.distortion, 3) + ", feature agreement " + format_number(c.agreement, 4);
-          if (o.orientation_check_keep == KeepMaps::repaired ? &c == &candidates[0]
-                                                             : c.score < (best ? best->score : current_score))
-            best = &c;
-        }
-        for (const Candidate& c : candidates)
-          if (&c != best)
-            context.metric("rejected_reversed_area_share", c.turned),
-                context.metric("rejected_intrinsic_distortion", c.distortion);
-        context.log("functional_map: the maps turn over " + format_number(turned, 3) + " of the surface (" +
-                    format_number(share1, 3) + " and " + format_number(share2, 3) +
-                    " of the two shapes in turned-over regions), distortion " + format_number(current_distortion, 3) +
-                    ", feature agreement " + format_number(current_agreement, 4) + summary +
-                    "; kept: " + (best ? best->name : "the maps as they were"));
-        if (!best) break;
-        kept += std::string(kept.empty() ? "" : "+") + best->name;
-        p12 = std::move(best->p12), p21 = std::move(best->p21);
-        turned = best->turned, current_distortion = best->distortion, current_score = best->score;
-        current_agreement = best->agreement;
+      } catch (const InputError& e) {
+        context.log(std::string("functional_map: orientation check skipped: ") + e.what());
       }
       context.metric("orientation_check_rounds", double(tries));
       context.metric("orientation_repaired", kept.empty() ? 0.0 : 1.0);
       context.metric("orientation_repaired_by_symmetry", kept.find("symmetric") != std::string::npos ? 1.0 : 0.0);
       context.metric("orientation_repaired_by_orientation", kept.find("oriented") != std::string::npos ? 1.0 : 0.0);
       context.metric("reversed_area_share", turned);
-      context.metric("intrinsic_distortion", current_distortion);
+      if (tries) context.metric("intrinsic_distortion", current_distortion);
       if (!kept.empty()) context.log("functional_map: orientation check kept " + kept);
     }
     times.refinement_seconds = since(t0);
