@@ -225,8 +225,8 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
         .greater_than(0)
         .less_than(1);
     s.choice("orientation_check_keep", &O::orientation_check_keep,
-             "orientation_check: better keeps the maps that turn over less; repaired keeps the re-seeded maps "
-             "whenever they were made (for ablations)");
+             "orientation_check: better keeps the best-scoring maps (see orientation_check); repaired keeps the maps "
+             "re-seeded from the symmetries whenever they were made (for ablations)");
     // Closed-loop check and confidence.
     s.boolean("closed_loop_check", &O::closed_loop_check,
               "keep only matches whose loop source → target → source closes within δ (false: every vertex, "
