@@ -286,14 +286,15 @@ MatrixXd oriented_functional_map(const Shape& s1, const Shape& s2, const Map& p2
   return descriptor_functional_map(s1, s2, f1, f2, k, energy);
 }
 
-double intrinsic_distortion(const Shape& s1, const Shape& s2, const Map& p12, const Map& p21, int k, int energies) {
-  auto rows = [&](const Shape& s) {
-    MatrixXd w = wave_kernel_signatures(s, std::min<int>(k, int(s.basis->eigenvectors.cols())), energies);
-    for (Index i = 0; i < w.rows(); ++i)
-      if (const double sum = w.row(i).sum(); sum > 0) w.row(i) /= sum;
-    return w;
-  };
-  const MatrixXd w1 = rows(s1), w2 = rows(s2);
+MatrixXd signature_rows(const Shape& s, int k, int energies) {
+  MatrixXd w = wave_kernel_signatures(s, std::min<int>(k, int(s.basis->eigenvectors.cols())), energies);
+  for (Index i = 0; i < w.rows(); ++i)
+    if (const double sum = w.row(i).sum(); sum > 0) w.row(i) /= sum;
+  return w;
+}
+
+double intrinsic_distortion(const Shape& s1, const Shape& s2, const MatrixXd& w1, const MatrixXd& w2, const Map& p12,
+                            const Map& p21) {
   auto one_way = [](const Shape& a, const MatrixXd& wa, const MatrixXd& wb, const Map& p) {
     double sum = 0;
     for (Index i = 0; i < a.size(); ++i) sum += a.mass[i] * (wa.row(i) - wb.row(p[std::size_t(i)])).lpNorm<1>();

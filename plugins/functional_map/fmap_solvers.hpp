@@ -194,11 +194,15 @@ Map self_symmetry(const Shape& s, int fmap_size, int refined_size, const Search&
 Eigen::MatrixXd oriented_functional_map(const Shape& s1, const Shape& s2, const Map& p21, int low, int k,
                                         const DescriptorEnergy& energy);
 
-/// How far a pair of point maps is from preserving the shapes' wave kernel signatures (intrinsic, so an isometry
-/// and its mirror image preserve them, a map that stretches does not): per vertex the L1 distance between its
-/// signature and its match's (`energies` log-energies over k eigenpairs, each signature scaled to sum 1), mass-weighted
-/// mean, averaged over both maps. 0 for an exact isometry.
-double intrinsic_distortion(const Shape& s1, const Shape& s2, const Map& p12, const Map& p21, int k, int energies);
+/// The wave kernel signatures that intrinsic_distortion compares: `energies` log-energies over the first k eigenpairs
+/// (at most the basis), each row scaled to sum 1. They depend on the shape alone: compute them once per shape.
+Eigen::MatrixXd signature_rows(const Shape& s, int k, int energies);
+/// How far a pair of point maps is from preserving the shapes' wave kernel signatures w1, w2 (signature_rows;
+/// intrinsic, so an isometry and its mirror image preserve them, a map that stretches does not): per vertex the L1
+/// distance between its signature and its match's, mass-weighted mean, averaged over both maps. 0 for an exact
+/// isometry.
+double intrinsic_distortion(const Shape& s1, const Shape& s2, const Eigen::MatrixXd& w1, const Eigen::MatrixXd& w2,
+                            const Map& p12, const Map& p21);
 
 /// The spectral sizes of a refinement schedule: start, start + step, … up to end (inclusive when reached).
 std::vector<int> spectral_sizes(int start, int end, int step);

@@ -450,9 +450,6 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     refine(p12, p21);
     double turned = reversed(p12, p21);
     context.metric("reversed_area_share", turned);
-    auto distortion = [&](const fmap::Map& a12, const fmap::Map& a21) {
-      return fmap::intrinsic_distortion(s1, s2, a12, a21, k, 50);
-    };
     // The orientation check (see the orientation_check parameter). A refined map can send a part onto the wrong
     // twin in two ways, and both turn that part's triangles over: onto its mirror image (a left limb onto the right
     // one, or the whole shape), or — a front onto a back — onto the part itself seen from behind, its left still
@@ -467,6 +464,11 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     if (o.orientation_check && o.refinement != Refinement::none) {
       // The distortion and the features' agreement are only needed once a region is turned over (computed then).
       double original_distortion = NAN;
+      Eigen::MatrixXd w1, w2;  // the shapes' signature rows, computed with the first distortion
+      auto distortion = [&](const fmap::Map& a12, const fmap::Map& a21) {
+        if (w1.size() == 0) w1 = fmap::signature_rows(s1, k, 50), w2 = fmap::signature_rows(s2, k, 50);
+        return fmap::intrinsic_distortion(s1, s2, w1, w2, a12, a21);
+      };
       auto agreement = [&](const fmap::Map& a12, const fmap::Map& a21) {  // mean cosine of matched features
         auto one = [](const FeatureMatrix& a, const FeatureMatrix& b, const fmap::Map& p) {
           double sum = 0;
