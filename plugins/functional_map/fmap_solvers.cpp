@@ -3,8 +3,11 @@
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <array>
+#include <boost/graph/compressed_sparse_row_graph.hpp>
+#include <boost/graph/dijkstra_shortest_paths_no_color_map.hpp>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 #include "twosq/dense.hpp"
 #include "twosq/error.hpp"
@@ -720,6 +723,168 @@ void smooth_discrete(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const
     }
   }
   if (report) *report = rep;
+}
+
+struct EdgeGeodesics::Impl {
+  struct Edge {
+    double length = 0;
+  };
+  using Graph = boost::compressed_sparse_row_graph<boost::directedS, boost::no_property, Edge>;
+  Graph graph;
+  Index n = 0;
+
+  // Distances from `source` into `out` (n entries).
+  void run(int source, double* out) const {
+    auto dist = boost::make_iterator_property_map(out, get(boost::vertex_index, graph));
+    boost::dijkstra_shortest_paths_no_color_map(graph, Graph::vertex_descriptor(source),
+                                                boost::distance_map(dist)
+                                                    .weight_map(get(&Edge::length, graph))
+                                                    .distance_inf(std::numeric_limits<double>::infinity()));
+  }
+};
+
+EdgeGeodesics::EdgeGeodesics(const Shape& s) : impl_(std::make_unique<Impl>()) {
+  std::vector<std::pair<std::size_t, std::size_t>> edges;
+  std::vector<Impl::Edge> lengths;
+  edges.reserve(std::size_t(s.triangles.rows()) * 6);
+  lengths.reserve(edges.capacity());
+  for (std::size_t v = 0; v < s.neighbours.size(); ++v)
+    for (int w : s.neighbours[v]) {
+      edges.emplace_back(v, std::size_t(w));
+      lengths.push_back({(s.points.row(Index(v)) - s.points.row(w)).norm()});
+    }
+  impl_->n = s.size();
+  impl_->graph = Impl::Graph(boost::edges_are_unsorted_multi_pass, edges.begin(), edges.end(), lengths.begin(),
+                             std::size_t(s.size()));
+}
+EdgeGeodesics::~EdgeGeodesics() = default;
+
+Eigen::MatrixXd EdgeGeodesics::rows(const std::vector<int>& sources, int threads) const {
+  // Column-major n × m filled a source per column, returned transposed (one contiguous run per source).
+  MatrixXd out(impl_->n, Index(sources.size()));
+  const int count = int(sources.size());
+#pragma omp parallel for schedule(dynamic) num_threads(std::max(1, threads))
+  for (int r = 0; r < count; ++r) impl_->run(sources[std::size_t(r)], out.col(r).data());
+  return out.transpose();
+}
+
+std::vector<int> EdgeGeodesics::farthest_points(int count, int first, Eigen::MatrixXd* distances) const {
+  count = int(std::min<Index>(count, impl_->n));
+  std::vector<int> picked;
+  MatrixXd cols(impl_->n, count);
+  VectorXd nearest = VectorXd::Constant(impl_->n, std::numeric_limits<double>::infinity());
+  int next = first;
+  for (int c = 0; c < count; ++c) {
+    picked.push_back(next);
+    impl_->run(next, cols.col(c).data());
+    nearest = nearest.cwiseMin(cols.col(c));
+    // The farthest reachable vertex; once every vertex of this component is picked, one of another component.
+    double far = -1;
+    for (Index v = 0; v < impl_->n; ++v) {
+      const double d = std::isfinite(nearest[v]) ? nearest[v] : std::numeric_limits<double>::max();
+      if (d > far) far = d, next = int(v);
+    }
+  }
+  if (distances) *distances = cols.transpose();
+  return picked;
+}
+
+std::vector<char> consistent_pairs(const Eigen::MatrixXd& d1, const Eigen::MatrixXd& d2, const std::vector<int>& first,
+                                   double sigma, double tolerance) {
+  const Index m = d1.rows();
+  auto disagreement = [&](Index i, Index j) {
+    const double a = d1(i, j), b = d2(i, j);
+    if (std::isfinite(a) && std::isfinite(b)) return std::abs(a - b);
+    return std::isfinite(a) == std::isfinite(b) ? 0.0 : std::numeric_limits<double>::infinity();
+  };
+  MatrixXd w = MatrixXd::Zero(m, m);
+  for (Index i = 0; i < m; ++i)
+    for (Index j = 0; j < m; ++j)
+      if (i != j && first[std::size_t(i)] != first[std::size_t(j)]) {
+        const double e = disagreement(i, j);
+        w(i, j) = std::exp(-e * e / (2 * sigma * sigma));
+      }
+  // Power iteration from the uniform vector (the weights are non-negative: the principal eigenvector is too).
+  VectorXd x = VectorXd::Ones(m) / std::sqrt(double(std::max<Index>(1, m)));
+  for (int it = 0; it < 200; ++it) {
+    VectorXd y = w * x;
+    const double norm = y.norm();
+    if (!(norm > 0)) break;
+    y /= norm;
+    const double change = (y - x).norm();
+    x = std::move(y);
+    if (change < 1e-10) break;
+  }
+  std::vector<Index> order(static_cast<std::size_t>(m));
+  for (Index i = 0; i < m; ++i) order[std::size_t(i)] = i;
+  std::stable_sort(order.begin(), order.end(), [&](Index a, Index b) { return x[a] > x[b]; });
+  std::vector<char> kept(std::size_t(m), 0);
+  std::vector<Index> taken;
+  for (Index i : order) {
+    bool fits = true;
+    for (Index j : taken)
+      if (first[std::size_t(i)] == first[std::size_t(j)] || !(disagreement(i, j) <= tolerance)) {
+        fits = false;
+        break;
+      }
+    if (fits) kept[std::size_t(i)] = 1, taken.push_back(i);
+  }
+  return kept;
+}
+
+MapPair landmark_maps(const Eigen::MatrixXd& rows1, const Eigen::MatrixXd& rows2, double cap, int threads) {
+  auto described = [cap](const MatrixXd& rows) {
+    FeatureMatrix f = rows.transpose().cast<float>();
+    for (Index i = 0; i < f.size(); ++i)
+      if (!std::isfinite(f.data()[i])) f.data()[i] = float(cap);
+    return f;
+  };
+  BothWays both = nearest_rows_both_ways(described(rows1), described(rows2), threads);
+  return {std::move(both.a_to_b), std::move(both.b_to_a)};
+}
+
+MapPair consistent_feature_maps(const Shape& s1, const Shape& s2, const FeatureMatrix& f1, const FeatureMatrix& f2,
+                                bool cosine, int landmarks, double sigma, double tolerance, int threads,
+                                ConsistencyReport* report) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const EdgeGeodesics g1(s1), g2(s2);
+  MatrixXd rows1;
+  const std::vector<int> firsts = g1.farthest_points(landmarks, 0, &rows1);
+  // Each landmark's nearest feature row on shape 2.
+  auto rows_of = [&](const FeatureMatrix& f, const std::vector<int>* ids) {
+    FeatureMatrix out = ids ? FeatureMatrix(Index(ids->size()), f.cols()) : f;
+    if (ids)
+      for (std::size_t r = 0; r < ids->size(); ++r) out.row(Index(r)) = f.row((*ids)[r]);
+    if (cosine)
+      for (Index r = 0; r < out.rows(); ++r) {
+        const float n = out.row(r).norm();
+        if (n > 0) out.row(r) /= n;
+      }
+    return out;
+  };
+  NearestSearch exact;
+  exact.threads = std::max(1, threads);
+  const std::vector<int> images = nearest_rows(rows_of(f2, nullptr), rows_of(f1, &firsts), exact);
+  const MatrixXd rows2 = g2.rows(images, threads);
+  const Index m = Index(firsts.size());
+  MatrixXd d1(m, m), d2(m, m);
+  for (Index a = 0; a < m; ++a)
+    for (Index b = 0; b < m; ++b)
+      d1(a, b) = rows1(a, firsts[std::size_t(b)]), d2(a, b) = rows2(a, images[std::size_t(b)]);
+  const std::vector<char> kept = consistent_pairs(d1, d2, firsts, sigma, tolerance);
+  std::vector<Index> chosen;
+  for (Index a = 0; a < m; ++a)
+    if (kept[std::size_t(a)]) chosen.push_back(a);
+  // The distances to the farthest landmark stand in for +∞ (another component).
+  const double cap = 2 * rows1.unaryExpr([](double d) { return std::isfinite(d) ? d : 0.0; }).maxCoeff();
+  MapPair maps =
+      chosen.empty() ? MapPair{} : landmark_maps(rows1(chosen, Eigen::all), rows2(chosen, Eigen::all), cap, threads);
+  if (report) {
+    report->landmarks = int(m);
+    report->consistent = int(chosen.size());
+    report->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+  return maps;
 }
 
 }  // namespace twosq::fmap

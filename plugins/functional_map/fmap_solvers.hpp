@@ -204,6 +204,57 @@ Eigen::MatrixXd signature_rows(const Shape& s, int k, int energies);
 double intrinsic_distortion(const Shape& s1, const Shape& s2, const Eigen::MatrixXd& w1, const Eigen::MatrixXd& w2,
                             const Map& p12, const Map& p21);
 
+/// Shortest paths along a shape's edges (Dijkstra on a compressed-sparse-row graph of the scaled mesh, so in
+/// unit-area units; an upper bound of the geodesic distance that tends to it as the mesh is refined). Vertices another
+/// component holds are at +∞.
+class EdgeGeodesics {
+ public:
+  explicit EdgeGeodesics(const Shape& s);
+  ~EdgeGeodesics();
+  EdgeGeodesics(const EdgeGeodesics&) = delete;
+  EdgeGeodesics& operator=(const EdgeGeodesics&) = delete;
+  /// Row r: the distances from sources[r] to every vertex (sources.size() × n), the sources split over `threads`.
+  Eigen::MatrixXd rows(const std::vector<int>& sources, int threads) const;
+  /// Farthest-point sampling: `count` vertices (at most the shape's), the first `first`, each next one the vertex
+  /// farthest from those before (a vertex no sample reaches, on another component, counts as farthest); their
+  /// distance rows in `distances` (count × n).
+  std::vector<int> farthest_points(int count, int first, Eigen::MatrixXd* distances) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// The largest mutually consistent set among candidate correspondences (spectral matching, Leordeanu & Hebert 2005):
+/// pair i joins vertex first[i] of shape 1 to a vertex of shape 2; d1(i, j) is the geodesic distance between the
+/// shape-1 vertices of pairs i and j, d2(i, j) that between their shape-2 vertices. Two pairs agree with weight
+/// exp(−(d1 − d2)² / 2σ²), pairs of one shape-1 vertex not at all; the principal eigenvector of these weights ranks the
+/// pairs, and they are taken in its order while each agrees within `tolerance` (|d1 − d2|) with every one taken and
+/// shares no shape-1 vertex with one. Outliers that agree with nothing, or with each other only by chance, do not
+/// outvote a consistent minority, and a set that mixes a part with its mirror image is not consistent.
+std::vector<char> consistent_pairs(const Eigen::MatrixXd& d1, const Eigen::MatrixXd& d2, const std::vector<int>& first,
+                                   double sigma, double tolerance);
+
+/// Point maps from landmark pairs alone: every vertex is described by its distances to the landmarks (rows1:
+/// landmarks × n1 on shape 1, rows2: their matches' distances × n2 on shape 2, +∞ replaced by `cap`), and matched to
+/// the vertex of the other shape whose description is nearest (exact search, both ways from one product).
+MapPair landmark_maps(const Eigen::MatrixXd& rows1, const Eigen::MatrixXd& rows2, double cap, int threads);
+
+/// Point maps from the features' matches that agree on geodesic distances: `landmarks` farthest-point samples of
+/// shape 1 (EdgeGeodesics, from vertex 0), each matched to the nearest feature row of shape 2 (cosine: rows
+/// L2-normalised first), the consistent ones kept (consistent_pairs with sigma and tolerance, unit-area units) and
+/// every vertex matched by its distances to them (landmark_maps). It depends on the features and the shapes alone,
+/// not on any map: a refinement that settled on a wrong twin (a front on a back, a left on a right) has no say in it.
+/// Empty maps when no pair is consistent.
+struct ConsistencyReport {
+  int landmarks = 0;   ///< landmark pairs tried
+  int consistent = 0;  ///< of them kept
+  double seconds = 0;
+};
+MapPair consistent_feature_maps(const Shape& s1, const Shape& s2, const FeatureMatrix& f1, const FeatureMatrix& f2,
+                                bool cosine, int landmarks, double sigma, double tolerance, int threads,
+                                ConsistencyReport* report = nullptr);
+
 /// The spectral sizes of a refinement schedule: start, start + step, … up to end (inclusive when reached).
 std::vector<int> spectral_sizes(int start, int end, int step);
 

@@ -43,13 +43,18 @@ constexpr int kMaxEigenpairs = 1000;
 constexpr int kOrientationSmoothing = 20;
 /// The orientation check's score: the share turned over + this × the relative growth of the intrinsic distortion.
 constexpr double kDistortionWeight = 0.5;
-/// Rounds of the orientation check at most (each makes and refines two candidates).
+/// Rounds of the orientation check at most (each makes and refines two candidates, the first also a third).
 constexpr int kOrientationRounds = 2;
 /// The eigenfunctions whose images the orientation check's oriented candidate keeps, and its orientation weight.
 constexpr int kLowFrequencies = 10;
 constexpr double kOrientedWeight = 1.0;
 /// The spectral size of the functional map a shape's symmetry starts from (refined up to the basis size).
 constexpr int kSymmetryFmapSize = 20;
+/// The orientation check's consistent candidate (fmap::consistent_feature_maps): landmarks, the agreement weights'
+/// width and the largest disagreement of two kept pairs' geodesic distances (unit-area units).
+constexpr int kConsistencyLandmarks = 200;
+constexpr double kConsistencySigma = 0.05;
+constexpr double kConsistencyTolerance = 0.15;
 
 TWOSQ_ENUM(Initialization, similarity, functional_map);
 TWOSQ_ENUM(Similarity, cosine, l2);
@@ -214,11 +219,12 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     s.boolean("orientation_check", &O::orientation_check,
               "after the refinement, find the parts the maps turn over (a part sent onto its mirror image, such as a "
               "left limb onto the right one or the whole shape, or a front sent onto a back); where they cover more "
-              "than orientation_check_threshold of either surface, refine two candidates — those parts matched to "
-              "the mirror image of their match (each shape's own bilateral symmetry), and the orientation-preserving "
-              "functional map of the maps' low frequencies — and keep the one that turns over least, counting half "
-              "the relative growth of the intrinsic distortion (wave kernel signatures not preserved) against it; "
-              "at most twice");
+              "than orientation_check_threshold of either surface, refine three candidates — those parts matched to "
+              "the mirror image of their match (each shape's own bilateral symmetry), the orientation-preserving "
+              "functional map of the maps' low frequencies, and maps rebuilt from the features' own matches of 200 "
+              "landmarks where they agree on geodesic distances — and keep the one that turns over least, counting "
+              "half the relative growth of the intrinsic distortion (wave kernel signatures not preserved) against "
+              "it; at most twice");
     s.real("orientation_check_threshold", &O::orientation_check_threshold,
            "orientation_check: the share of either surface's area in turned-over regions above which the "
            "candidates are made and refined")
@@ -455,8 +461,12 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     // one, or the whole shape), or — a front onto a back — onto the part itself seen from behind, its left still
     // left. Where the maps turn over more of either surface than the threshold (as regions: turned_over_region's
     // low-pass filter ignores a correct map's local noise), two candidates are made and refined: the turned-over
-    // regions re-seeded from the shapes' own symmetries (each vertex matched to the mirror image of its match), and
-    // the orientation-preserving functional map of the maps' own low frequencies (oriented_functional_map). A map
+    // regions re-seeded from the shapes' own symmetries (each vertex matched to the mirror image of its match), the
+    // orientation-preserving functional map of the maps' own low frequencies (oriented_functional_map), and maps
+    // rebuilt from the features' matches of landmarks that agree on geodesic distances (consistent_feature_maps:
+    // where the refinement settled on a wrong twin everywhere, so that neither of the first two has a right part to
+    // keep, the features still hold enough right matches, and those agree with each other while the wrong ones
+    // do not). A map
     // is scored by the share it turns over plus half the relative growth of its intrinsic distortion over the
     // refined maps': re-seeded from the symmetries, a front sent onto a back becomes a left sent onto a right,
     // which turns over little but stretches more. The best-scoring maps are kept, and the check runs once more on
@@ -485,6 +495,17 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
       };
       double current_score = NAN, current_distortion = NAN, current_agreement = NAN;
       std::optional<std::pair<fmap::Map, fmap::Map>> symmetries;
+      struct Candidate {
+        const char* name = "";
+        fmap::Map p12, p21;
+        double turned = 0, distortion = 0, score = 0, agreement = 0;
+      };
+      auto score_candidate = [&](Candidate& c) {
+        c.turned = reversed(c.p12, c.p21), c.distortion = distortion(c.p12, c.p21);
+        c.score = score(c.turned, c.distortion);
+        c.agreement = agreement(c.p12, c.p21);
+      };
+      std::optional<Candidate> consistent;
       std::string kept;
       int tries = 0;
       // A shape whose basis has too few non-zero eigenvalues for its wave kernel signatures (many components, a
@@ -514,11 +535,6 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
             context.metric("target_symmetry_involution_error", q2.involution_error);
           }
           const auto& [sym1, sym2] = *symmetries;
-          struct Candidate {
-            const char* name;
-            fmap::Map p12, p21;
-            double turned = 0, distortion = 0, score = 0, agreement = 0;
-          };
           std::vector<Candidate> candidates(2);
           candidates[0].name = "symmetric";
           candidates[0].p12 = p12, candidates[0].p21 = p21;
@@ -536,13 +552,32 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
             candidates[1].p12 =
                 fmap::point_map_21(s2, s1, fmap::oriented_functional_map(s2, s1, p12, low, kf, energy), search);
           }
+          // The third depends on the shapes and features alone: made and refined once, offered in every round.
+          if (!consistent) {
+            const auto tc = Clock::now();
+            fmap::ConsistencyReport q;
+            fmap::MapPair maps =
+                fmap::consistent_feature_maps(s1, s2, f1, f2, o.similarity == Similarity::cosine, kConsistencyLandmarks,
+                                              kConsistencySigma, kConsistencyTolerance, threads, &q);
+            consistent.emplace();
+            consistent->name = "consistent";
+            context.metric("consistent_landmarks", double(q.consistent));
+            if (!maps.p12.empty()) {
+              consistent->p12 = std::move(maps.p12), consistent->p21 = std::move(maps.p21);
+              pin(consistent->p12, consistent->p21);
+              refine(consistent->p12, consistent->p21);
+              score_candidate(*consistent);
+            }
+            context.metric("consistent_seconds", since(tc));
+          }
+          if (!consistent->p12.empty()) candidates.push_back(*consistent);
           Candidate* best = nullptr;
           std::string summary;
           for (Candidate& c : candidates) {
-            refine(c.p12, c.p21);
-            c.turned = reversed(c.p12, c.p21), c.distortion = distortion(c.p12, c.p21);
-            c.score = score(c.turned, c.distortion);
-            c.agreement = agreement(c.p12, c.p21);
+            if (&c - candidates.data() < 2) {
+              refine(c.p12, c.p21);
+              score_candidate(c);
+            }
             summary += std::string("; ") + c.name + ": turned over " + format_number(c.turned, 3) + ", distortion " +
                        format_number(c.distortion, 3) + ", feature agreement " + format_number(c.agreement, 4);
             if (o.orientation_check_keep == KeepMaps::repaired ? &c == &candidates[0]
@@ -571,6 +606,7 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
       context.metric("orientation_repaired", kept.empty() ? 0.0 : 1.0);
       context.metric("orientation_repaired_by_symmetry", kept.find("symmetric") != std::string::npos ? 1.0 : 0.0);
       context.metric("orientation_repaired_by_orientation", kept.find("oriented") != std::string::npos ? 1.0 : 0.0);
+      context.metric("orientation_repaired_by_consistency", kept.find("consistent") != std::string::npos ? 1.0 : 0.0);
       context.metric("reversed_area_share", turned);
       if (tries) context.metric("intrinsic_distortion", current_distortion);
       if (!kept.empty()) context.log("functional_map: orientation check kept " + kept);

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -360,6 +362,122 @@ TEST(FmapSolvers, OrientedFunctionalMapTurnsAFrontSentOntoABackTheRightWayRound)
   EXPECT_LT(fmap::reversed_area_share(s, s, p), 0.2);
 }
 
+TEST(FmapSolvers, EdgeGeodesicsAreShortestPathsAlongTheEdges) {
+  // The unit square (area 1, so the shape's unit-area scaling leaves it as it is) as a 5×5 grid whose cells are split
+  // along the diagonal from (x, y) to (x + ¼, y + ¼): from the corner (0, 0), (1, 0) is 1 away along the bottom
+  // row, (1, 1) √2 along the diagonal, (1, ½) two diagonal steps and two straight ones.
+  const Mesh m = planar_grid(5);
+  const fmap::Shape s = shape(m, 6);
+  const fmap::EdgeGeodesics g(s);
+  const Eigen::MatrixXd d = g.rows({0, 24}, 2);
+  ASSERT_EQ(d.rows(), 2);
+  ASSERT_EQ(d.cols(), 25);
+  EXPECT_NEAR(d(0, 0), 0.0, 1e-12);
+  EXPECT_NEAR(d(0, 4), 1.0, 1e-9);
+  EXPECT_NEAR(d(0, 24), std::sqrt(2.0), 1e-9);
+  EXPECT_NEAR(d(0, 14), 0.5 * std::sqrt(2.0) + 0.5, 1e-9);
+  EXPECT_NEAR(d(1, 0), d(0, 24), 1e-12);  // symmetric
+  // Farthest points from the corner: the opposite corner, then one of the other two (1 from both), rows as above.
+  Eigen::MatrixXd rows;
+  const std::vector<int> fps = g.farthest_points(3, 0, &rows);
+  ASSERT_EQ(fps.size(), 3u);
+  EXPECT_EQ(fps[0], 0);
+  EXPECT_EQ(fps[1], 24);
+  EXPECT_TRUE(fps[2] == 4 || fps[2] == 20) << fps[2];
+  EXPECT_NEAR((rows.row(1) - d.row(1)).cwiseAbs().maxCoeff(), 0.0, 1e-12);
+  // More samples than vertices: every vertex once.
+  std::vector<int> all = g.farthest_points(100, 0, nullptr);
+  std::sort(all.begin(), all.end());
+  EXPECT_EQ(all.size(), 25u);
+  EXPECT_EQ(std::unique(all.begin(), all.end()), all.end());
+}
+
+TEST(FmapSolvers, EdgeGeodesicsOfAnotherComponentAreInfiniteAndSampledFirst) {
+  Mesh m = planar_grid(4), other = planar_grid(4);
+  other.vertices.col(2).array() += 5;  // a second square above the first
+  Mesh both;
+  both.vertices.resize(32, 3);
+  both.vertices << m.vertices, other.vertices;
+  both.triangles.resize(m.triangles.rows() * 2, 3);
+  both.triangles << m.triangles, other.triangles.array() + 16;
+  const fmap::Shape s = shape(both, 6);
+  const fmap::EdgeGeodesics g(s);
+  const Eigen::MatrixXd d = g.rows({0}, 1);
+  EXPECT_TRUE(std::isfinite(d(0, 15)));
+  EXPECT_TRUE(std::isinf(d(0, 16)));
+  const std::vector<int> fps = g.farthest_points(2, 0, nullptr);
+  EXPECT_GE(fps[1], 16);  // the unreached component first
+}
+
+TEST(FmapSolvers, ConsistentPairsKeepTheLargestAgreeingSetAndNoMirroredMinority) {
+  // 24 points of the plane with |x| ≥ 0.3; pairs 0–13 map a point to itself, 14–21 to its mirror image x ↦ −x
+  // (consistent among themselves, not with the others), 22–23 to random points.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(0.3, 1.0), v(-1.0, 1.0), sign(-1.0, 1.0);
+  const int m = 24;
+  Eigen::MatrixXd p(m, 2), q(m, 2);
+  std::vector<int> first(m);
+  for (int i = 0; i < m; ++i) {
+    p.row(i) << (sign(rng) < 0 ? -1 : 1) * u(rng), v(rng);
+    q.row(i) = p.row(i);
+    if (i >= 14 && i < 22) q(i, 0) = -q(i, 0);
+    if (i >= 22) q.row(i) << v(rng), v(rng);
+    first[std::size_t(i)] = i;
+  }
+  Eigen::MatrixXd d1(m, m), d2(m, m);
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < m; ++j) d1(i, j) = (p.row(i) - p.row(j)).norm(), d2(i, j) = (q.row(i) - q.row(j)).norm();
+  const std::vector<char> kept = fmap::consistent_pairs(d1, d2, first, 0.05, 0.15);
+  for (int i = 0; i < m; ++i) EXPECT_EQ(kept[std::size_t(i)], i < 14 ? 1 : 0) << "pair " << i;
+  // Two pairs of one shape-1 vertex: at most one of them is kept.
+  first[1] = 0;
+  const std::vector<char> one = fmap::consistent_pairs(d1, d2, first, 0.05, 0.15);
+  EXPECT_EQ(one[0] + one[1], 1);
+}
+
+TEST(FmapSolvers, LandmarkMapsOfAShapeWithItselfAreTheIdentity) {
+  const Mesh m = egg();
+  const fmap::Shape s = shape(m, 10);
+  const fmap::EdgeGeodesics g(s);
+  Eigen::MatrixXd rows;
+  g.farthest_points(30, 0, &rows);
+  const fmap::MapPair maps = fmap::landmark_maps(rows, rows, 10.0, 2);
+  Index same = 0;
+  for (Index v = 0; v < m.num_vertices(); ++v)
+    same += (maps.p12[std::size_t(v)] == v) + (maps.p21[std::size_t(v)] == v);
+  EXPECT_EQ(same, 2 * m.num_vertices());
+}
+
+TEST(FmapSolvers, ConsistentFeatureMapsFollowTheFeatureMatchesThatAgree) {
+  // The egg onto its bent twin (vertex i ↔ i); the features are the egg's coordinates on both, but on the twin 40 %
+  // of the rows are swapped among themselves, so that many nearest feature matches are wrong.
+  const Mesh s0 = egg(), s1 = bent_egg();
+  const fmap::Shape a = shape(s0, 10), b = shape(s1, 10);
+  FeatureMatrix f1 = s0.vertices.cast<float>(), f2 = f1;
+  std::mt19937 rng(3);
+  std::vector<int> moved;
+  for (Index i = 0; i < s0.num_vertices(); ++i)
+    if (std::uniform_real_distribution<double>(0, 1)(rng) < 0.4) moved.push_back(int(i));
+  std::vector<int> to = moved;
+  std::shuffle(to.begin(), to.end(), rng);
+  for (std::size_t i = 0; i < moved.size(); ++i) f2.row(to[i]) = f1.row(moved[i]);
+  const fmap::MapPair raw = fmap::most_similar(f1, f2, false, 2);
+  fmap::ConsistencyReport report;
+  const fmap::MapPair maps = fmap::consistent_feature_maps(a, b, f1, f2, false, 100, 0.05, 0.15, 2, &report);
+  auto error = [&](const fmap::Map& p) {
+    double sum = 0;
+    for (Index v = 0; v < s0.num_vertices(); ++v)
+      sum += (s1.vertices.row(p[std::size_t(v)]) - s1.vertices.row(v)).norm();
+    return sum / double(s0.num_vertices()) / bounding_box_diagonal(s1.vertices);
+  };
+  EXPECT_GT(error(raw.p12), 0.1);
+  EXPECT_LT(error(maps.p12), 0.02);
+  EXPECT_LT(error(maps.p21), 0.02);
+  EXPECT_EQ(report.landmarks, 100);
+  EXPECT_GT(report.consistent, 30);
+  EXPECT_LT(report.consistent, 80);  // the moved rows' landmarks left out
+}
+
 TEST(FunctionalMap, OrientationCheckRepairsAWhollyAndAPartlyMirroredMap) {
   const Mesh s0 = egg(), s1 = bent_egg();
   const std::string common = "{closed_loop_check: false, spectral_end: 40";
@@ -381,6 +499,9 @@ TEST(FunctionalMap, OrientationCheckRepairsAWhollyAndAPartlyMirroredMap) {
     EXPECT_EQ(c1.metrics().at("orientation_repaired_by_symmetry"), 1.0);
     EXPECT_LT(c1.metrics().at("reversed_area_share"), 0.1);
     EXPECT_EQ(c1.metrics().count("rejected_reversed_area_share"), 1u);
+    // The consistent candidate was made (from features blind to the mirror, a weaker one).
+    EXPECT_EQ(c1.metrics().count("consistent_landmarks"), 1u);
+    EXPECT_EQ(c1.metrics().at("orientation_repaired_by_consistency"), 0.0);
   }
   // The right way round already: nothing to repair, and the check costs nothing more.
   const Features fs = coordinates(s0), ft = coordinates(s1);
@@ -389,6 +510,7 @@ TEST(FunctionalMap, OrientationCheckRepairsAWhollyAndAPartlyMirroredMap) {
   EXPECT_EQ(c2.metrics().at("orientation_check_rounds"), 0.0);
   EXPECT_EQ(c2.metrics().at("orientation_repaired"), 0.0);
   EXPECT_EQ(c2.metrics().count("symmetry_seconds"), 0u);
+  EXPECT_EQ(c2.metrics().count("consistent_seconds"), 0u);
 }
 
 TEST(FunctionalMap, FeaturePcaFitsBothMeshesInOneBasis) {
