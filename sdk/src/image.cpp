@@ -10,6 +10,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
 #include <memory>
 
 #include "twosq/error.hpp"
@@ -97,7 +99,42 @@ namespace {
 
 /// The decoders of untrusted files are libpng and libjpeg-turbo (both fuzzed upstream); stb_image, which states
 /// that it is not meant for untrusted input, crashed on a fuzzed JPEG here.
-Image decode_png(const std::string& bytes, const std::string& name, std::int64_t max_pixels) {
+/// The PNG's chunks as libpng is to see them: every chunk's length checked against the bytes the file holds (a
+/// chunk header can claim up to 2 GiB, which libpng allocates before it reads), and the text and ICC profile
+/// chunks, which the decoded pixels do not need and which libpng would inflate without a bound, left out. The
+/// chunks are copied whole, CRCs included; after IEND nothing is read.
+std::string checked_png_chunks(const std::string& bytes, const std::string& name) {
+  constexpr std::size_t kSignature = 8;
+  std::string out = bytes.substr(0, kSignature);
+  std::size_t at = kSignature;
+  auto byte = [&](std::size_t i) { return std::uint32_t(static_cast<unsigned char>(bytes[i])); };
+  while (at + 8 <= bytes.size()) {
+    const std::uint32_t length = byte(at) << 24 | byte(at + 1) << 16 | byte(at + 2) << 8 | byte(at + 3);
+    std::string type = bytes.substr(at + 4, 4);
+    const bool letters =
+        std::all_of(type.begin(), type.end(), [](char c) { return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z'); });
+    if (!letters) {
+      char hex[16];
+      std::snprintf(hex, sizeof hex, "0x%02x%02x%02x%02x", byte(at + 4), byte(at + 5), byte(at + 6), byte(at + 7));
+      throw InputError(name + ": byte " + std::to_string(at + 4) + " holds no PNG chunk type (" + hex +
+                       "; a chunk type is four letters): the file is corrupt");
+    }
+    const std::size_t left = bytes.size() - at - 8;  // after the chunk's length and type
+    if (std::uint64_t(length) + 4 > left)
+      throw InputError(name + ": PNG chunk '" + type + "' at byte " + std::to_string(at) + " claims " +
+                       std::to_string(length) + " bytes of data, but the file holds only " + std::to_string(left) +
+                       " more bytes (its data and CRC must fit in the file): the file is truncated or corrupt");
+    const std::size_t whole = 12 + std::size_t(length);
+    if (type != "tEXt" && type != "zTXt" && type != "iTXt" && type != "iCCP") out.append(bytes, at, whole);
+    at += whole;
+    if (type == "IEND") break;
+  }
+  if (at < bytes.size() && at + 8 > bytes.size()) out.append(bytes, at, std::string::npos);  // libpng's to judge
+  return out;
+}
+
+Image decode_png(const std::string& file_bytes, const std::string& name, std::int64_t max_pixels) {
+  const std::string bytes = checked_png_chunks(file_bytes, name);
   png_image png{};
   png.version = PNG_IMAGE_VERSION;
   // Freed on every way out (png_image_free is a no-op on an image libpng has freed already).

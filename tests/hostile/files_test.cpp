@@ -5,6 +5,7 @@
 
 #include "hostile.hpp"
 #include "twosq/error.hpp"
+#include "twosq/image.hpp"
 #include "twosq/io.hpp"
 #include "twosq/mesh_io.hpp"
 
@@ -83,6 +84,63 @@ TEST_F(Files, AnNpyShapeTheFileDoesNotHoldIsNotAllocated) {
             file.string() +
                 ": the shape (1000000000000, 1000) needs rows × columns × 4 bytes of float32 data, the "
                 "file has 16");
+}
+
+// A PNG chunk: length, type, data and the CRC-32 of type and data (the PNG specification's polynomial).
+std::string png_chunk(const std::string& type, const std::string& data, std::uint32_t claimed_length) {
+  std::uint32_t crc = 0xffffffffu;
+  for (const char c : type + data) {
+    crc ^= std::uint32_t(static_cast<unsigned char>(c));
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+  }
+  crc ^= 0xffffffffu;
+  auto be = [](std::uint32_t v) {
+    return std::string{char(v >> 24), char(v >> 16 & 0xff), char(v >> 8 & 0xff), char(v & 0xff)};
+  };
+  return be(claimed_length) + type + data + be(crc);
+}
+
+// A 4×3 RGB PNG with `inserted` after its IHDR chunk (the signature's 8 bytes and IHDR's 25).
+std::string png_with(const std::string& inserted) {
+  Image image;
+  image.width = 4, image.height = 3, image.channels = 3;
+  image.pixels.resize(36);
+  for (std::size_t i = 0; i < image.pixels.size(); ++i) image.pixels[i] = std::uint8_t(7 * i);
+  const std::vector<std::uint8_t> png = encode_png(image, "test");
+  std::string bytes(png.begin(), png.end());
+  return bytes.insert(33, inserted);
+}
+
+TEST_F(Files, APngChunkThatClaimsMoreThanTheFileHoldsIsNotAllocated) {
+  // A tEXt chunk header claiming 0x7ffffff0 bytes, followed by 72 KB: libpng would allocate the claimed 2 GiB first.
+  const std::string tail(72000, 'x');
+  const std::string bomb = png_with(png_chunk("tEXt", "", 0x7ffffff0u) + tail);
+  const fs::path file = write("bomb.png", bomb);
+  EXPECT_EQ(twosq::test::error_text<InputError>([&] { read_image(file); }),
+            file.string() + ": PNG chunk 'tEXt' at byte 33 claims 2147483632 bytes of data, but the file holds only " +
+                std::to_string(bomb.size() - 33 - 8) +
+                " more bytes (its data and CRC must fit in the file): the file is truncated or corrupt");
+  // zTXt likewise, and a chunk type that is no four letters.
+  const fs::path z = write("ztxt.png", png_with(png_chunk("zTXt", "", 0x7ffffff0u) + tail));
+  EXPECT_NE(twosq::test::error_text<InputError>([&] { read_image(z); }).find("PNG chunk 'zTXt' at byte 33 claims"),
+            std::string::npos);
+  const fs::path junk = write("junk.png", png_with(png_chunk("t3Xt", "abc", 3)));
+  EXPECT_EQ(twosq::test::error_text<InputError>([&] { read_image(junk); }),
+            junk.string() +
+                ": byte 37 holds no PNG chunk type (0x74335874; a chunk type is four letters): the file "
+                "is corrupt");
+}
+
+TEST_F(Files, APngsTextChunksAreLeftOutAndItsPixelsRead) {
+  // Text chunks (one whose compressed text is no zlib stream at all) and an ICC profile the pixels do not need.
+  const std::string extra = png_chunk("tEXt", std::string("Comment\0", 8) + std::string(5000, 'c'), 5008) +
+                            png_chunk("zTXt", std::string("Title\0\0", 7) + "not zlib", 15) +
+                            png_chunk("iCCP", std::string("icc\0\0", 5) + "not zlib either", 20);
+  const Image image = decode_image(png_with(extra), "texts.png");
+  ASSERT_EQ(image.width, 4);
+  ASSERT_EQ(image.height, 3);
+  ASSERT_EQ(image.channels, 3);
+  for (std::size_t i = 0; i < image.pixels.size(); ++i) EXPECT_EQ(image.pixels[i], std::uint8_t(7 * i)) << i;
 }
 
 }  // namespace
