@@ -1,17 +1,22 @@
 // `twosq view RUN_DIR [--node ID] [--port N] [--no-serve]`: writes RUN_DIR/view.html, the viewer page (three.js
 // inlined at build time: no network at view time), and serves it and the run's animation.glb (what a gltf exporter
 // node wrote into its folder) on 127.0.0.1 only — a free port unless --port — until interrupted. The server answers
-// GET and HEAD of / (the page) and /animation.glb, 404 to anything else; each connection on its own thread (at most
-// 32 at once: a browser's idle preconnections must not hold up the page), one request each, a 10 s timeout; the
-// .glb is read anew for every request (a rerun shows at the next reload).
+// GET and HEAD of / (the page) and /animation.glb, 404 to anything else, and only requests whose Host header names
+// 127.0.0.1 or localhost at its port (403 otherwise: a rebound DNS name gets nothing); each connection on its own
+// thread (at most 128 at once: a browser's idle preconnections must not hold up the page), one request each, which
+// must arrive within 3 s; the .glb is read anew for every request (a rerun shows at the next reload), opened without
+// following a link at the node folder or the file, and only if it is a regular file.
 #include <arpa/inet.h>
+#include <fcntl.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
 #include <boost/program_options.hpp>
+#include <cctype>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -22,6 +27,7 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "twosq/core/graph.hpp"
 #include "twosq/io.hpp"
 
 namespace po = boost::program_options;
@@ -32,18 +38,41 @@ namespace twosq::cli {
 namespace {
 
 constexpr std::uintmax_t kMaxGlbBytes = std::uintmax_t(4) << 30;  // what the page could load in a browser
+/// Connections served at once (a browser opens a few idle ones ahead), and the seconds a request may take to arrive.
+constexpr int kMaxConnections = 128;
+constexpr int kRequestSeconds = 3;
 
-/// The .glb to show: RUN_DIR/<node>/animation.glb, the node given or the only (else the first by name) one found.
-fs::path find_animation(const fs::path& run, const std::string& node) {
+/// Refuses what the run does not hold itself: a node folder or an animation.glb that is a symbolic link.
+void require_unlinked(const fs::path& folder) {
+  std::error_code ec;
+  if (fs::is_symlink(fs::symlink_status(folder, ec)))
+    throw InputError(folder.string() +
+                     ": the node folder is a symbolic link (twosq view serves only files the run "
+                     "holds itself)");
+  if (fs::is_symlink(fs::symlink_status(folder / "animation.glb", ec)))
+    throw InputError((folder / "animation.glb").string() +
+                     ": is a symbolic link (twosq view serves only files the run holds itself)");
+}
+
+/// The node whose .glb to show: RUN_DIR/<node>/animation.glb, the node given or the only (else the first by name) one
+/// found; node folders and files that are symbolic links are not the run's own and are passed over.
+std::string find_animation(const fs::path& run, const std::string& node) {
   if (!node.empty()) {
-    const fs::path glb = run / node / "animation.glb";
-    require_regular_file(glb, "animation (a gltf exporter node's output)");
-    return glb;
+    if (!core::valid_node_id(node))
+      throw UsageError("twosq view: --node '" + node + "' is not a node id (a node id " +
+                       std::string(core::kNodeIdRule) + ")");
+    require_unlinked(run / node);
+    require_regular_file(run / node / "animation.glb", "animation (a gltf exporter node's output)");
+    return node;
   }
   std::vector<fs::path> found;
   std::error_code ec;
-  for (const auto& entry : fs::directory_iterator(run, ec))
-    if (entry.is_directory(ec) && is_regular(entry.path() / "animation.glb")) found.push_back(entry.path());
+  for (const auto& entry : fs::directory_iterator(run, ec)) {
+    std::error_code e1, e2;
+    if (fs::is_directory(entry.symlink_status(e1)) &&
+        fs::is_regular_file(fs::symlink_status(entry.path() / "animation.glb", e2)))
+      found.push_back(entry.path());
+  }
   if (ec) throw InputError(run.string() + ": cannot list the run directory: " + ec.message());
   if (found.empty())
     throw InputError(run.string() +
@@ -55,7 +84,48 @@ fs::path find_animation(const fs::path& run, const std::string& node) {
     std::cerr << "twosq view: several nodes wrote an animation.glb (" << names << "); showing "
               << found.front().filename().string() << " (choose with --node)\n";
   }
-  return found.front() / "animation.glb";
+  return found.front().filename().string();
+}
+
+/// RUN_DIR/<node>/animation.glb opened for reading without following a link at either step, and only if it is a
+/// regular file (−1 otherwise); its size in `size`.
+int open_animation(const fs::path& run, const std::string& node, std::uintmax_t& size) {
+  const int dir = ::open(run.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dir < 0) return -1;
+  const int folder = ::openat(dir, node.c_str(), O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+  ::close(dir);
+  if (folder < 0) return -1;
+  const int fd = ::openat(folder, "animation.glb", O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC);
+  ::close(folder);
+  if (fd < 0) return -1;
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    ::close(fd);
+    return -1;
+  }
+  size = std::uintmax_t(st.st_size);
+  return fd;
+}
+
+/// The request's Host header (the value, spaces trimmed), or "" when it has none.
+std::string host_of(const std::string& request) {
+  std::size_t at = request.find("\r\n");
+  while (at != std::string::npos && at + 2 < request.size()) {
+    const std::size_t end = request.find("\r\n", at + 2);
+    const std::string line = request.substr(at + 2, end == std::string::npos ? end : end - at - 2);
+    if (line.empty()) break;
+    const std::size_t colon = line.find(':');
+    std::string name = line.substr(0, colon);
+    std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    if (colon != std::string::npos && name == "host") {
+      std::string value = line.substr(colon + 1);
+      value.erase(0, value.find_first_not_of(" \t"));
+      value.erase(value.find_last_not_of(" \t") + 1);
+      return value;
+    }
+    at = end;
+  }
+  return "";
 }
 
 /// Sends all of `data`; false when the peer went away or timed out.
@@ -81,11 +151,12 @@ void reply(int fd, const std::string& status, const std::string& type, std::stri
   if (send_header(fd, status, type, body.size()) && with_body) send_all(fd, body.data(), body.size());
 }
 
-/// Answers one request on `fd`.
-void serve_one(int fd, std::string_view page, const fs::path& glb) {
-  const timeval timeout{10, 0};
-  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
-  ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &timeout, sizeof timeout);
+/// Answers one request on `fd`, made to 127.0.0.1:`port` (only a Host header naming it is served: a page of another
+/// site whose name resolves to 127.0.0.1 does not get the run's files).
+void serve_one(int fd, std::string_view page, const fs::path& run, const std::string& node, int port) {
+  const timeval request_timeout{kRequestSeconds, 0}, send_timeout{10, 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &request_timeout, sizeof request_timeout);
+  ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &send_timeout, sizeof send_timeout);
   std::string request;
   char buffer[4096];
   while (request.find("\r\n\r\n") == std::string::npos && request.size() < 16384) {
@@ -100,6 +171,13 @@ void serve_one(int fd, std::string_view page, const fs::path& glb) {
   std::string target = a == std::string::npos ? "" : line.substr(a + 1, b == std::string::npos ? b : b - a - 1);
   target = target.substr(0, target.find('?'));
   const bool head = method == "HEAD";
+  const std::string host = host_of(request), p = std::to_string(port);
+  if (host != "127.0.0.1:" + p && host != "localhost:" + p) {
+    reply(fd, "403 Forbidden", "text/plain",
+          (host.empty() ? std::string("no Host header") : "Host '" + host + "'") +
+              " refused (twosq view answers only Host: 127.0.0.1:" + p + " or localhost:" + p + ")\n");
+    return;
+  }
   if (method != "GET" && !head) {
     reply(fd, "405 Method Not Allowed", "text/plain", "only GET and HEAD\n");
     return;
@@ -109,22 +187,26 @@ void serve_one(int fd, std::string_view page, const fs::path& glb) {
     return;
   }
   if (target == "/animation.glb") {
-    std::error_code ec;
-    const std::string problem = regular_file_problem(glb, "animation");
-    const std::uintmax_t size = problem.empty() ? fs::file_size(glb, ec) : 0;
-    std::ifstream in(glb, std::ios::binary);
-    if (!problem.empty() || ec || size > kMaxGlbBytes || !in) {
-      reply(fd, "404 Not Found", "text/plain", (problem.empty() ? glb.string() + ": cannot be read" : problem) + "\n");
+    std::uintmax_t size = 0;
+    const int file = open_animation(run, node, size);
+    if (file < 0 || size > kMaxGlbBytes) {
+      if (file >= 0) ::close(file);
+      reply(fd, "404 Not Found", "text/plain",
+            (run / node / "animation.glb").string() + ": not a regular file of the run, or too large\n");
       return;
     }
-    if (!send_header(fd, "200 OK", "model/gltf-binary", size) || head) return;
+    if (!send_header(fd, "200 OK", "model/gltf-binary", size) || head) {
+      ::close(file);
+      return;
+    }
     std::vector<char> chunk(1 << 16);
     for (std::uintmax_t left = size; left > 0;) {
-      in.read(chunk.data(), std::streamsize(std::min<std::uintmax_t>(left, chunk.size())));
-      const auto n = std::size_t(in.gcount());
-      if (n == 0 || !send_all(fd, chunk.data(), n)) return;
-      left -= n;
+      const ssize_t n = ::read(file, chunk.data(), std::size_t(std::min<std::uintmax_t>(left, chunk.size())));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0 || !send_all(fd, chunk.data(), std::size_t(n))) break;
+      left -= std::uintmax_t(n);
     }
+    ::close(file);
     return;
   }
   if (target == "/favicon.ico") {  // none: an empty answer instead of a 404 in the browser's console
@@ -167,8 +249,13 @@ int cmd_view(const std::vector<std::string>& args) {
   std::error_code ec;
   if (!fs::is_directory(run, ec))
     throw InputError(run.string() + ": the run directory is " + file_kind(run) + ", not a directory");
-  const fs::path glb = find_animation(run, vm.count("node") ? vm["node"].as<std::string>() : "");
+  const std::string node = find_animation(run, vm.count("node") ? vm["node"].as<std::string>() : "");
+  const fs::path glb = run / node / "animation.glb";
   const std::string_view page = viewer_page();
+  const fs::file_status html = fs::symlink_status(run / "view.html", ec);
+  if (fs::exists(html) && !fs::is_regular_file(html) && !fs::is_symlink(html))
+    throw InputError((run / "view.html").string() + ": is " + file_kind(run / "view.html") +
+                     ", not a regular file (twosq view writes the page there: move it away)");
   write_file_atomically(run / "view.html", std::string(page));
   if (vm.count("no-serve")) {
     std::cout << "twosq view: wrote " << (run / "view.html").string() << "\n";
@@ -206,13 +293,14 @@ int cmd_view(const std::vector<std::string>& args) {
       throw Error("twosq view: accept failed: " + why);
     }
     static std::atomic<int> connections{0};
-    if (connections.load() >= 32) {  // too many at once: drop this one
+    if (connections.load() >= kMaxConnections) {  // too many at once: drop this one
       ::close(fd);
       continue;
     }
     ++connections;
-    std::thread([fd, page, glb] {
-      serve_one(fd, page, glb);
+    const int bound = ntohs(address.sin_port);
+    std::thread([fd, page, run, node, bound] {
+      serve_one(fd, page, run, node, bound);
       ::close(fd);
       --connections;
     }).detach();

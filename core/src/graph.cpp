@@ -56,12 +56,6 @@ const ConfigNode& require_scalar(const ConfigNode& map, const std::string& key, 
   return *v;
 }
 
-bool valid_id(const std::string& id) {
-  if (id.empty() || !(id[0] >= 'a' && id[0] <= 'z')) return false;
-  return std::all_of(id.begin(), id.end(),
-                     [](char c) { return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_'; });
-}
-
 const BoundOptions<RunSettings>& run_options() {
   static const BoundOptions<RunSettings> bound([](OptionSpecs<RunSettings>& s) {
     s.integer("seed", &RunSettings::seed, "seed for every random choice of every stage").at_least(0);
@@ -103,9 +97,7 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
   std::vector<std::string> ids;
   for (const auto& [id, node] : nodes->entries) ids.push_back(id);
   for (const auto& [id, node] : nodes->entries) {
-    if (!valid_id(id))
-      throw ConfigError(node.key_mark, node.path,
-                        "node id '" + id + "' must start with a lower-case letter and contain only a-z, 0-9 and _");
+    if (!valid_node_id(id)) throw ConfigError(node.key_mark, node.path, "node id '" + id + "' " + kNodeIdRule);
     if (!node.is_map()) throw ConfigError(node.mark, node.path, "expected a node (a map), got " + node.describe());
     check_keys(node, {"stage", "plugin", "params", "inputs"}, "key", " in node '" + id + "'");
     Declaration d{id, &node, {}};
@@ -319,6 +311,12 @@ ConfigNode resolved_config(const Graph& graph) {
     }
   }
   return root;
+}
+
+bool valid_node_id(const std::string& id) {
+  if (id.empty() || !(id[0] >= 'a' && id[0] <= 'z')) return false;
+  return std::all_of(id.begin(), id.end(),
+                     [](char c) { return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_'; });
 }
 
 }  // namespace twosq::core

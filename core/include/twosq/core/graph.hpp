@@ -39,6 +39,11 @@ struct Graph {
   const Node& node(std::string_view id) const;
 };
 
+/// A node id: a lower-case letter, then lower-case letters, digits and _ (so also a plain folder name in a run).
+bool valid_node_id(const std::string& id);
+/// The rule valid_node_id checks, as the messages state it.
+inline constexpr const char* kNodeIdRule = "must start with a lower-case letter and contain only a-z, 0-9 and _";
+
 /// Validates a loaded config and builds its graph (stages constructed and configured). Throws ConfigError.
 Graph build_graph(const ConfigNode& config, const Registry& registry);
 
