@@ -1,9 +1,15 @@
 #include "twosq/core/runner.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <array>
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <functional>
 #include <iomanip>
@@ -190,6 +196,13 @@ bool prepare_run_directory(const Graph& graph, const RunOptions& options, const 
     throw ConfigError(
         at, "", "the run directory already holds a run; pass --resume to continue it or --overwrite to replace it");
   const bool resume = exists && options.existing == ExistingRun::resume;
+  // No output of a run is written through a link, nor deleted through one by --overwrite.
+  for (const Node& node : graph.nodes)
+    if (fs::is_symlink(fs::symlink_status(out / node.id, ec)))
+      throw ConfigError(Mark{(out / node.id).string()}, "",
+                        "node '" + node.id +
+                            "''s folder is a symbolic link; a run writes nothing through a link "
+                            "(remove the link, or choose another --out)");
   const std::optional<std::vector<std::string>> previous = Manifest::read(out);
   if (resume) {
     if (read_whole_file(previous_config, "config", std::size_t(1) << 26) != config_text)
@@ -235,10 +248,30 @@ bool prepare_run_directory(const Graph& graph, const RunOptions& options, const 
 /// terminal, a bar redrawn in place (at most ten times a second) that the next line replaces (and lines in log.txt).
 class RunLog {
  public:
+  /// Opens log.txt without following a link (a link there is refused: the run writes nothing through one).
   RunLog(const RunOptions& options, bool resume)
-      : file_(options.out / "log.txt", resume ? std::ios::app : std::ios::trunc),
+      : fd_(::open((options.out / "log.txt").c_str(),
+                   O_WRONLY | O_CREAT | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC | (resume ? O_APPEND : O_TRUNC), 0644)),
         progress_(options.progress),
-        bars_(options.progress && options.progress_bars) {}
+        bars_(options.progress && options.progress_bars) {
+    const fs::path path = options.out / "log.txt";
+    if (fd_ < 0) {
+      const int error = errno;
+      if (error == ELOOP)
+        throw InputError(path.string() + ": is a symbolic link; a run writes nothing through a link (remove it)");
+      if (error == ENXIO || error == EISDIR)  // a FIFO no one reads, a directory
+        throw InputError(path.string() + ": is " + file_kind(path) + ", not a regular file (the run's log goes there)");
+      throw RunError(path.string() + ": cannot open the run's log: " + std::strerror(error));
+    }
+    struct stat st {};
+    if (::fstat(fd_, &st) != 0 || !S_ISREG(st.st_mode)) {
+      ::close(fd_);
+      throw InputError(path.string() + ": is " + file_kind(path) + ", not a regular file (the run's log goes there)");
+    }
+  }
+  ~RunLog() { ::close(fd_); }
+  RunLog(const RunLog&) = delete;
+  RunLog& operator=(const RunLog&) = delete;
   void operator()(const std::string& line) {
     const std::lock_guard<std::mutex> lock(mutex_);
     write(line, true);
@@ -274,7 +307,13 @@ class RunLog {
  private:
   /// A line into log.txt and, with `shown`, onto the progress stream (replacing the bar).
   void write(const std::string& line, bool shown) {
-    file_ << line << '\n' << std::flush;
+    const std::string text = line + '\n';
+    for (std::size_t at = 0; at < text.size();) {  // a failed write (a full disk) loses the log line, not the run
+      const ssize_t n = ::write(fd_, text.data() + at, text.size() - at);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) break;
+      at += std::size_t(n);
+    }
     if (!progress_ || !shown) return;
     if (bar_) *progress_ << "\r\33[K";
     bar_ = false;
@@ -282,7 +321,7 @@ class RunLog {
   }
 
   std::mutex mutex_;
-  std::ofstream file_;
+  int fd_;
   std::ostream* progress_;
   bool bars_, bar_ = false;
   std::string task_;

@@ -2,6 +2,7 @@
 // things, inputs inside the output, inputs that change between a run and its --resume, and --out values that
 // are not directories. Nothing of the user's is deleted, nothing half-written is kept.
 #include <signal.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -113,6 +114,44 @@ TEST_F(Runs, ARunWithoutAManifestIsNotOverwritten) {
   EXPECT_EQ(r.err,
             "twosq: config error: run: cannot overwrite: the run directory has no manifest of the files its "
             "run wrote (a run of an older twosq); remove it yourself or choose another --out\n");
+}
+
+TEST_F(Runs, ANodeFolderThatIsALinkIsNeitherWrittenNorClearedThrough) {
+  ASSERT_EQ(run().code, 0);
+  // The export node's folder replaced by a link to another folder that holds a file of the same name.
+  fs::create_directories(dir_ / "elsewhere");
+  std::ofstream(dir_ / "elsewhere" / "frame_0000.ply") << "not the run's";
+  fs::remove_all(dir_ / "run" / "export");
+  fs::create_directory_symlink(dir_ / "elsewhere", dir_ / "run" / "export");
+  for (const char* mode : {"--overwrite", "--resume"}) {
+    const Result r = run(mode);
+    EXPECT_EQ(r.code, 2) << mode;
+    EXPECT_EQ(r.err,
+              "twosq: config error: run/export: node 'export''s folder is a symbolic link; a run writes nothing "
+              "through a link (remove the link, or choose another --out)\n")
+        << mode;
+  }
+  EXPECT_EQ(twosq::test::read_text(dir_ / "elsewhere" / "frame_0000.ply"), "not the run's");
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir_ / "elsewhere"), fs::directory_iterator()), 1);
+}
+
+TEST_F(Runs, ALogThatIsALinkIsNotWrittenThrough) {
+  ASSERT_EQ(run().code, 0);
+  std::ofstream(dir_ / "precious.txt") << "years of work";
+  fs::remove(dir_ / "run" / "log.txt");
+  fs::create_symlink(dir_ / "precious.txt", dir_ / "run" / "log.txt");
+  const Result r = run("--resume");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.err,
+            "twosq: input error: run/log.txt: is a symbolic link; a run writes nothing through a link "
+            "(remove it)\n");
+  EXPECT_EQ(twosq::test::read_text(dir_ / "precious.txt"), "years of work");
+  // A FIFO there is refused too, instead of blocking until someone reads it.
+  fs::remove(dir_ / "run" / "log.txt");
+  ASSERT_EQ(::mkfifo((dir_ / "run" / "log.txt").c_str(), 0600), 0);
+  const Result fifo = run("--resume");
+  EXPECT_EQ(fifo.code, 2);
+  EXPECT_EQ(fifo.err, "twosq: input error: run/log.txt: is a FIFO, not a regular file (the run's log goes there)\n");
 }
 
 TEST_F(Runs, AnInputInsideTheRunDirectoryIsRefused) {
