@@ -234,6 +234,39 @@ TEST_F(Grids, AKilledGridFinishesOnlyTheMissingCellsWithTheSameResults) {
   EXPECT_EQ(read_text(dir / "killed" / "results.csv"), read_text(dir / "whole" / "results.csv"));
 }
 
+TEST_F(Grids, AnotherGridsDirectoryIsRefusedAndReplacedOnlyWithOverwrite) {
+  const fs::path a = grid_file(dir, "grid:\n  nodes.area.params.frames: [5, 11, 7]\n", "a.yaml");
+  const fs::path b = grid_file(dir, "grid:\n  nodes.area.params.frames: [4, 6]\n", "b.yaml");
+  ASSERT_EQ(run_grid(dir, quote(a.string()) + " --out out --no-cache").code, 0);
+  const std::string a_results = read_text(dir / "out" / "results.csv");
+  const auto refused = run_grid(dir, quote(b.string()) + " --out out --no-cache");
+  EXPECT_EQ(refused.code, 2);
+  EXPECT_EQ(refused.err, "twosq grid: --out out holds the results of another grid (" +
+                             fs::absolute(a).lexically_normal().string() +
+                             "); pass --overwrite to replace them, or choose another --out\n");
+  EXPECT_EQ(read_text(dir / "out" / "results.csv"), a_results);  // nothing recomputed, nothing stale
+  // The same file with other values is another grid too.
+  grid_file(dir, "grid:\n  nodes.area.params.frames: [5, 12, 7]\n", "a.yaml");
+  const auto edited = run_grid(dir, quote(a.string()) + " --out out --no-cache");
+  EXPECT_EQ(edited.code, 2);
+  EXPECT_NE(edited.err.find("holds the results of another grid (" + fs::absolute(a).lexically_normal().string() +
+                            ", with other runs or values)"),
+            std::string::npos)
+      << edited.err;
+  // --overwrite: B's two cells, A's third one gone.
+  const auto replaced = run_grid(dir, quote(b.string()) + " --out out --no-cache --overwrite");
+  ASSERT_EQ(replaced.code, 0) << replaced.err;
+  EXPECT_FALSE(fs::exists(dir / "out" / "cells" / "c002"));
+  const std::string csv = read_text(dir / "out" / "results.csv");
+  EXPECT_NE(csv.find("\nc000,,4,ok,"), std::string::npos) << csv;
+  EXPECT_NE(csv.find("\nc001,,6,ok,"), std::string::npos) << csv;
+  EXPECT_EQ(csv.find("\nc002,"), std::string::npos) << csv;
+  // B again: resumed, nothing to run.
+  const auto again = run_grid(dir, quote(b.string()) + " --out out --no-cache");
+  EXPECT_EQ(again.code, 0) << again.err;
+  EXPECT_NE(again.err.find("0 to run, 2 done before"), std::string::npos) << again.err;
+}
+
 TEST_F(Grids, AFailedCellIsRecordedAndTheOthersRun) {
   write(dir / "broken.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n");  // truncated: readable only at run time
   write(dir / "cases.yaml", "cases:\n  - id: bull\n    source: " + (kExample / "bull_s0.off").string() +

@@ -15,6 +15,7 @@
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -458,6 +459,8 @@ const char* kGridUsage =
     "  --cache DIR          the node cache shared by cells and grids (default: twosq's node cache)\n"
     "  --no-cache           compute every node in every cell\n"
     "  --retry-failed       rerun runs that failed before (default: kept as failed)\n"
+    "  --overwrite          replace the results of another grid in --out (its runs the new grid lacks are\n"
+    "                       deleted; a run with the same config is resumed)\n"
     "  --no-wait            slurm: submit and return (collect later with --collect)\n"
     "  --collect            slurm: wait for the grid's submitted job and gather its results\n"
     "  --sbatch-arg ARG     slurm: one more sbatch argument (repeatable), e.g. --sbatch-arg=--time=10\n"
@@ -470,8 +473,9 @@ int cmd_grid(const std::vector<std::string>& args) {
   options.add_options()("grid", po::value<std::string>(), "grid file")("out,o", po::value<std::string>(), "")(
       "jobs,j", po::value<int>()->default_value(1), "")("backend", po::value<std::string>()->default_value("local"),
                                                         "")("cache", po::value<std::string>(), "")("no-cache", "")(
-      "retry-failed", "")("no-wait", "")("collect", "")("sbatch-arg", po::value<std::vector<std::string>>(), "")(
-      "run", po::value<std::string>(), "")("task-file", po::value<std::string>(), "")("task", po::value<long>(), "")(
+      "retry-failed", "")("overwrite", "")("no-wait", "")("collect", "")(
+      "sbatch-arg", po::value<std::vector<std::string>>(), "")("run", po::value<std::string>(), "")(
+      "task-file", po::value<std::string>(), "")("task", po::value<long>(), "")(
       "threads", po::value<int>()->default_value(0), "")("help,h", "");
   po::positional_options_description positional;
   positional.add("grid", 1);
@@ -552,9 +556,52 @@ int cmd_grid(const std::vector<std::string>& args) {
   if (lock_fd < 0 || ::flock(lock_fd, LOCK_EX | LOCK_NB) != 0)
     throw UsageError("twosq grid: another twosq grid is running in " + out.string() + " (it holds " +
                      (out / ".grid.lock").string() + "); wait for it to finish");
+  // The grid a directory holds is its runs with their resolved configs: only that grid resumes there.
+  std::string runs_text;
+  nlohmann::json dirs = nlohmann::json::array();
+  for (std::size_t i = 0; i < plan.runs.size(); ++i) {
+    runs_text += plan.runs[i].dir.generic_string() + "\t" + plan.hashes[i] + "\n";
+    dirs.push_back(plan.runs[i].dir.generic_string());
+  }
+  const std::string fingerprint = core::run_config_hash(runs_text);
+  const std::string grid_path = fs::absolute(grid_file).lexically_normal().string();
+  if (is_regular(out / kGridMarker)) {
+    nlohmann::json previous;
+    try {
+      previous = nlohmann::json::parse(read_whole_file(out / kGridMarker, "grid marker", std::size_t(1) << 26));
+    } catch (const nlohmann::json::exception&) {
+      previous = nlohmann::json::object();
+    }
+    const std::string old_grid = previous.is_object() && previous.value("grid", nlohmann::json()).is_string()
+                                     ? previous["grid"].get<std::string>()
+                                     : std::string("a grid of unknown name");
+    const std::string old_fingerprint =
+        previous.is_object() && previous.value("fingerprint", nlohmann::json()).is_string()
+            ? previous["fingerprint"].get<std::string>()
+            : "";
+    // A marker of an older twosq has no fingerprint: the same grid file is taken for the same grid.
+    const bool same = old_fingerprint.empty() ? old_grid == grid_path : old_fingerprint == fingerprint;
+    if (!same && !vm.count("overwrite"))
+      throw UsageError("twosq grid: --out " + out.string() + " holds the results of another grid (" + old_grid +
+                       (old_fingerprint.empty() || old_grid != grid_path ? "" : ", with other runs or values") +
+                       "); pass --overwrite to replace them, or choose another --out");
+    if (!same && previous.is_object() && previous.value("dirs", nlohmann::json()).is_array()) {
+      // --overwrite: the old grid's run directories the new one does not have go (only real directories inside).
+      std::set<std::string> kept;
+      for (const auto& r : plan.runs) kept.insert(r.dir.generic_string());
+      for (const auto& d : previous["dirs"]) {
+        if (!d.is_string() || kept.count(d.get<std::string>())) continue;
+        const fs::path dir = (out / d.get<std::string>()).lexically_normal();
+        std::error_code e;
+        const auto rel = dir.lexically_relative(out);
+        if (rel.empty() || *rel.begin() == ".." || !fs::is_directory(fs::symlink_status(dir, e))) continue;
+        fs::remove_all(dir, e);
+      }
+    }
+  }
   write_file_atomically(
       out / kGridMarker,
-      nlohmann::json({{"grid", fs::absolute(grid_file).lexically_normal().string()}, {"runs", plan.runs.size()}})
+      nlohmann::json({{"grid", grid_path}, {"runs", plan.runs.size()}, {"fingerprint", fingerprint}, {"dirs", dirs}})
               .dump(2) +
           "\n");
   Coordinator c{plan, out, std::vector<core::RunOutcome>(plan.runs.size())};
