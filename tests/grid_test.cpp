@@ -340,4 +340,10 @@ TEST_F(Grids, BadCommandLines) {
             "twosq grid: --out full is not empty and holds no grid (no grid.json); nothing in it is touched: choose "
             "a new or empty directory\n");
   EXPECT_EQ(read_text(dir / "full" / "mine.txt"), "mine");
+  // A task file that is something else: refused without echoing its lines.
+  const auto task = run_grid(dir, quote(grid.string()) + " --task-file /etc/passwd --task 0 --out t --no-cache");
+  EXPECT_EQ(task.code, 2);
+  EXPECT_EQ(task.err,
+            "twosq grid: line 1 of /etc/passwd names no run of this grid (a task file lists run ids, one per line, as "
+            "twosq grid writes it)\n");
 }

@@ -533,6 +533,11 @@ int cmd_grid(const std::vector<std::string>& args) {
     Plan plan{core::load_grid(grid_file), {}, {}};
     plan.runs = core::grid_runs(plan.grid);
     const core::GridRun* run = plan.find(id);
+    if (!run && vm.count("task-file"))  // the line is not echoed: the file may be anything
+      throw UsageError("twosq grid: line " + std::to_string(vm["task"].as<long>() + 1) + " of " +
+                       vm["task-file"].as<std::string>() +
+                       " names no run of this grid (a task file lists run ids, one per line, as twosq grid writes "
+                       "it)");
     if (!run) throw UsageError("twosq grid: the grid has no run '" + id + "'");
     plan.hashes.assign(plan.runs.size(), "");
     core::Graph graph = build_run(plan, *run, registry, 0);
