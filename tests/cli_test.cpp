@@ -466,8 +466,9 @@ TEST_F(Cli, ResumeRefusesAChangedConfig) {
   const Result r = run_config(kPipeline, " --resume --set nodes.export.params.frames=4");
   EXPECT_EQ(r.code, 2);
   EXPECT_EQ(r.err, "twosq: config error: " + (run_dir_ / "config.yaml").string() +
-                       ": cannot resume: the resolved config differs from the one this run was started with (run "
-                       "into a new directory, or pass --overwrite)\n");
+                       ": cannot resume: the resolved config differs from the one this run was started with at "
+                       "nodes.export.params.frames ('3' then, '4' now) (run into a new directory, or pass "
+                       "--overwrite)\n");
 }
 
 TEST_F(Cli, OverwriteLeavesNoStaleFrames) {

@@ -175,6 +175,38 @@ int remove_temporaries(const fs::path& out) {
   return removed;
 }
 
+/// Where two resolved configs first differ: "<key path> (<then> then, <now> now)", "" when they do not.
+std::string first_difference(const ConfigNode& then, const ConfigNode& now, const std::string& path) {
+  auto shown = [](const ConfigNode* n) {
+    if (!n) return std::string("absent");
+    return n->is_scalar() ? "'" + n->scalar + "'" : n->describe();
+  };
+  auto at = [&](const std::string& key) { return path.empty() ? key : path + "." + key; };
+  auto differs = [&](const ConfigNode* a, const ConfigNode* b, const std::string& where) {
+    return where + " (" + shown(a) + " then, " + shown(b) + " now)";
+  };
+  if (then.kind != now.kind) return differs(&then, &now, path.empty() ? "the top level" : path);
+  if (then.is_scalar()) return then.scalar == now.scalar ? "" : differs(&then, &now, path);
+  if (then.kind == ConfigNode::Kind::sequence) {
+    for (std::size_t i = 0; i < std::max(then.items.size(), now.items.size()); ++i) {
+      const std::string where = path + "[" + std::to_string(i) + "]";
+      if (i >= then.items.size() || i >= now.items.size())
+        return differs(i < then.items.size() ? &then.items[i] : nullptr, i < now.items.size() ? &now.items[i] : nullptr,
+                       where);
+      if (std::string d = first_difference(then.items[i], now.items[i], where); !d.empty()) return d;
+    }
+    return "";
+  }
+  for (const ConfigEntry& e : then.entries) {
+    const ConfigNode* other = now.find(e.first);
+    if (!other) return differs(&e.second, nullptr, at(e.first));
+    if (std::string d = first_difference(e.second, *other, at(e.first)); !d.empty()) return d;
+  }
+  for (const ConfigEntry& e : now.entries)
+    if (!then.find(e.first)) return differs(nullptr, &e.second, at(e.first));
+  return "";
+}
+
 /// Refuses, resumes or starts over a run directory, then writes config.yaml and overrides.yaml. A directory
 /// that is not empty must hold a twosq run; --overwrite deletes only the files that run listed in its manifest.
 /// Returns whether the run resumes, and fills `manifest` with what stays.
@@ -205,10 +237,19 @@ bool prepare_run_directory(const Graph& graph, const RunOptions& options, const 
                             "(remove the link, or choose another --out)");
   const std::optional<std::vector<std::string>> previous = Manifest::read(out);
   if (resume) {
-    if (read_whole_file(previous_config, "config", std::size_t(1) << 26) != config_text)
+    const std::string previous_text = read_whole_file(previous_config, "config", std::size_t(1) << 26);
+    if (previous_text != config_text) {
+      std::string where;
+      try {
+        where = first_difference(parse_yaml(previous_text, previous_config.string()),
+                                 parse_yaml(config_text, "the resolved config"), "");
+      } catch (const Error&) {  // a config.yaml edited into something else: no key to name
+      }
       throw ConfigError(Mark{previous_config.string()}, "",
-                        "cannot resume: the resolved config differs from the one this run was started with (run into "
-                        "a new directory, or pass --overwrite)");
+                        "cannot resume: the resolved config differs from the one this run was started with" +
+                            (where.empty() ? std::string() : " at " + where) +
+                            " (run into a new directory, or pass --overwrite)");
+    }
     if (previous) manifest.keep(*previous);
   }
   if (exists && !resume) {  // --overwrite: delete what the previous run wrote, nothing else
