@@ -27,7 +27,10 @@ gtest_discover_tests(spectral_test TEST_PREFIX "spectral." DISCOVERY_TIMEOUT 60)
 
 # twosquared::image: PNG/JPEG reading and its checks, masks, recentring.
 add_executable(image_test image_test.cpp)
-target_link_libraries(image_test PRIVATE twosquared::image twosquared::testing stb GTest::gtest_main)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TEST_TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)  # a CMYK JPEG made for the test
+target_link_libraries(image_test PRIVATE twosquared::image twosquared::testing stb PkgConfig::TEST_TURBOJPEG
+                      GTest::gtest_main)
 gtest_discover_tests(image_test TEST_PREFIX "image.")
 
 # twosquared::onnx: model cards, the model-against-card check, runs of small generated models.

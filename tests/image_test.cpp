@@ -4,10 +4,13 @@
 
 #include <gtest/gtest.h>
 #include <stb/stb_image_write.h>
+#include <turbojpeg.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
+#include <memory>
+#include <vector>
 
 #include "twosq/error.hpp"
 #include "twosq/testing/errors.hpp"
@@ -89,13 +92,32 @@ TEST_F(ImageTest, BadFilesAreExactErrors) {
   write_png(dir_ / "ok.png", gradient(64, 64));
   const std::string bytes = read_bytes(dir_ / "ok.png");
   write_bytes(dir_ / "cut.png", bytes.substr(0, bytes.size() / 2));
+  // Cut inside its image data: the chunk that claims more than the file holds is named.
   const std::string cut = error_text<InputError>([&] { read_image(dir_ / "cut.png"); });
-  EXPECT_EQ(cut.rfind((dir_ / "cut.png").string() + ": cannot decode the PNG (", 0), 0u) << cut;
-  EXPECT_NE(cut.find("is the file truncated?"), std::string::npos) << cut;
+  EXPECT_EQ(cut.rfind((dir_ / "cut.png").string() + ": PNG chunk 'IDAT' at byte ", 0), 0u) << cut;
+  EXPECT_NE(cut.find("(its data and CRC must fit in the file): the file is truncated or corrupt"), std::string::npos)
+      << cut;
   EXPECT_EQ(error_text<InputError>([&] { read_image(dir_ / "ok.png", 1000); }),
             (dir_ / "ok.png").string() + ": the image is 64 x 64 = 4096 pixels, more than the bound of 1000 pixels");
   fs::create_directories(dir_ / "folder.png");
   EXPECT_NE(error_text<InputError>([&] { read_image(dir_ / "folder.png"); }).find("a directory"), std::string::npos);
+}
+
+TEST_F(ImageTest, ACmykJpegIsNamedAsSuch) {
+  // A 16×8 CMYK JPEG made by libjpeg-turbo itself.
+  const std::unique_ptr<void, int (*)(tjhandle)> handle(tjInitCompress(), tjDestroy);
+  ASSERT_TRUE(handle);
+  std::vector<unsigned char> cmyk(16 * 8 * 4, 100);
+  unsigned char* jpeg = nullptr;
+  unsigned long size = 0;
+  ASSERT_EQ(tjCompress2(handle.get(), cmyk.data(), 16, 0, 8, TJPF_CMYK, &jpeg, &size, TJSAMP_444, 90, 0), 0)
+      << tjGetErrorStr2(handle.get());
+  write_bytes(dir_ / "print.jpg", std::string(reinterpret_cast<const char*>(jpeg), size));
+  tjFree(jpeg);
+  EXPECT_EQ(error_text<InputError>([&] { read_image(dir_ / "print.jpg"); }),
+            (dir_ / "print.jpg").string() +
+                ": a YCCK JPEG (print colours), which the decoder does not turn into RGB; accepted: greyscale, YCbCr "
+                "and RGB JPEGs, and PNG (save the image as RGB)");
 }
 
 TEST_F(ImageTest, JpegExifOrientationIsApplied) {

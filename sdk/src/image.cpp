@@ -160,6 +160,10 @@ Image decode_jpeg(const std::string& bytes, const std::string& name, std::int64_
   int width = 0, height = 0, subsampling = 0, colourspace = 0;
   if (tjDecompressHeader3(handle.get(), data, size, &width, &height, &subsampling, &colourspace) != 0)
     throw InputError(name + ": cannot read the JPEG header (" + tjGetErrorStr2(handle.get()) + ")");
+  if (colourspace == TJCS_CMYK || colourspace == TJCS_YCCK)
+    throw InputError(name + ": a " + (colourspace == TJCS_CMYK ? "CMYK" : "YCCK") +
+                     " JPEG (print colours), which the decoder does not turn into RGB; accepted: greyscale, YCbCr "
+                     "and RGB JPEGs, and PNG (save the image as RGB)");
   check_pixels(name, width, height, max_pixels, unsigned(width), unsigned(height));
   Image image;
   image.width = width, image.height = height, image.channels = 3;
