@@ -121,9 +121,9 @@ TEST_F(Cards, BadCardsAreExactErrors) {
   EXPECT_EQ(card_error("model: missing.onnx\nlicence: x\n" + input + outputs),
             "1:8: model: model file '" + (dir_ / "missing.onnx").string() + "' not found");
   EXPECT_EQ(card_error(model + "input: {name: image, size: [64], channels: [grey]}\n" + outputs),
-            "3:28: input.size: expected [height, width], integers in [1, 16384], got a list");
+            "3:28: input.size: expected [height, width], integers in [1, 16384], got a list of 1");
   EXPECT_EQ(card_error(model + "input: {name: image, size: [64, 0], channels: [grey]}\n" + outputs),
-            "3:28: input.size: expected [height, width], integers in [1, 16384], got a list");
+            "3:33: input.size[1]: the width: expected an integer in [1, 16384], got '0'");
   EXPECT_EQ(card_error(model + "input: {name: image, size: [64, 64], channels: [grey, rgb]}\n" + outputs),
             "3:55: input.channels[1]: unknown channel 'rgb' (accepted: grey, normal_x, normal_y, normal_z, depth, "
             "mask, zero, red, green, blue)");
@@ -134,7 +134,7 @@ TEST_F(Cards, BadCardsAreExactErrors) {
   EXPECT_EQ(card_error(model + "input: {name: image, size: [64, 64], channels: [grey], layout: chw}\n" + outputs),
             "3:64: input.layout: unknown layout 'chw' (accepted: nchw, nhwc)");
   EXPECT_EQ(card_error(model + input + "outputs: []\n"),
-            "4:10: outputs: expected a list of 1 to 64 maps {name, weight}, got a list");
+            "4:10: outputs: expected a list of 1 to 64 maps {name, weight}, got an empty list");
   EXPECT_EQ(card_error(model + input + "outputs: [{name: f}, {name: f}]\n"),
             "4:29: outputs[1].name: output 'f' is listed twice");
   EXPECT_EQ(card_error(model + input + "outputs: [{name: f, weight: 0}]\n"),
@@ -167,6 +167,13 @@ TEST_F(Cards, ModelsThatDoNotFitTheirCardAreExactErrors) {
   EXPECT_EQ(model_error(model_card("normals"), cuda),
             "execution provider 'cuda' is not in this ONNX Runtime (available: CPUExecutionProvider)");
   EXPECT_EQ(model_error(model_card("normals")), "no error");
+  // An empty model file: said so, not ONNX Runtime's parser internals.
+  std::ofstream(dir_ / "empty.onnx").flush();
+  EXPECT_EQ(model_error(card("model: empty.onnx\nlicence: test\ninput: {name: image, size: [64, 64], channels: "
+                             "[grey, grey, grey]}\noutputs: [{name: features}]\n",
+                             "empty.yaml")),
+            "the model file is empty (0 bytes; an ONNX model holds its graph and weights — was it cut off while "
+            "copying or downloading?)");
 }
 
 TEST_F(Cards, RunsTheIdentityAndFreeSizes) {

@@ -62,20 +62,23 @@ struct CardReader {
     throw InputError(where + ": " + key + ": " + problem);
   }
   static std::string text(const YAML::Node& n) {
-    return n.IsScalar() ? "'" + n.Scalar() + "'" : n.IsSequence() ? "a list" : n.IsMap() ? "a map" : "nothing";
+    if (!n.IsDefined()) return "nothing";  // a missing key's node: asking its type would throw
+    if (n.IsScalar()) return "'" + n.Scalar() + "'";
+    if (n.IsSequence()) return n.size() == 0 ? "an empty list" : "a list of " + std::to_string(n.size());
+    if (n.IsMap()) return n.size() == 0 ? "an empty map" : "a map of " + std::to_string(n.size()) + " keys";
+    return "nothing";
   }
   YAML::Node map(const YAML::Node& parent, const std::string& field, const std::string& key,
                  const std::vector<std::string>& keys) const {
     const YAML::Node node = parent[field];
-    if (!node.IsDefined() || !node.IsMap())
-      fail(node.IsDefined() ? node : parent, key, "expected a map, got " + text(node));
+    std::string list;
+    for (const auto& a : keys) list += (list.empty() ? "" : ", ") + a;
+    if (!node.IsDefined() || node.IsNull()) fail(parent, key, "missing (a map of " + list + " is required)");
+    if (!node.IsMap()) fail(node, key, "expected a map, got " + text(node));
     for (const auto& entry : node) {
       const std::string k = entry.first.as<std::string>();
-      if (std::find(keys.begin(), keys.end(), k) == keys.end()) {
-        std::string list;
-        for (const auto& a : keys) list += (list.empty() ? "" : ", ") + a;
+      if (std::find(keys.begin(), keys.end(), k) == keys.end())
         fail(entry.first, key + "." + k, "unknown key (accepted: " + list + ")");
-      }
     }
     return node;
   }

@@ -47,10 +47,13 @@ struct CardReader {
     throw InputError(where + ": " + (key.empty() ? "" : key + ": ") + problem);
   }
 
+  /// What a value is, for messages: the scalar, or how many items a list or map holds ("[64]" and "[]" are both
+  /// lists, but not of the length asked for).
   static std::string text(const YAML::Node& node) {
+    if (!node.IsDefined()) return "nothing";
     if (node.IsScalar()) return "'" + node.Scalar() + "'";
-    if (node.IsSequence()) return "a list";
-    if (node.IsMap()) return "a map";
+    if (node.IsSequence()) return node.size() == 0 ? "an empty list" : "a list of " + std::to_string(node.size());
+    if (node.IsMap()) return node.size() == 0 ? "an empty map" : "a map of " + std::to_string(node.size()) + " keys";
     return "nothing";
   }
 
@@ -98,8 +101,7 @@ struct CardReader {
     if (!node.IsDefined() || node.IsNull()) return std::vector<double>(n, fallback);
     if (!node.IsSequence() || node.size() != n)
       fail(node, key,
-           "expected a list of " + std::to_string(n) + " numbers (one per input channel), got " +
-               (node.IsSequence() ? "a list of " + std::to_string(node.size()) : text(node)));
+           "expected a list of " + std::to_string(n) + " numbers (one per input channel), got " + text(node));
     std::vector<double> out;
     for (std::size_t i = 0; i < n; ++i)
       out.push_back(real(node[i], key + "[" + std::to_string(i) + "]", fallback, low, HUGE_VAL, low_open));
@@ -120,13 +122,15 @@ InputSpec read_input(const CardReader& r, const YAML::Node& node) {
   }
   const YAML::Node size = node["size"];
   int hw[2] = {0, 0};
-  bool ok = size.IsSequence() && size.size() == 2;
-  for (int i = 0; ok && i < 2; ++i)
-    ok = size[i].IsScalar() && YAML::convert<int>::decode(size[i], hw[i]) && hw[i] >= 1 && hw[i] <= kMaxSide;
-  if (!ok)
+  if (!size.IsSequence() || size.size() != 2)
     r.fail(
         size, "input.size",
         "expected [height, width], integers in [1, " + std::to_string(kMaxSide) + "], got " + CardReader::text(size));
+  for (int i = 0; i < 2; ++i)
+    if (!size[i].IsScalar() || !YAML::convert<int>::decode(size[i], hw[i]) || hw[i] < 1 || hw[i] > kMaxSide)
+      r.fail(size[i], "input.size[" + std::to_string(i) + "]",
+             std::string(i == 0 ? "the height" : "the width") + ": expected an integer in [1, " +
+                 std::to_string(kMaxSide) + "], got " + CardReader::text(size[i]));
   in.height = hw[0], in.width = hw[1];
   const YAML::Node channels = node["channels"];
   if (!channels.IsSequence() || channels.size() == 0 || channels.size() > kMaxChannels)
@@ -273,11 +277,24 @@ struct Model::Impl {
   mutable std::mutex mutex;  // one run at a time per session keeps the thread count what the run asked for
 };
 
+namespace {
+/// A model file ONNX Runtime can be asked to load: a regular file, not empty (its parser's message for an empty one
+/// is about its own internals).
+void require_model_file(const fs::path& file, const std::string& who) {
+  require_regular_file(file, "model file");
+  std::error_code ec;
+  if (fs::file_size(file, ec) == 0 && !ec)
+    throw InputError(who +
+                     ": the model file is empty (0 bytes; an ONNX model holds its graph and weights — was it "
+                     "cut off while copying or downloading?)");
+}
+}  // namespace
+
 Model::Model(ModelCard card, const SessionOptions& options) : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   m.card = std::move(card);
   const std::string model = "model '" + m.card.model_file.string() + "' (card " + m.card.card_file.string() + ")";
-  require_regular_file(m.card.model_file, "model file");
+  require_model_file(m.card.model_file, model);
   const Ort::SessionOptions so = session_options(options, model);
   try {
     m.session = std::make_unique<Ort::Session>(environment(), m.card.model_file.c_str(), so);
@@ -416,7 +433,7 @@ Graph::Graph(const fs::path& model_file, const SessionOptions& options, std::str
     : impl_(std::make_unique<Impl>()) {
   Impl& g = *impl_;
   g.who = std::move(who);
-  require_regular_file(model_file, "model file");
+  require_model_file(model_file, g.who);
   const Ort::SessionOptions so = session_options(options, g.who);
   try {
     g.session = std::make_unique<Ort::Session>(environment(), model_file.c_str(), so);

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <numbers>
 
 #include "hunyuan.hpp"
@@ -251,6 +252,31 @@ TEST(OnnxImageTo3d, BadCardsDecodesAndBudgetsAreExactErrors) {
                       "/normals.yaml: this is the card of an image network (model, input, outputs); "
                       "onnx_image_to_3d needs an image-to-3D card (conditioner, denoiser, decoder; "
                       "configs/models/README.md)");
+  // A card without its decoder or denoiser: the file and the missing key.
+  const fs::path dir = scratch() / "cards";
+  fs::create_directories(dir);
+  const std::string common = "name: half\nlicence: CC0-1.0\nconditioner: {model: " + kModels +
+                             "/i3d_conditioner.onnx, image: image, size: 32, output: condition}\n";
+  const fs::path no_decoder = dir / "no_decoder.yaml", no_denoiser = dir / "no_denoiser.yaml";
+  std::ofstream(no_decoder) << common << "denoiser: {model: " << kModels
+                            << "/i3d_denoiser_sphere.onnx, latents: latents, timestep: timestep, condition: "
+                               "condition, output: velocity}\n";
+  std::ofstream(no_denoiser) << common;
+  auto card_error = [&](const fs::path& card_file) {
+    const std::string e = error_text<ConfigError>([&] {
+      create<Generator>("onnx_image_to_3d",
+                        "{image: " + disk_png("disk.png", 96, 30).string() + ", model: " + card_file.string() + "}");
+    });
+    return e.substr(e.find("params.model: ") + 14);
+  };
+  EXPECT_EQ(card_error(no_decoder),
+            no_decoder.string() +
+                ":1:1: decoder: missing (a map of state_model, latents, state, query_model, points, logits is "
+                "required)");
+  EXPECT_EQ(card_error(no_denoiser),
+            no_denoiser.string() +
+                ":1:1: denoiser: missing (a map of model, latents, timestep, condition, output, unconditional is "
+                "required)");
 }
 
 TEST(SilhouetteInflation, ADiskBecomesASphereOfItsRadius) {
