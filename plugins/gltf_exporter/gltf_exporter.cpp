@@ -13,6 +13,7 @@
 #include <cstring>
 #include <limits>
 
+#include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/image.hpp"
 #include "twosq/io.hpp"
@@ -111,9 +112,29 @@ class GltfExporter final : public WithOptions<Exporter, GltfOptions> {
     const Index n = mesh.num_vertices();
     const std::size_t targets = std::size_t(o.frames - 1);
     const double per_frame = double(n) * (o.normals ? 24.0 : 12.0);
-    check_memory(per_frame * double(o.frames) + double(targets) * double(o.frames) * 4.0 +
-                     double(mesh.texture.pixels.size()) * 2.0,
-                 "gltf", std::to_string(o.frames) + " frames of " + std::to_string(n) + " vertices", " (fewer frames)");
+    // The binary chunk: the base mesh (positions, normals, indices, colours, UVs, the texture as PNG — at most about
+    // its pixels), one morph target per frame after the first, the keyframe times and weights.
+    auto glb_bytes = [&](double frames) {
+      const double base = per_frame + double(mesh.num_triangles()) * 12.0 + double(mesh.colours.rows()) * 16.0 +
+                          double(mesh.uvs.rows()) * 8.0 + double(mesh.texture.pixels.size()) * 1.01 + 4096.0;
+      return base + (frames - 1) * per_frame + frames * 4.0 + frames * (frames - 1) * 4.0 + 65536.0;  // + the JSON
+    };
+    // A GLB's header and chunk lengths are 32-bit: the whole file stays under 4 GiB.
+    constexpr double kGlbLimit = 4294967295.0;
+    if (glb_bytes(double(o.frames)) > kGlbLimit) {
+      int fit = o.frames;
+      while (fit >= 2 && glb_bytes(double(fit)) > kGlbLimit) --fit;
+      throw InputError("gltf: " + std::to_string(o.frames) + " frames of " + std::to_string(n) +
+                       " vertices make a GLB of about " + format_number(glb_bytes(double(o.frames)) / 1073741824.0, 3) +
+                       " GiB, above the format's 4 GiB (its lengths are 32-bit); " +
+                       (fit >= 2
+                            ? "at most " + std::to_string(fit) + " frames fit (frames: " + std::to_string(fit) + ")"
+                            : std::string("not even 2 frames fit")) +
+                       ", or export the frames with ply_sequence");
+    }
+    // Held at once: the buffer, tinygltf's model of it, and the serialised file tinygltf builds before writing it.
+    check_memory(2.2 * glb_bytes(double(o.frames)) + double(mesh.texture.pixels.size()) * 2.0, "gltf",
+                 std::to_string(o.frames) + " frames of " + std::to_string(n) + " vertices", " (fewer frames)");
 
     tinygltf::Model model;
     model.asset.version = "2.0";

@@ -107,6 +107,37 @@ TEST(Gltf, MorphTargetsAndTheAnimationReproduceEveryFrame) {
   EXPECT_EQ(verdict, "");
 }
 
+TEST(Gltf, AGlbAbove4GiBIsRefusedWithTheFramesThatFit) {
+  // 40 962 vertices with normals at 10 000 frames: about 9 GiB, over GLB's 32-bit lengths. Nothing is allocated.
+  const fs::path dir = scratch("huge");
+  BasicContext context(dir);
+  const Mesh mesh = twosq::testing::icosphere(6);
+  const auto deformation = twosq::testing::affine_deformation(2 * Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
+  auto write = [&](int frames) {
+    auto exporter = create<Exporter>("gltf", "{frames: " + std::to_string(frames) + "}");
+    return twosq::testing::error_text<InputError>([&] { exporter->write(*deformation, mesh, context); });
+  };
+  const std::string e = write(10000);
+  ASSERT_EQ(e.rfind("gltf: 10000 frames of 40962 vertices make a GLB of about 9.", 0), 0u) << e;
+  const std::size_t at = e.find("at most ");
+  ASSERT_NE(at, std::string::npos) << e;
+  const int fit = std::stoi(e.substr(at + 8));
+  EXPECT_NE(e.find(" GiB, above the format's 4 GiB (its lengths are 32-bit); at most " + std::to_string(fit) +
+                   " frames fit (frames: " + std::to_string(fit) + "), or export the frames with ply_sequence"),
+            std::string::npos)
+      << e;
+  EXPECT_GT(fit, 4000);
+  EXPECT_LT(fit, 4400);
+  // One frame more is over the limit; `fit` frames are not (the memory budget is what refuses them here).
+  ::setenv("TWOSQ_MEMORY_BUDGET", "64M", 1);
+  EXPECT_NE(write(fit + 1).find("above the format's 4 GiB"), std::string::npos);
+  const std::string budget = write(fit);
+  ::unsetenv("TWOSQ_MEMORY_BUDGET");
+  EXPECT_EQ(budget.find("above the format's 4 GiB"), std::string::npos) << budget;
+  EXPECT_NE(budget.find(std::to_string(fit) + " frames of 40962 vertices"), std::string::npos) << budget;
+  EXPECT_TRUE(fs::is_empty(dir));
+}
+
 TEST(Gltf, CarriesUVsColoursAndTheTexture) {
   const fs::path dir = scratch("texture");
   BasicContext context(dir);
