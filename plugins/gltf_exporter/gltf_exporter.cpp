@@ -6,12 +6,17 @@
 //     (frame 0: all zero), LINEAR in between, so the mesh passes through every frame and blends straight between
 //     neighbours. The vertex order is the mesh's in every frame.
 // Frames are sampled as the deformation produces them and appended to the binary buffer as deltas (float32): the
-// memory is the file's size plus one frame. tinygltf writes the file, atomically.
+// memory is the file's size plus one frame. tinygltf serialises the JSON; the binary chunk is written from the buffer
+// itself (no copy), atomically.
 #include <tiny_gltf.h>
 
 #include <cmath>
+#include <cstdint>
 #include <cstring>
+#include <fstream>
 #include <limits>
+#include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
@@ -94,6 +99,46 @@ Vec3s floats(const Points& p) {
 
 }  // namespace
 
+/// Writes `model` as a GLB whose binary chunk is `bin` (the model's one buffer left empty): tinygltf serialises the
+/// JSON, the buffer's length is set in it, and the binary chunk goes from `bin` straight to the file — the buffer is
+/// held once, not also inside tinygltf's model and its serialised copy.
+void write_glb(const tinygltf::Model& model, const std::vector<unsigned char>& bin, const fs::path& path,
+               const fs::path& name) {
+  std::ostringstream text;
+  tinygltf::TinyGLTF writer;
+  if (!writer.WriteGltfSceneToStream(&model, text, false, false))
+    throw RunError(name.string() + ": tinygltf could not serialise the scene");
+  nlohmann::json json = nlohmann::json::parse(text.str());
+  json["buffers"][0].erase("uri");
+  json["buffers"][0]["byteLength"] = bin.size();
+  std::string chunk = json.dump();
+  chunk.resize((chunk.size() + 3) / 4 * 4, ' ');  // the JSON chunk is padded with spaces, the binary one with zeros
+  const std::size_t bin_padded = (bin.size() + 3) / 4 * 4;
+  const std::uint64_t total = 12 + 8 + chunk.size() + 8 + bin_padded;
+  if (total > 0xffffffffull)
+    throw InputError(name.string() + ": the GLB would be " + std::to_string(total) +
+                     " bytes, above the format's 4 GiB (its lengths are 32-bit)");
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  auto u32 = [&](std::uint64_t v) {
+    const unsigned char b[4] = {static_cast<unsigned char>(v), static_cast<unsigned char>(v >> 8),
+                                static_cast<unsigned char>(v >> 16), static_cast<unsigned char>(v >> 24)};
+    out.write(reinterpret_cast<const char*>(b), 4);
+  };
+  out.write("glTF", 4);
+  u32(2);
+  u32(total);
+  u32(chunk.size());
+  out.write("JSON", 4);
+  out.write(chunk.data(), std::streamsize(chunk.size()));
+  u32(bin_padded);
+  out.write("BIN\0", 4);
+  out.write(reinterpret_cast<const char*>(bin.data()), std::streamsize(bin.size()));
+  const char zeros[4] = {0, 0, 0, 0};
+  out.write(zeros, std::streamsize(bin_padded - bin.size()));
+  out.flush();
+  if (!out) throw RunError(name.string() + ": writing the file failed (disk full?)");
+}
+
 class GltfExporter final : public WithOptions<Exporter, GltfOptions> {
   using O = GltfOptions;
   void declare(OptionSpecs<O>& s) const override {
@@ -132,14 +177,15 @@ class GltfExporter final : public WithOptions<Exporter, GltfOptions> {
                             : std::string("not even 2 frames fit")) +
                        ", or export the frames with ply_sequence");
     }
-    // Held at once: the buffer, tinygltf's model of it, and the serialised file tinygltf builds before writing it.
-    check_memory(2.2 * glb_bytes(double(o.frames)) + double(mesh.texture.pixels.size()) * 2.0, "gltf",
+    // Held at once: the buffer and the frames' positions and normals it is filled from (one frame at a time).
+    check_memory(glb_bytes(double(o.frames)) + 2 * per_frame + double(mesh.texture.pixels.size()) * 2.0, "gltf",
                  std::to_string(o.frames) + " frames of " + std::to_string(n) + " vertices", " (fewer frames)");
 
     tinygltf::Model model;
     model.asset.version = "2.0";
     model.asset.generator = "twosquared " TWOSQ_SDK_VERSION;
     Buffer buffer;
+    buffer.data().reserve(std::size_t(glb_bytes(double(o.frames))));  // no reallocation: it is held once
     tinygltf::Primitive primitive;
     primitive.mode = TINYGLTF_MODE_TRIANGLES;
 
@@ -286,16 +332,10 @@ class GltfExporter final : public WithOptions<Exporter, GltfOptions> {
     scene.nodes.push_back(0);
     model.scenes.push_back(scene);
     model.defaultScene = 0;
-    tinygltf::Buffer gbuffer;
-    gbuffer.data = std::move(buffer.data());
-    model.buffers.push_back(std::move(gbuffer));
+    model.buffers.emplace_back();  // its bytes are not copied into the model: write_glb streams them
 
     const fs::path file = context.output_dir() / "animation.glb";
-    write_atomically(file, [&](const fs::path& temporary) {
-      tinygltf::TinyGLTF writer;
-      if (!writer.WriteGltfSceneToFile(&model, temporary.string(), true, true, false, true))
-        throw InputError(file.string() + ": tinygltf could not write the file");
-    });
+    write_atomically(file, [&](const fs::path& temporary) { write_glb(model, buffer.data(), temporary, file); });
     context.metric("frames", double(o.frames));
     context.metric("bytes", double(fs::file_size(file)));
     return {file};
