@@ -372,17 +372,20 @@ Map self_symmetry(const Shape& s, int fmap_size, int refined_size, const Search&
   return p;
 }
 
+namespace {
+// The feature rows a similarity search compares: L2-normalised for cosine (a zero row stays zero), as they are for L2.
+FeatureMatrix compared_rows(FeatureMatrix f, bool cosine) {
+  if (cosine)
+    for (Index i = 0; i < f.rows(); ++i) {
+      const float n = f.row(i).norm();
+      if (n > 0) f.row(i) /= n;
+    }
+  return f;
+}
+}  // namespace
+
 MapPair most_similar(const FeatureMatrix& a, const FeatureMatrix& b, bool cosine, int threads) {
-  auto prepared = [&](const FeatureMatrix& f) {
-    MatrixXf m = f;
-    if (cosine)
-      for (Index i = 0; i < m.rows(); ++i) {
-        const float n = m.row(i).norm();
-        if (n > 0) m.row(i) /= n;
-      }
-    return m;
-  };
-  BothWays both = nearest_rows_both_ways(prepared(a), prepared(b), threads);
+  BothWays both = nearest_rows_both_ways(compared_rows(a, cosine), compared_rows(b, cosine), threads);
   return {std::move(both.a_to_b), std::move(both.b_to_a)};
 }
 
@@ -851,20 +854,12 @@ MapPair consistent_feature_maps(const Shape& s1, const Shape& s2, const FeatureM
   MatrixXd rows1;
   const std::vector<int> firsts = g1.farthest_points(landmarks, 0, &rows1);
   // Each landmark's nearest feature row on shape 2.
-  auto rows_of = [&](const FeatureMatrix& f, const std::vector<int>* ids) {
-    FeatureMatrix out = ids ? FeatureMatrix(Index(ids->size()), f.cols()) : f;
-    if (ids)
-      for (std::size_t r = 0; r < ids->size(); ++r) out.row(Index(r)) = f.row((*ids)[r]);
-    if (cosine)
-      for (Index r = 0; r < out.rows(); ++r) {
-        const float n = out.row(r).norm();
-        if (n > 0) out.row(r) /= n;
-      }
-    return out;
-  };
+  FeatureMatrix queries(Index(firsts.size()), f1.cols());
+  for (std::size_t r = 0; r < firsts.size(); ++r) queries.row(Index(r)) = f1.row(firsts[r]);
   NearestSearch exact;
   exact.threads = std::max(1, threads);
-  const std::vector<int> images = nearest_rows(rows_of(f2, nullptr), rows_of(f1, &firsts), exact);
+  const std::vector<int> images =
+      nearest_rows(compared_rows(f2, cosine), compared_rows(std::move(queries), cosine), exact);
   const MatrixXd rows2 = g2.rows(images, threads);
   const Index m = Index(firsts.size());
   MatrixXd d1(m, m), d2(m, m);

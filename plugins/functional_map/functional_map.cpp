@@ -460,7 +460,7 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     // twin in two ways, and both turn that part's triangles over: onto its mirror image (a left limb onto the right
     // one, or the whole shape), or — a front onto a back — onto the part itself seen from behind, its left still
     // left. Where the maps turn over more of either surface than the threshold (as regions: turned_over_region's
-    // low-pass filter ignores a correct map's local noise), two candidates are made and refined: the turned-over
+    // low-pass filter ignores a correct map's local noise), three candidates are made and refined: the turned-over
     // regions re-seeded from the shapes' own symmetries (each vertex matched to the mirror image of its match), the
     // orientation-preserving functional map of the maps' own low frequencies (oriented_functional_map), and maps
     // rebuilt from the features' matches of landmarks that agree on geodesic distances (consistent_feature_maps:
@@ -498,12 +498,15 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
       struct Candidate {
         const char* name = "";
         fmap::Map p12, p21;
+        bool refined = false;  // refined and scored
         double turned = 0, distortion = 0, score = 0, agreement = 0;
       };
-      auto score_candidate = [&](Candidate& c) {
+      auto refine_and_score = [&](Candidate& c) {
+        refine(c.p12, c.p21);
         c.turned = reversed(c.p12, c.p21), c.distortion = distortion(c.p12, c.p21);
         c.score = score(c.turned, c.distortion);
         c.agreement = agreement(c.p12, c.p21);
+        c.refined = true;
       };
       std::optional<Candidate> consistent;
       std::string kept;
@@ -565,8 +568,7 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
             if (!maps.p12.empty()) {
               consistent->p12 = std::move(maps.p12), consistent->p21 = std::move(maps.p21);
               pin(consistent->p12, consistent->p21);
-              refine(consistent->p12, consistent->p21);
-              score_candidate(*consistent);
+              refine_and_score(*consistent);
             }
             context.metric("consistent_seconds", since(tc));
           }
@@ -574,10 +576,7 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
           Candidate* best = nullptr;
           std::string summary;
           for (Candidate& c : candidates) {
-            if (&c - candidates.data() < 2) {
-              refine(c.p12, c.p21);
-              score_candidate(c);
-            }
+            if (!c.refined) refine_and_score(c);
             summary += std::string("; ") + c.name + ": turned over " + format_number(c.turned, 3) + ", distortion " +
                        format_number(c.distortion, 3) + ", feature agreement " + format_number(c.agreement, 4);
             if (o.orientation_check_keep == KeepMaps::repaired ? &c == &candidates[0]
