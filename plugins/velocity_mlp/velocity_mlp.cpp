@@ -168,7 +168,7 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
     s.choice(
         "preset", &O::preset,
         "defaults for width, depth, steps, batch_size, smoothness_weight and distortion_weight: cpu = 4×64, 2000 "
-        "steps, batch 512, L_v 0.5, L_d 0 (a 5k-vertex pair in under 3 minutes on 2 cores); paper = "
+        "steps, batch 512, L_v 0.5, L_d 0 (sized for a CPU); paper = "
         "8×256, 20000 steps, batch 8192, L_v 20, L_d 30 (the paper's network and 4Deform's weights, meant for a GPU)");
     OptionSpecs<T> t = s.group(&O::train);
     OptionSpecs<vf::NetworkOptions> n = t.group(&T::network);
@@ -238,9 +238,9 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
            "load a field saved by save_field instead of training (e.g. runs/x/deform/field.pt); the network shape "
            "and normalisation come from the file, the training params are ignored");
     declare_threads(s, &O::threads,
-                    "LibTorch threads. 1 by default: at the cpu preset's sizes (4×64, batch 512) one thread ran at 54 "
-                    "ms/step and two at 672 ms/step on 2 cores with other work on them; the paper preset's larger "
-                    "GEMMs do gain from 2 (329 → 143 ms/step at 8×256, 1024 points, with OpenBLAS)");
+                    "LibTorch threads. 1 by default: at the cpu preset's sizes (4×64, batch 512) the products are too "
+                    "small for more threads to pay (see README, velocity_mlp); the paper preset's larger GEMMs do "
+                    "gain from more");
   }
 
   void check_options(O& o, const Params& p) const override {
