@@ -141,6 +141,10 @@ TEST_F(Cards, BadCardsAreExactErrors) {
             "4:10: outputs: every weight is 0: at least one output must have a weight > 0");
   EXPECT_EQ(card_error(model + input + "outputs: [{name: f, size: 3}]\n"),
             "4:21: outputs[0].size: unknown key (accepted: name, weight)");
+  EXPECT_EQ(card_error(model + input + outputs + "[colour]: red\n"),
+            "5:1: map keys must be plain scalars, got a list of 1");
+  EXPECT_EQ(card_error(model + "input: {name: image, size: [64, 64], channels: [grey], {a: 1}: 2}\n" + outputs),
+            "3:56: input: map keys must be plain scalars, got a map of 1 key");
   EXPECT_EQ(card_error("model: [a\n"), "2:1: not valid YAML: end of sequence flow not found");
   EXPECT_EQ(card_error("- a\n"), "1:1: a model card is a map (model, name, licence, source, input, outputs)");
 }

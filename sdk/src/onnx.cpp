@@ -53,13 +53,18 @@ struct CardReader {
     if (!node.IsDefined()) return "nothing";
     if (node.IsScalar()) return "'" + node.Scalar() + "'";
     if (node.IsSequence()) return node.size() == 0 ? "an empty list" : "a list of " + std::to_string(node.size());
-    if (node.IsMap()) return node.size() == 0 ? "an empty map" : "a map of " + std::to_string(node.size()) + " keys";
+    if (node.IsMap())
+      return node.size() == 0 ? "an empty map"
+                              : "a map of " + std::to_string(node.size()) + (node.size() == 1 ? " key" : " keys");
     return "nothing";
   }
 
   void only_keys(const YAML::Node& map, const std::string& prefix, const std::vector<std::string>& keys) const {
     for (const auto& entry : map) {
-      const std::string key = entry.first.as<std::string>();
+      if (!entry.first.IsScalar())
+        fail(entry.first, prefix.empty() ? "" : prefix.substr(0, prefix.size() - 1),
+             "map keys must be plain scalars, got " + text(entry.first));
+      const std::string key = entry.first.Scalar();
       if (std::find(keys.begin(), keys.end(), key) == keys.end()) {
         std::string list;
         for (const auto& k : keys) list += (list.empty() ? "" : ", ") + k;
