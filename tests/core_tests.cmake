@@ -42,6 +42,11 @@ target_link_libraries(twosq_graph_test PRIVATE twosquared::testing GTest::gtest_
 add_dependencies(twosq_graph_test ${TWOSQ_BUILTIN_PLUGIN_TARGETS})
 gtest_discover_tests(twosq_graph_test TEST_PREFIX core.)
 
+add_executable(twosq_runner_test ${CMAKE_CURRENT_SOURCE_DIR}/runner_test.cpp)
+target_link_libraries(twosq_runner_test PRIVATE twosquared::testing GTest::gtest_main)
+add_dependencies(twosq_runner_test ${TWOSQ_BUILTIN_PLUGIN_TARGETS})
+gtest_discover_tests(twosq_runner_test TEST_PREFIX core.)
+
 add_executable(twosq_loader_test ${CMAKE_CURRENT_SOURCE_DIR}/loader_test.cpp)
 target_link_libraries(twosq_loader_test PRIVATE twosquared::testing GTest::gtest_main)
 target_compile_definitions(twosq_loader_test PRIVATE ${TWOSQ_BAD_PLUGIN_DEFINITIONS} TWOSQ_EXE="$<TARGET_FILE:twosq>")

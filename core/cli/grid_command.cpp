@@ -139,12 +139,20 @@ core::Graph build_run(const Plan& plan, const core::GridRun& run, const core::Re
   }
 }
 
+/// Validates every run; a grid whose validation takes longer than 5 s says how far it is every 5 s on stderr.
 Plan make_plan(const fs::path& grid_file, const core::Registry& registry) {
   Plan plan{core::load_grid(grid_file), {}, {}};
   plan.runs = core::grid_runs(plan.grid);
+  const auto start = Clock::now();
+  auto said = start;
   for (const auto& run : plan.runs) {
     core::Graph graph = build_run(plan, run, registry, 0);
     plan.hashes.push_back(core::run_config_hash(core::to_yaml(core::resolved_config(graph))));
+    if (const auto now = Clock::now(); now - said >= std::chrono::seconds(5)) {
+      said = now;
+      std::cerr << "twosq grid: validating: " << plan.hashes.size() << " of " << plan.runs.size() << " runs built, "
+                << std::chrono::duration_cast<std::chrono::seconds>(now - start).count() << " s\n";
+    }
   }
   return plan;
 }

@@ -8,6 +8,7 @@
 #include <array>
 #include <cerrno>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -21,6 +22,7 @@
 #include <ostream>
 #include <set>
 #include <sstream>
+#include <thread>
 #include <variant>
 
 #include "twosq/core/config.hpp"
@@ -287,6 +289,10 @@ bool prepare_run_directory(const Graph& graph, const RunOptions& options, const 
 /// log.txt (appended to on resume) and the progress stream. A long step's progress is a line at each tenth of the
 /// way in both (but none sooner than 2 s after the step's previous one, so a quick step logs only its end), or, on a
 /// terminal, a bar redrawn in place (at most ten times a second) that the next line replaces (and lines in log.txt).
+/// While a node runs, a line is written whenever nothing was for RunOptions::heartbeat: the node, its time so far
+/// and its last progress ("  fm: working, 15 s (300/1000 iterations)"), so a step that reports no progress (one
+/// network evaluation, a solver's factorisation) is seen to be alive; on a terminal whose bar moved within that time
+/// it goes to log.txt alone.
 class RunLog {
  public:
   /// Opens log.txt without following a link (a link there is refused: the run writes nothing through one).
@@ -294,7 +300,8 @@ class RunLog {
       : fd_(::open((options.out / "log.txt").c_str(),
                    O_WRONLY | O_CREAT | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC | (resume ? O_APPEND : O_TRUNC), 0644)),
         progress_(options.progress),
-        bars_(options.progress && options.progress_bars) {
+        bars_(options.progress && options.progress_bars),
+        heartbeat_(options.heartbeat) {
     const fs::path path = options.out / "log.txt";
     if (fd_ < 0) {
       const int error = errno;
@@ -309,14 +316,47 @@ class RunLog {
       ::close(fd_);
       throw InputError(path.string() + ": is " + file_kind(path) + ", not a regular file (the run's log goes there)");
     }
+    written_ = std::chrono::steady_clock::now();
+    beat_ = std::thread([this] { beat(); });
   }
-  ~RunLog() { ::close(fd_); }
+  ~RunLog() {
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    beat_.join();
+    ::close(fd_);
+  }
   RunLog(const RunLog&) = delete;
   RunLog& operator=(const RunLog&) = delete;
   void operator()(const std::string& line) {
     const std::lock_guard<std::mutex> lock(mutex_);
     write(line, true);
   }
+
+  /// While it lives, `node` is the running node the heartbeat names.
+  class Working {
+   public:
+    Working(RunLog& log, const std::string& node) : log_(log) {
+      {
+        const std::lock_guard<std::mutex> lock(log_.mutex_);
+        log_.active_ = node;
+        log_.figures_.clear();
+        log_.started_ = log_.written_ = std::chrono::steady_clock::now();
+      }
+      log_.wake_.notify_all();
+    }
+    ~Working() {
+      const std::lock_guard<std::mutex> lock(log_.mutex_);
+      log_.active_.clear();
+    }
+    Working(const Working&) = delete;
+    Working& operator=(const Working&) = delete;
+
+   private:
+    RunLog& log_;
+  };
   /// Progress of `task` in node `node`.
   void progress(const std::string& node, std::string_view task, std::int64_t done, std::int64_t total,
                 std::string_view status) {
@@ -331,6 +371,7 @@ class RunLog {
     const int tenth = done < total ? std::min(int(share * 10), 9) : 10;
     const std::string figures = std::to_string(done) + "/" + std::to_string(total) + " " + std::string(task) +
                                 (status.empty() ? std::string() : ", " + std::string(status));
+    if (node == active_) figures_ = figures;
     if (tenth > tenth_ && (done == total || now - line_ >= std::chrono::seconds(2))) {
       tenth_ = tenth;
       line_ = now;
@@ -346,8 +387,31 @@ class RunLog {
   }
 
  private:
+  /// The heartbeat thread: sleeps until `heartbeat_` after the last line, then writes one if a node still runs.
+  void beat() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (!stop_) {
+      if (active_.empty()) {
+        wake_.wait(lock, [this] { return stop_ || !active_.empty(); });
+        continue;
+      }
+      const auto due = written_ + heartbeat_;
+      if (std::chrono::steady_clock::now() < due) {
+        wake_.wait_until(lock, due);
+        continue;
+      }
+      const auto now = std::chrono::steady_clock::now();
+      const auto seconds = std::chrono::duration_cast<std::chrono::seconds>(now - started_).count();
+      const bool bar_moved = bars_ && bar_ && now - drawn_ < heartbeat_;
+      write("  " + active_ + ": working, " + std::to_string(seconds) + " s" +
+                (figures_.empty() ? std::string() : " (" + figures_ + ")"),
+            !bar_moved);
+    }
+  }
+
   /// A line into log.txt and, with `shown`, onto the progress stream (replacing the bar).
   void write(const std::string& line, bool shown) {
+    written_ = std::chrono::steady_clock::now();
     const std::string text = line + '\n';
     for (std::size_t at = 0; at < text.size();) {  // a failed write (a full disk) loses the log line, not the run
       const ssize_t n = ::write(fd_, text.data() + at, text.size() - at);
@@ -369,6 +433,14 @@ class RunLog {
   int tenth_ = 0;
   std::int64_t done_ = 0;
   std::chrono::steady_clock::time_point line_{}, drawn_{};
+  // The heartbeat: the running node (or ""), its last progress figures, when it started, when a line was last
+  // written; the thread that writes it (started last: every member above exists when it runs).
+  std::chrono::milliseconds heartbeat_;
+  std::string active_, figures_;
+  std::chrono::steady_clock::time_point started_{}, written_{};
+  bool stop_ = false;
+  std::condition_variable wake_;
+  std::thread beat_;
 };
 
 class RunContext final : public Context {
@@ -759,6 +831,9 @@ class ManifestRecorder {
 
 RunReport run_graph(Graph& graph, const RunOptions& options) {
   const auto start = Clock::now();
+  if (options.heartbeat < std::chrono::milliseconds(100) || options.heartbeat > std::chrono::hours(1))
+    throw RunError("RunOptions::heartbeat is " + std::to_string(options.heartbeat.count()) +
+                   " ms (accepted: 100 ms to 1 h)");
   Manifest manifest(options.out);
   std::vector<std::string> notes;
   const bool resume = prepare_run_directory(graph, options, to_yaml(resolved_config(graph)), manifest, notes);
@@ -788,6 +863,7 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
     const fs::path dir = options.out / node.id;
     fs::create_directories(dir);
     RunContext context(node.id, dir, graph.settings, say);
+    const RunLog::Working working(say, node.id);
     NodeReport nr;
     nr.id = node.id;
     std::string cache_status;  // "hit", "stored" or "" (no cache, or not a cached kind)

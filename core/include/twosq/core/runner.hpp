@@ -8,6 +8,7 @@
 // recomputed, and what is computed is published there for later runs (and concurrent ones: one process computes an
 // entry while the others wait for it).
 #pragma once
+#include <chrono>
 #include <filesystem>
 #include <iosfwd>
 #include <string>
@@ -33,6 +34,9 @@ struct RunOptions {
   /// `progress` is a terminal: a long step's progress is a bar redrawn in place there (and lines in log.txt)
   /// instead of a line at each tenth of the way.
   bool progress_bars = false;
+  /// While a node runs, a line (the node, its time so far, its last progress) is logged whenever none was for this
+  /// long; in [100 ms, 1 h].
+  std::chrono::milliseconds heartbeat{5000};
 };
 
 struct NodeReport {
