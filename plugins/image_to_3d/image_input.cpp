@@ -30,6 +30,11 @@ void check_image_input(const ImageInput& in, const Params& params) {
   }
 }
 
+namespace {
+constexpr std::int64_t kFewForegroundPixels = 64;  // an 8 × 8 patch
+constexpr double kMostForeground = 0.95;
+}  // namespace
+
 Foreground load_foreground(const ImageInput& in, int size, int threads, Context& context, const std::string& who) {
   const Image image = read_image(in.image, in.max_pixels);
   const std::string name = who + ": " + in.image.string();
@@ -80,7 +85,19 @@ Foreground load_foreground(const ImageInput& in, int size, int threads, Context&
                      "): the image has no background to separate; give it an alpha channel, set background_colour, "
                      "or use mask: model");
   if (in.largest_component) mask = largest_component(mask, in.mask_threshold);
+  const std::int64_t kept = in.largest_component ? mask.count(in.mask_threshold) : inside;
   fg.view = recentre(image, mask, size, in.border_ratio, in.mask_threshold, name);
+  // A mask that is a speck or nearly the whole picture is most often a wrong mask, not the object.
+  if (kept < kFewForegroundPixels)
+    context.log(name + ": warning: the foreground is only " + std::to_string(kept) + " pixel" + (kept == 1 ? "" : "s") +
+                " of " + std::to_string(image.width) + " x " + std::to_string(image.height) + " (mask from " +
+                fg.source + "); recentring enlarges it " + format_number(fg.view.scale, 3) +
+                " times, so its outline is a guess: check mask.png");
+  if (double(inside) > kMostForeground * double(pixels))
+    context.log(name + ": warning: the foreground covers " + format_number(100.0 * double(inside) / double(pixels), 3) +
+                " % of the image (mask from " + fg.source +
+                "): the background is probably not separated; check mask.png, and set background_colour, "
+                "colour_tolerance or mask: model");
   context.log(name + ": " + std::to_string(image.width) + " x " + std::to_string(image.height) + ", foreground from " +
               fg.source + ": " + format_number(100.0 * double(inside) / double(pixels), 3) + " % of the pixels");
   context.metric("image_width", image.width);

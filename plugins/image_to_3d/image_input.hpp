@@ -75,7 +75,8 @@ struct Foreground {
 
 /// Reads the image, finds its foreground and recentres it to size × size; writes image.png and mask.png into the
 /// context's output directory when it has one. InputError (starting with `who`) for an empty mask (naming the
-/// threshold) or an image that is foreground everywhere.
+/// threshold) or an image that is foreground everywhere; a warning in the log for a foreground of fewer than 64
+/// pixels or more than 95 % of the image.
 Foreground load_foreground(const ImageInput& input, int size, int threads, Context& context, const std::string& who);
 
 }  // namespace twosq::plugins::image3d

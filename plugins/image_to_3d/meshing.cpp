@@ -3,6 +3,7 @@
 #include <vtkCellArray.h>
 #include <vtkCellArrayIterator.h>
 #include <vtkCellData.h>
+#include <vtkCleanPolyData.h>
 #include <vtkFloatArray.h>
 #include <vtkFlyingEdges3D.h>
 #include <vtkIdTypeArray.h>
@@ -55,6 +56,31 @@ vtkSmartPointer<vtkPolyData> to_vtk(const Mesh& mesh) {
   poly->SetPoints(points);
   poly->SetPolys(polys);
   return poly;
+}
+
+/// The points and triangles of a vtkPolyData (other cells — lines, vertices, polygons of other sizes — are left out).
+Mesh from_vtk(vtkPolyData* poly) {
+  Mesh mesh;
+  const vtkIdType np = poly->GetNumberOfPoints();
+  mesh.vertices.resize(np, 3);
+  for (vtkIdType i = 0; i < np; ++i) {
+    double p[3];
+    poly->GetPoint(i, p);
+    mesh.vertices.row(i) << p[0], p[1], p[2];
+  }
+  vtkCellArray* polys = poly->GetPolys();
+  mesh.triangles.resize(polys->GetNumberOfCells(), 3);
+  Index f = 0;
+  const auto it = vtk::TakeSmartPointer(polys->NewIterator());
+  for (it->GoToFirstCell(); !it->IsDoneWithTraversal(); it->GoToNextCell()) {
+    vtkIdType n = 0;
+    const vtkIdType* ids = nullptr;
+    it->GetCurrentCell(n, ids);
+    if (n != 3) continue;
+    mesh.triangles.row(f++) << int(ids[0]), int(ids[1]), int(ids[2]);
+  }
+  mesh.triangles.conservativeResize(f, 3);
+  return mesh;
 }
 
 /// Keeps the triangles with keep[f] and the vertices they use (attributes carried).
@@ -112,27 +138,7 @@ Mesh iso_surface(const Volume& volume, double level) {
   fe->ComputeScalarsOff();
   fe->InterpolateAttributesOff();
   fe->Update();
-  vtkPolyData* out = fe->GetOutput();
-  Mesh mesh;
-  const vtkIdType np = out->GetNumberOfPoints();
-  mesh.vertices.resize(np, 3);
-  for (vtkIdType i = 0; i < np; ++i) {
-    double p[3];
-    out->GetPoint(i, p);
-    mesh.vertices.row(i) << p[0], p[1], p[2];
-  }
-  vtkCellArray* polys = out->GetPolys();
-  mesh.triangles.resize(polys->GetNumberOfCells(), 3);
-  Index f = 0;
-  const auto it = vtk::TakeSmartPointer(polys->NewIterator());
-  for (it->GoToFirstCell(); !it->IsDoneWithTraversal(); it->GoToNextCell()) {
-    vtkIdType n = 0;
-    const vtkIdType* ids = nullptr;
-    it->GetCurrentCell(n, ids);
-    if (n != 3) continue;
-    mesh.triangles.row(f++) << int(ids[0]), int(ids[1]), int(ids[2]);
-  }
-  mesh.triangles.conservativeResize(f, 3);
+  Mesh mesh = from_vtk(fe->GetOutput());
   if (signed_volume(mesh) < 0) mesh.triangles.col(1).swap(mesh.triangles.col(2));
   return mesh;
 }
@@ -140,6 +146,23 @@ Mesh iso_surface(const Volume& volume, double level) {
 Cleanup clean(Mesh& mesh, double min_face_fraction) {
   Cleanup c;
   if (mesh.num_triangles() == 0) return c;
+  {
+    // Vertices at one position become one: a triangle two of whose corners coincide then has a repeated corner and
+    // goes without leaving a hole (its neighbours share the merged vertex). Iso-surfaces make such vertices where
+    // the field at a node is within rounding of the level.
+    auto merge = vtkSmartPointer<vtkCleanPolyData>::New();
+    merge->SetInputData(to_vtk(mesh));
+    merge->PointMergingOn();
+    merge->ToleranceIsAbsoluteOn();
+    merge->SetAbsoluteTolerance(0.0);
+    merge->Update();
+    Mesh merged = from_vtk(merge->GetOutput());
+    merged.name = mesh.name;
+    c.merged_vertices = mesh.num_vertices() - merged.num_vertices();
+    c.degenerate_faces = mesh.num_triangles() - merged.num_triangles();
+    mesh = std::move(merged);
+    if (mesh.num_triangles() == 0) return c;
+  }
   std::vector<bool> keep(std::size_t(mesh.num_triangles()), true);
   {
     auto conn = vtkSmartPointer<vtkPolyDataConnectivityFilter>::New();
@@ -159,15 +182,6 @@ Cleanup clean(Mesh& mesh, double min_face_fraction) {
       for (Index f = 0; f < mesh.num_triangles(); ++f)
         if (removed[std::size_t(region->GetTuple1(f))]) keep[std::size_t(f)] = false, ++c.floater_faces;
     }
-  }
-  const double extent = (mesh.vertices.colwise().maxCoeff() - mesh.vertices.colwise().minCoeff()).norm();
-  const double min_area = 1e-14 * extent * extent;
-  for (Index f = 0; f < mesh.num_triangles(); ++f) {
-    if (!keep[std::size_t(f)]) continue;
-    const int a = mesh.triangles(f, 0), b = mesh.triangles(f, 1), d = mesh.triangles(f, 2);
-    const double area =
-        0.5 * (mesh.vertices.row(b) - mesh.vertices.row(a)).cross(mesh.vertices.row(d) - mesh.vertices.row(a)).norm();
-    if (a == b || b == d || a == d || !(area > min_area)) keep[std::size_t(f)] = false, ++c.degenerate_faces;
   }
   keep_triangles(mesh, keep);
   return c;
@@ -191,18 +205,25 @@ std::int64_t decimate(Mesh& mesh, std::int64_t face_budget) {
   om.request_face_status();
   om.request_face_normals();
   om.update_face_normals();
-  OpenMesh::Decimater::DecimaterT<OM> decimater(om);
-  OpenMesh::Decimater::ModQuadricT<OM>::Handle quadric;
-  OpenMesh::Decimater::ModNormalFlippingT<OM>::Handle flipping;
-  OpenMesh::Decimater::ModAspectRatioT<OM>::Handle aspect;
-  decimater.add(quadric);
-  decimater.add(flipping);
-  decimater.add(aspect);
-  decimater.module(aspect).set_aspect_ratio(10.f);  // no collapse may leave a triangle more elongated than 10:1
-  decimater.module(quadric).unset_max_err();
-  if (!decimater.initialize()) throw Error("decimate: OpenMesh's decimater did not initialise");
-  decimater.decimate_to_faces(0, std::size_t(face_budget));
-  om.garbage_collection();
+  // First with no collapse leaving a triangle more elongated than 10:1; where that stops above the budget (thin
+  // parts whose every collapse would make a sliver), again with normal flips the only constraint.
+  for (const bool shapely : {true, false}) {
+    if (!shapely && std::int64_t(om.n_faces()) <= face_budget) break;
+    OpenMesh::Decimater::DecimaterT<OM> decimater(om);
+    OpenMesh::Decimater::ModQuadricT<OM>::Handle quadric;
+    OpenMesh::Decimater::ModNormalFlippingT<OM>::Handle flipping;
+    OpenMesh::Decimater::ModAspectRatioT<OM>::Handle aspect;
+    decimater.add(quadric);
+    decimater.add(flipping);
+    if (shapely) {
+      decimater.add(aspect);
+      decimater.module(aspect).set_aspect_ratio(10.f);
+    }
+    decimater.module(quadric).unset_max_err();
+    if (!decimater.initialize()) throw Error("decimate: OpenMesh's decimater did not initialise");
+    decimater.decimate_to_faces(0, std::size_t(face_budget));
+    om.garbage_collection();
+  }
   Mesh out;
   out.name = mesh.name;
   out.vertices.resize(Index(om.n_vertices()), 3);
@@ -244,6 +265,15 @@ bool is_closed(const Mesh& mesh) {
       ++edges[{std::min(a, b), std::max(a, b)}];
     }
   return !edges.empty() && std::all_of(edges.begin(), edges.end(), [](const auto& e) { return e.second == 2; });
+}
+
+std::vector<std::string> keyframe_warnings(const Mesh& mesh, std::int64_t face_budget, bool closed) {
+  std::vector<std::string> out;
+  if (mesh.num_triangles() > face_budget)
+    out.push_back("decimation stopped at " + std::to_string(mesh.num_triangles()) + " triangles, above face_budget " +
+                  std::to_string(face_budget) + " (every further collapse would flip a face); raise face_budget");
+  if (!closed) out.push_back("the surface is not closed (an edge is not shared by exactly two triangles)");
+  return out;
 }
 
 }  // namespace twosq::plugins::image3d

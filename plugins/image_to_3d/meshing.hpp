@@ -4,6 +4,7 @@
 #pragma once
 #include <Eigen/Core>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "twosq/image.hpp"
@@ -29,10 +30,13 @@ Mesh iso_surface(const Volume& volume, double level);
 struct Cleanup {
   std::int64_t floater_faces = 0;  ///< faces of the small components removed
   std::int64_t components_removed = 0;
-  std::int64_t degenerate_faces = 0;  ///< faces with repeated or collinear corners removed
+  std::int64_t degenerate_faces = 0;  ///< faces with coincident corners removed
+  std::int64_t merged_vertices = 0;   ///< vertices at the position of another, merged into it
 };
-/// Removes every connected component with fewer than min_face_fraction of the faces, then degenerate faces and
-/// the vertices no face uses.
+/// Merges vertices at one position (a face whose corners then repeat goes, leaving no hole), then removes every
+/// connected component with fewer than min_face_fraction of the faces and the vertices no face uses. A small face
+/// with distinct corners stays: removing it would open a hole. Attributes are not carried: call it before normals
+/// and colours are made.
 Cleanup clean(Mesh& mesh, double min_face_fraction);
 
 /// Decimates to at most `face_budget` faces by quadric edge collapses (normal flips forbidden); no-op when the
@@ -46,5 +50,9 @@ Points project_colours(const Points& vertices, const Image& image, double x0, do
 
 /// True when every edge is shared by exactly two triangles (closed, edge-manifold).
 bool is_closed(const Mesh& mesh);
+
+/// What is wrong with a finished keyframe, one sentence each: more triangles than `face_budget` (decimation
+/// stopped where every collapse would flip a face), not closed.
+std::vector<std::string> keyframe_warnings(const Mesh& mesh, std::int64_t face_budget, bool closed);
 
 }  // namespace twosq::plugins::image3d

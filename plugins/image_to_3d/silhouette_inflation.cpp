@@ -165,7 +165,12 @@ class SilhouetteInflation final : public WithOptions<Generator, InflationOptions
         for (int i = 0; i < v.nx; ++i) {
           const int x = i - pad, row = n - 1 - (j - pad);  // node j counts up in y; image rows count down
           const double h = x >= 0 && x < n && row >= 0 && row < n ? height[std::size_t(row) * n + x] : -cell;
-          v.values[v.index(i, j, k)] = float(h - z);
+          // No node within 1/1000 of a cell of the surface: the iso-surface's vertices would sit on the node,
+          // making triangles of (near) coincident corners.
+          const double value = h - z;
+          v.values[v.index(i, j, k)] = float(std::abs(value) >= 1e-3 * cell ? value
+                                             : value > 0                    ? 1e-3 * cell
+                                                                            : -1e-3 * cell);
         }
     }
     Mesh mesh = iso_surface(v, 0.0);
@@ -183,7 +188,9 @@ class SilhouetteInflation final : public WithOptions<Generator, InflationOptions
     context.metric("vertices", double(mesh.num_vertices()));
     context.metric("triangles", double(mesh.num_triangles()));
     context.metric("surface_area", surface_area(mesh));
-    context.metric("closed", is_closed(mesh) ? 1.0 : 0.0);
+    const bool closed = is_closed(mesh);
+    context.metric("closed", closed ? 1.0 : 0.0);
+    for (const std::string& w : keyframe_warnings(mesh, o.face_budget, closed)) context.log(who + ": warning: " + w);
     context.log(who + ": " + std::to_string(count) + " silhouette cells, " + std::to_string(mesh.num_vertices()) +
                 " vertices, " + std::to_string(mesh.num_triangles()) +
                 " triangles (frame: the recentred image is "

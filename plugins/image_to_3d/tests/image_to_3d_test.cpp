@@ -313,6 +313,73 @@ TEST(SilhouetteInflation, ADiskBecomesASphereOfItsRadius) {
             500);
 }
 
+/// The log lines of `g` that hold `what`.
+std::vector<std::string> lines_with(const Generated& g, const std::string& what) {
+  std::vector<std::string> out;
+  for (const auto& line : g.context.lines())
+    if (line.find(what) != std::string::npos) out.push_back(line);
+  return out;
+}
+
+TEST(SilhouetteInflation, AFineGridStaysClosedWithinItsBudgetWithoutDegenerateFaces) {
+  // At 512 cells across a 512-pixel bull, nodes fall within rounding of the surface (coincident vertices) and
+  // the thin legs stop a sliver-free decimation above 500 faces.
+  const fs::path bull = fs::path(TWOSQ_SOURCE_DIR) / "examples" / "data" / "bull_s0.png";
+  const Generated g =
+      generate("silhouette_inflation", "{image: " + bull.string() + ", resolution: 512, face_budget: 500}");
+  EXPECT_LE(g.mesh.num_triangles(), 500);
+  EXPECT_GE(g.mesh.num_triangles(), 450);
+  EXPECT_TRUE(is_closed(g.mesh));
+  for (Index f = 0; f < g.mesh.num_triangles(); ++f) {
+    const Eigen::RowVector3d a = g.mesh.vertices.row(g.mesh.triangles(f, 0)),
+                             b = g.mesh.vertices.row(g.mesh.triangles(f, 1)),
+                             c = g.mesh.vertices.row(g.mesh.triangles(f, 2));
+    ASSERT_GT((b - a).cross(c - a).norm(), 1e-9) << "face " << f;
+  }
+  EXPECT_EQ(g.context.metrics().at("degenerate_faces"), 0);
+  EXPECT_EQ(lines_with(g, "warning"), std::vector<std::string>{});
+}
+
+TEST(Keyframes, WarningsNameAnUnmetBudgetAndAnOpenSurface) {
+  Mesh tet;
+  tet.vertices.resize(4, 3);
+  tet.vertices << 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1;
+  tet.triangles.resize(4, 3);
+  tet.triangles << 0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3;
+  ASSERT_TRUE(is_closed(tet));
+  EXPECT_EQ(keyframe_warnings(tet, 4, true), std::vector<std::string>{});
+  EXPECT_EQ(keyframe_warnings(tet, 3, true),
+            std::vector<std::string>{"decimation stopped at 4 triangles, above face_budget 3 (every further collapse "
+                                     "would flip a face); raise face_budget"});
+  tet.triangles.conservativeResize(3, 3);
+  EXPECT_FALSE(is_closed(tet));
+  EXPECT_EQ(keyframe_warnings(tet, 100, is_closed(tet)),
+            std::vector<std::string>{"the surface is not closed (an edge is not shared by exactly two triangles)"});
+}
+
+TEST(SilhouetteInflation, ASpeckOrANearlyFullMaskInflatesWithAWarning) {
+  const fs::path speck = disk_png("speck.png", 96, 0.8);  // 4 pixels
+  const Generated a = generate("silhouette_inflation",
+                               "{image: " + speck.string() + ", image_size: 64, resolution: 32, smoothness: 0}");
+  const auto warned = lines_with(a, "warning");
+  ASSERT_EQ(warned.size(), 1u) << ::testing::PrintToString(a.context.lines());
+  EXPECT_EQ(warned[0], "silhouette_inflation: " + speck.string() +
+                           ": warning: the foreground is only 4 pixels of 96 x 96 (mask from alpha); recentring "
+                           "enlarges it 27 times, so its outline is a guess: check mask.png");
+  const fs::path most = disk_png("most.png", 96, 64);  // 99.3 % of the pixels
+  const Generated b =
+      generate("silhouette_inflation", "{image: " + most.string() + ", image_size: 64, resolution: 32}");
+  EXPECT_EQ(lines_with(b, "warning"),
+            std::vector<std::string>{"silhouette_inflation: " + most.string() +
+                                     ": warning: the foreground covers 99.3 % of the image (mask from alpha): the "
+                                     "background is probably not separated; check mask.png, and set "
+                                     "background_colour, colour_tolerance or mask: model"});
+  // The disk of the other tests is neither.
+  EXPECT_EQ(
+      lines_with(generate("silhouette_inflation", "{image: " + disk_png("disk.png", 96, 30).string() + "}"), "warning"),
+      std::vector<std::string>{});
+}
+
 TEST(SilhouetteInflation, EmptyAndFullMasksAndNonImagesAreExactErrors) {
   const fs::path empty = disk_png("empty.png", 32, 0);
   EXPECT_EQ(error_text<InputError>([&] { generate("silhouette_inflation", "{image: " + empty.string() + "}"); }),
