@@ -276,6 +276,41 @@ TEST_F(NodeCache, ConcurrentRunsComputeEachEntryOnce) {
   EXPECT_EQ(temporaries, 0);
 }
 
+TEST_F(NodeCache, APluginRebuiltWithOtherCodeUnderTheSameVersionMissesTheCache) {
+  // `rebuilt` (name, version and file name alike in both builds) scales the positions by 1, then, rebuilt, by 2.
+  const fs::path plugins = dir_ / "plugins";
+  fs::create_directories(plugins);
+  const auto install = [&](const char* build) {
+    fs::copy_file(build, plugins / "rebuilt.so.tmp", fs::copy_options::overwrite_existing);
+    fs::rename(plugins / "rebuilt.so.tmp", plugins / "rebuilt.so");  // as a build replaces it
+  };
+  const fs::path graph = dir_ / "rebuilt.yaml";
+  std::ofstream(graph) << "nodes:\n"
+                          "  source: {stage: generator, plugin: mesh_file, params: {path: "
+                       << (kExample / "bull_s0.off").string()
+                       << "}}\n"
+                          "  features: {stage: descriptor, plugin: scaled_positions, inputs: {mesh: source}}\n";
+  const auto run_rebuilt = [&](const std::string& name) {
+    const Result r = twosq("run " + quote(graph.string()) + " --out " + quote((dir_ / name).string()) + " --cache " +
+                               quote(cache_.string()),
+                           "TWOSQ_PLUGIN_PATH=" + quote(plugins.string()));
+    EXPECT_EQ(r.code, 0) << r.err;
+    return read_text(dir_ / name / "features" / "features.npy");
+  };
+  install(TWOSQ_REBUILT_1_LIB);
+  const std::string first = run_rebuilt("a");
+  EXPECT_EQ(cache_of("a", "features"), "stored");
+  install(TWOSQ_REBUILT_2_LIB);
+  const std::string second = run_rebuilt("b");
+  EXPECT_EQ(cache_of("b", "features"), "stored");  // computed by the new code, not served from the old
+  EXPECT_NE(key_of("b", "features"), key_of("a", "features"));
+  EXPECT_FALSE(first.empty());
+  EXPECT_TRUE(first != second) << "the rebuilt plugin was served its old features";
+  // The same build again is the same code: a hit.
+  EXPECT_EQ(run_rebuilt("c"), second);
+  EXPECT_EQ(cache_of("c", "features"), "hit");
+}
+
 TEST_F(NodeCache, ListShowsEachEntryAndClearRemovesThem) {
   run("a");
   const std::string key0 = key_of("a", "features0"), key1 = key_of("a", "features1"), key_m = key_of("a", "match");
@@ -286,7 +321,7 @@ TEST_F(NodeCache, ListShowsEachEntryAndClearRemovesThem) {
   std::istringstream in(list.out);
   for (std::string line; std::getline(in, line);) lines.push_back(line);
   ASSERT_EQ(lines.size(), 4u) << list.out;
-  const std::string version = TWOSQ_SDK_VERSION;
+  const std::string version = "1.2.0";  // pcl_descriptors' and nearest_neighbour's own versions
   // Sorted by kind, then key.
   const std::string first = std::min(key0, key1), second = std::max(key0, key1);
   for (const auto& [line, key] : {std::pair{lines[0], first}, std::pair{lines[1], second}}) {
@@ -311,7 +346,7 @@ TEST_F(NodeCache, ListShowsEachEntryAndClearRemovesThem) {
   EXPECT_EQ(j.at("entries")[2].at("kind"), "matcher");
   EXPECT_EQ(j.at("entries")[2].at("plugin"), "nearest_neighbour");
   EXPECT_EQ(j.at("entries")[2].at("library"), "nearest_neighbour");
-  EXPECT_EQ(j.at("entries")[2].at("plugin_version"), TWOSQ_SDK_VERSION);
+  EXPECT_EQ(j.at("entries")[2].at("plugin_version"), version);
   EXPECT_EQ(j.at("entries")[2].at("valid"), true);
   EXPECT_GT(j.at("entries")[2].at("bytes").get<std::uint64_t>(), 0u);
   EXPECT_EQ(j.at("entries")[key0 == first ? 1 : 0].at("valid"), false);

@@ -5,7 +5,7 @@ find_package(nlohmann_json 3 REQUIRED)  # imported in core/ only; tests/ needs i
 # Deliberately broken plugin libraries, one directory each so a case can be put on a search path alone.
 set(TWOSQ_BAD_PLUGIN_DIR ${CMAKE_CURRENT_BINARY_DIR}/bad_plugins)
 set(TWOSQ_BAD_PLUGIN_TARGETS)
-foreach(case bad_abi no_entry dup_a dup_b null_entry small_entry function_entry)
+foreach(case bad_abi newer_sdk no_entry dup_a dup_b null_entry small_entry function_entry)
   set(target twosq_test_plugin_${case})
   add_library(${target} MODULE ${CMAKE_CURRENT_SOURCE_DIR}/plugins/${case}.cpp)
   target_link_libraries(${target} PRIVATE twosquared::sdk)
@@ -15,8 +15,25 @@ foreach(case bad_abi no_entry dup_a dup_b null_entry small_entry function_entry)
     LIBRARY_OUTPUT_DIRECTORY ${TWOSQ_BAD_PLUGIN_DIR}/${case})
   list(APPEND TWOSQ_BAD_PLUGIN_TARGETS ${target})
 endforeach()
+# One plugin built twice with another result (rebuilt_1, rebuilt_2: the same name, version and file name).
+foreach(scale 1 2)
+  add_library(twosq_test_plugin_rebuilt_${scale} MODULE ${CMAKE_CURRENT_SOURCE_DIR}/plugins/rebuilt.cpp)
+  target_link_libraries(twosq_test_plugin_rebuilt_${scale} PRIVATE twosquared::sdk)
+  target_compile_definitions(twosq_test_plugin_rebuilt_${scale} PRIVATE TWOSQ_TEST_SCALE=${scale})
+  set_target_properties(twosq_test_plugin_rebuilt_${scale} PROPERTIES
+    PREFIX "" OUTPUT_NAME rebuilt
+    CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON
+    LIBRARY_OUTPUT_DIRECTORY ${TWOSQ_BAD_PLUGIN_DIR}/rebuilt_${scale})
+  list(APPEND TWOSQ_BAD_PLUGIN_TARGETS twosq_test_plugin_rebuilt_${scale})
+endforeach()
+math(EXPR _newer_minor "${PROJECT_VERSION_MINOR} + 1")
+target_compile_definitions(twosq_test_plugin_newer_sdk PRIVATE
+                           TWOSQ_TEST_NEWER_SDK="${PROJECT_VERSION_MAJOR}.${_newer_minor}.0")
 set(TWOSQ_BAD_PLUGIN_DEFINITIONS
   TWOSQ_BAD_ABI_LIB="$<TARGET_FILE:twosq_test_plugin_bad_abi>"
+  TWOSQ_NEWER_SDK_LIB="$<TARGET_FILE:twosq_test_plugin_newer_sdk>"
+  TWOSQ_REBUILT_1_LIB="$<TARGET_FILE:twosq_test_plugin_rebuilt_1>"
+  TWOSQ_REBUILT_2_LIB="$<TARGET_FILE:twosq_test_plugin_rebuilt_2>"
   TWOSQ_NO_ENTRY_LIB="$<TARGET_FILE:twosq_test_plugin_no_entry>"
   TWOSQ_DUP_A_LIB="$<TARGET_FILE:twosq_test_plugin_dup_a>"
   TWOSQ_DUP_B_LIB="$<TARGET_FILE:twosq_test_plugin_dup_b>"
@@ -70,7 +87,8 @@ if(_have_cache_plugins)
   add_executable(twosq_cache_test ${CMAKE_CURRENT_SOURCE_DIR}/cache_test.cpp)
   target_link_libraries(twosq_cache_test PRIVATE twosquared::testing nlohmann_json::nlohmann_json GTest::gtest_main)
   target_compile_definitions(twosq_cache_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>"
-                             TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  add_dependencies(twosq_cache_test twosq ${TWOSQ_BUILTIN_PLUGIN_TARGETS} pcl_descriptors nearest_neighbour)
+                             TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}" ${TWOSQ_BAD_PLUGIN_DEFINITIONS})
+  add_dependencies(twosq_cache_test twosq ${TWOSQ_BUILTIN_PLUGIN_TARGETS} ${TWOSQ_BAD_PLUGIN_TARGETS} pcl_descriptors
+                   nearest_neighbour)
   gtest_discover_tests(twosq_cache_test TEST_PREFIX core.)
 endif()

@@ -59,6 +59,18 @@ TEST(Loader, WrongAbiVersion) {
   EXPECT_TRUE(registry.all().empty());  // (its register function aborts if called)
 }
 
+TEST(Loader, NewerSdkMinorVersion) {
+  core::Registry registry;
+  const std::string newer =
+      std::to_string(TWOSQ_SDK_VERSION_MAJOR) + "." + std::to_string(TWOSQ_SDK_VERSION_MINOR + 1) + ".0";
+  EXPECT_EQ(plugin_error([&] { core::load_plugin(TWOSQ_NEWER_SDK_LIB, registry); }),
+            std::string(TWOSQ_NEWER_SDK_LIB) + ": plugin built against twosquared SDK " + newer +
+                ", this twosq's SDK is " TWOSQ_SDK_VERSION
+                " (a plugin needs the same major version and a minor one no newer); rebuild the plugin against this "
+                "SDK");
+  EXPECT_TRUE(registry.all().empty());  // (its register function aborts if called)
+}
+
 TEST(Loader, NoEntryPoint) {
   core::Registry registry;
   EXPECT_EQ(

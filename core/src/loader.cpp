@@ -130,6 +130,23 @@ const PluginInfo& entry_point(const boost::dll::shared_library& lib, const fs::p
   return *static_cast<const PluginInfo*>(address);
 }
 
+/// Why a plugin built against SDK `version` cannot be loaded by this twosq, or "": another major version, or a newer
+/// minor one (its headers may declare what this twosq does not provide). A patch level never matters.
+std::string sdk_version_problem(const char* version) {
+  const std::string here = "this twosq's SDK is " TWOSQ_SDK_VERSION;
+  unsigned major = 0, minor = 0, patch = 0;
+  int used = 0;
+  const std::string text = version ? std::string(version, ::strnlen(version, 64)) : std::string();
+  if (!version || std::sscanf(text.c_str(), "%u.%u.%u%n", &major, &minor, &patch, &used) != 3 ||
+      std::size_t(used) != text.size())
+    return "plugin names no SDK version of the form major.minor.patch ('" + text + "'; " + here +
+           "); rebuild the plugin against this SDK";
+  if (major != TWOSQ_SDK_VERSION_MAJOR || minor > TWOSQ_SDK_VERSION_MINOR)
+    return "plugin built against twosquared SDK " + text + ", " + here +
+           " (a plugin needs the same major version and a minor one no newer); rebuild the plugin against this SDK";
+  return "";
+}
+
 /// Opens the library once per process (handshake, then its register function). `library` is the path as
 /// named (for messages), `canonical` its canonical form.
 const LoadedLibrary& open(const fs::path& library, const fs::path& canonical) {
@@ -149,6 +166,8 @@ const LoadedLibrary& open(const fs::path& library, const fs::path& canonical) {
     throw PluginError(library.string() + ": plugin ABI version " + std::to_string(info.abi_version) +
                       " does not match this twosq (ABI version " + std::to_string(TWOSQ_ABI_VERSION) +
                       ", SDK " TWOSQ_SDK_VERSION "); rebuild the plugin against this SDK");
+  if (const std::string problem = sdk_version_problem(info.sdk_version); !problem.empty())
+    throw PluginError(library.string() + ": " + problem);
   if (!info.register_types) throw PluginError(library.string() + ": plugin has no register function");
   // Keep the library before registering: even a registration that fails half-way leaves factories
   // that point into it.

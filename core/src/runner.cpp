@@ -26,6 +26,7 @@
 #include <variant>
 
 #include "twosq/core/config.hpp"
+#include "twosq/core/library_identity.hpp"
 #include "twosq/core/node_cache.hpp"
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
@@ -796,13 +797,16 @@ void add_file(WideKey& k, const std::string& path) {
 }
 
 /// The name of a node's entry in the node cache (128 bits): the resume key's ingredients (with the input nodes'
-/// cache keys in `keys`), the plugin library and its version, the run's seed and, but for a generator (whose mesh
-/// is in the key), the content of the files its path parameters name (a changed correspondence file misses the
-/// cache; the files those files name are not read). For the generators, descriptors and matchers of a cached run.
+/// cache keys in `keys`), the plugin library, its version and its code (library_fingerprint: the library and the
+/// non-system libraries it needs; the executable for an in-process type), the run's seed and, but for a generator
+/// (whose mesh is in the key), the content of the files its path parameters name (a changed correspondence file
+/// misses the cache; the files those files name are not read). For the generators, descriptors and matchers of a
+/// cached run.
 std::string cache_key(const Node& node, const std::map<std::string, std::string>& keys, const Mesh* generated,
                       const RunSettings& settings) {
   WideKey k;
   k.text("twosq node cache 1").text(to_string(node.kind)).text(node.type->plugin).text(node.type->plugin_version);
+  k.text(library_fingerprint(node.type->library.empty() ? fs::path("/proc/self/exe") : node.type->library));
   k.bytes(&settings.seed, sizeof settings.seed);
   add_node(k, node, keys, generated);
   if (generated) return k.hex();  // its mesh stands for the files it read

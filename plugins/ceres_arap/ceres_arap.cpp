@@ -421,7 +421,7 @@ class CeresArap final : public WithOptions<Deformer, CeresArapOptions> {
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("ceres_arap", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("ceres_arap", "1.2.0", [](twosq::Registrar& r) {
   r.add<twosq::plugins::CeresArap>(
       "ceres_arap",
       "as-rigid-as-possible deformation towards soft, confidence-weighted targets (local/global, prefactored; "

@@ -74,7 +74,7 @@ class CorrespondenceFile final : public WithOptions<Matcher, CorrespondenceFileO
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("correspondence_file", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("correspondence_file", "1.2.0", [](twosq::Registrar& r) {
   r.add<twosq::plugins::CorrespondenceFile>("correspondence_file",
                                             "reads source,target,confidence matches from CSV, or the identity");
 })

@@ -529,7 +529,7 @@ class Diff3fOnnx final : public WithOptions<Descriptor, Diff3fOptions> {
 
 }  // namespace twosq::plugins::diff3f
 
-TWOSQ_PLUGIN("diff3f_onnx", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("diff3f_onnx", "1.2.0", [](twosq::Registrar& r) {
   r.add<twosq::plugins::diff3f::Diff3fOnnx>(
       "diff3f_onnx",
       "Diff3F-style features: multi-view Embree renders through a pretrained 2D network (ONNX Runtime, described by "

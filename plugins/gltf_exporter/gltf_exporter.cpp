@@ -344,7 +344,7 @@ class GltfExporter final : public WithOptions<Exporter, GltfOptions> {
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("gltf_exporter", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("gltf_exporter", "1.2.0", [](twosq::Registrar& r) {
   r.add<twosq::plugins::GltfExporter>(
       "gltf", "writes the sequence as one animation.glb: morph targets per frame and an animation over their weights");
 })

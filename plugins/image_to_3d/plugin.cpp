@@ -6,7 +6,7 @@ void register_silhouette_inflation(Registrar& r);
 void register_onnx_image_to_3d(Registrar& r);
 }  // namespace twosq::plugins::image3d
 
-TWOSQ_PLUGIN("image_to_3d", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("image_to_3d", "1.3.0", [](twosq::Registrar& r) {
   twosq::plugins::image3d::register_silhouette_inflation(r);
   twosq::plugins::image3d::register_onnx_image_to_3d(r);
 })

@@ -97,7 +97,7 @@ class LinearInterpolation final : public WithOptions<Deformer, LinearInterpolati
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("linear_interpolation", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("linear_interpolation", "1.2.0", [](twosq::Registrar& r) {
   r.add<twosq::plugins::LinearInterpolation>(
       "linear_interpolation", "straight-line motion of matched vertices (baseline), harmonic fill-in elsewhere");
 })

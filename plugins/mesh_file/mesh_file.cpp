@@ -64,6 +64,6 @@ Mesh MeshFile::do_generate(Context& context) {
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("mesh_file", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("mesh_file", "1.2.0", [](twosq::Registrar& r) {
   r.add<twosq::plugins::MeshFile>("mesh_file", "reads a keyframe mesh from OBJ, PLY, OFF, STL, glTF or GLB");
 })

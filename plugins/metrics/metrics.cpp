@@ -417,7 +417,7 @@ class CorrespondenceError final : public WithOptions<Metric, CorrespondenceError
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("metrics", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("metrics", "1.2.0", [](twosq::Registrar& r) {
   using namespace twosq::plugins;
   r.add<VertexError>("vertex_error", "mean distance of the moved source vertices to ground-truth frames");
   r.add<SampledDistance<false>>("chamfer", "Chamfer distance of area-weighted surface samples to ground truth");

@@ -95,7 +95,7 @@ class NearestNeighbour final : public WithOptions<Matcher, NearestNeighbourOptio
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("nearest_neighbour", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("nearest_neighbour", "1.2.0", [](twosq::Registrar& r) {
   r.add<twosq::plugins::NearestNeighbour>("nearest_neighbour",
                                           "nearest neighbours in feature space, both directions, closed-loop check");
 })

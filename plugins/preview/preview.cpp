@@ -247,7 +247,7 @@ class Preview final : public WithOptions<Exporter, PreviewOptions> {
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("preview", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("preview", "1.2.0", [](twosq::Registrar& r) {
   r.add<twosq::plugins::Preview>("preview",
                                  "renders the sequence with Embree: preview_0000.png …, a contact sheet (front, "
                                  "side, above) and the correspondences as matching colours");

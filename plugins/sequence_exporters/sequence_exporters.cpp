@@ -88,7 +88,7 @@ class ObjSequence final : public SequenceExporter {
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("sequence_exporters", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("sequence_exporters", "1.2.0", [](twosq::Registrar& r) {
   r.add<twosq::plugins::PlySequence>("ply_sequence", "writes the sequence as frame_0000.ply …");
   r.add<twosq::plugins::ObjSequence>("obj_sequence",
                                      "writes the sequence as frame_0000.obj … (UVs and texture carried through)");

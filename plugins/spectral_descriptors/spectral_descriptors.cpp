@@ -256,7 +256,7 @@ class Hks final : public SpectralDescriptor<HksOptions> {
 
 }  // namespace twosq::plugins::spectral_descriptors
 
-TWOSQ_PLUGIN("spectral_descriptors", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("spectral_descriptors", "1.2.0", [](twosq::Registrar& r) {
   using namespace twosq::plugins::spectral_descriptors;
   r.add<Wks>("wks",
              "Wave Kernel Signature (Aubry et al. 2011; pyFM's formula): per-vertex energy distribution of the "

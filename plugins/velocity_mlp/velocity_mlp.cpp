@@ -418,7 +418,7 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("velocity_mlp", TWOSQ_SDK_VERSION, [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("velocity_mlp", "1.2.0", [](twosq::Registrar& r) {
   r.add<twosq::plugins::VelocityMlp>("velocity_mlp",
                                      "velocity-field MLP (LibTorch) trained with the paper's six losses, Euler "
                                      "integration, any frame count");
