@@ -1,5 +1,6 @@
 # Benchmarks (TWOSQ_BUILD_BENCH): not tests. Each prints figures and ratios, with baselines run in the same
-# process. They construct plugins through twosquared::harness, as the tests do, but need no GoogleTest.
+# process. They construct plugins through twosquared::harness, as the tests do, but need no GoogleTest. They read
+# the evaluation data from $TWOSQ_DATA (or a folder named on their command line; bench_common.hpp: data_root()).
 
 # twosq_bench_arap: ceres_arap against CGAL's Surface_mesh_deformation on Sumner's cat.
 find_package(CGAL 5.5 REQUIRED)  # header-only in Debian 12 (libcgal-dev); CGAL::CGAL, CGAL::Eigen3_support
@@ -12,15 +13,13 @@ add_library(twosq_bench_arap_cgal OBJECT arap_bench_cgal.cpp)
 target_link_libraries(twosq_bench_arap_cgal PRIVATE twosquared::sdk CGAL::CGAL CGAL::Eigen3_support)
 add_executable(twosq_bench_arap arap_bench.cpp $<TARGET_OBJECTS:twosq_bench_arap_cgal>)
 target_link_libraries(twosq_bench_arap PRIVATE twosquared::harness twosquared::meshio)
-target_compile_definitions(twosq_bench_arap PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 add_dependencies(twosq_bench_arap ceres_arap)
 
 # twosq_bench_classical: fpfh/shot + nearest_neighbour accuracy, ceres_arap/linear_interpolation quality,
 # stage timings (Sumner's cat poses and the shipped example pair).
 add_executable(twosq_bench_classical classical_bench.cpp)
 target_link_libraries(twosq_bench_classical PRIVATE twosquared::harness twosquared::meshio)
-target_compile_definitions(twosq_bench_classical PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
-                                                         TWOSQ_EXAMPLE_DATA="${PROJECT_SOURCE_DIR}/examples/data")
+target_compile_definitions(twosq_bench_classical PRIVATE TWOSQ_EXAMPLE_DATA="${PROJECT_SOURCE_DIR}/examples/data")
 add_dependencies(twosq_bench_classical pcl_descriptors nearest_neighbour ceres_arap linear_interpolation)
 
 # twosq_bench_matching: shape-matching accuracy (geodesic error / sqrt(area), BCICP's TOSCA set) and speed of
@@ -33,7 +32,6 @@ add_executable(twosq_bench_matching matching_bench.cpp $<TARGET_OBJECTS:twosq_be
 target_link_libraries(twosq_bench_matching PRIVATE twosquared::harness twosquared::meshio twosquared::onnx
                       twosquared::spatial twosq_geodesics Threads::Threads OpenMeshCore OpenMeshTools
                       $<LINK_ONLY:CGAL::CGAL>)
-target_compile_definitions(twosq_bench_matching PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 add_dependencies(twosq_bench_matching pcl_descriptors nearest_neighbour)
 # Rows 1-5 need plugins that may not exist yet in a tree (they are skipped at run time when not registered).
 foreach(plugin IN ITEMS spectral_descriptors functional_map diff3f_onnx)
@@ -49,7 +47,6 @@ if(TARGET velocity_mlp)
   find_package(Torch REQUIRED)  # its imported targets are directory-scoped: twosq_velocity_core needs them here too
   add_executable(twosq_bench_velocity velocity_bench.cpp)
   target_link_libraries(twosq_bench_velocity PRIVATE twosquared::harness twosquared::meshio twosq_velocity_core)
-  target_compile_definitions(twosq_bench_velocity PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
   add_dependencies(twosq_bench_velocity velocity_mlp ceres_arap linear_interpolation pcl_descriptors)
   if(TARGET functional_map)
     add_dependencies(twosq_bench_velocity functional_map)
@@ -61,8 +58,7 @@ endif()
 if(TARGET diff3f_onnx)
   add_executable(twosq_bench_diff3f diff3f_bench.cpp)
   target_link_libraries(twosq_bench_diff3f PRIVATE twosquared::harness twosquared::meshio)
-  target_compile_definitions(twosq_bench_diff3f PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
-                                                        TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_compile_definitions(twosq_bench_diff3f PRIVATE TWOSQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(twosq_bench_diff3f diff3f_onnx)
 endif()
 
@@ -81,7 +77,6 @@ target_link_libraries(twosq_bench_image_to_3d PRIVATE twosquared::image twosquar
 # linear_interpolation, ceres_arap (both in-between modes), velocity_mlp (full, w/o L_s), true and estimated matches.
 add_executable(twosq_bench_fidelity fidelity_bench.cpp)
 target_link_libraries(twosq_bench_fidelity PRIVATE twosquared::harness twosquared::meshio)
-target_compile_definitions(twosq_bench_fidelity PRIVATE TWOSQ_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 add_dependencies(twosq_bench_fidelity ceres_arap linear_interpolation pcl_descriptors)
 foreach(plugin IN ITEMS functional_map velocity_mlp)
   if(TARGET ${plugin})

@@ -25,16 +25,13 @@
 #include <string>
 
 #include "arap_bench_cgal.hpp"
+#include "bench_common.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/mesh_io.hpp"
 #include "twosq/testing/harness.hpp"
 
 namespace fs = std::filesystem;
 using namespace twosq;
-
-#ifndef TWOSQ_SHARED_DATA
-#define TWOSQ_SHARED_DATA "../shared/data"
-#endif
 
 namespace {
 
@@ -111,7 +108,7 @@ std::string params(const std::string& extra = "") {
 }  // namespace
 
 int main(int argc, char** argv) {
-  fs::path data = TWOSQ_SHARED_DATA;
+  fs::path data;
   bool with_ceres = false;
   int repeats = 3;
   for (int i = 1; i < argc; ++i) {
@@ -123,6 +120,7 @@ int main(int argc, char** argv) {
     else
       data = arg;
   }
+  if (data.empty()) data = bench::data_root();
   const fs::path dir = data / "sumner_cat_lion_poses" / "cat-poses";
   Mesh s, t;
   try {

@@ -2,6 +2,9 @@
 #pragma once
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -10,6 +13,21 @@
 #include "twosq/types.hpp"
 
 namespace twosq::bench {
+
+/// The folder holding the evaluation data (TOSCA_r5k_isometric, FAUST_r5k_subjects0-4, sumner_cat_lion_poses,
+/// camel_gallop, flamingo_fly_morph): $TWOSQ_DATA. The data is read from there, never copied into the repository.
+/// Exits with a message (status 2) when TWOSQ_DATA is not set.
+inline std::filesystem::path data_root() {
+  const char* root = std::getenv("TWOSQ_DATA");
+  if (!root || !*root) {
+    std::fprintf(stderr,
+                 "set TWOSQ_DATA to the folder holding the evaluation data (TOSCA_r5k_isometric, "
+                 "FAUST_r5k_subjects0-4, sumner_cat_lion_poses, camel_gallop, flamingo_fly_morph), or name it "
+                 "on the command line\n");
+    std::exit(2);
+  }
+  return root;
+}
 
 /// For every row of `a`, the distance to the nearest row of `b` (exact, blocked brute force).
 inline Eigen::VectorXd nearest_distances(const Points& a, const Points& b) {

@@ -71,7 +71,7 @@ void deformation_row(const Pair& p, const std::string& deformer, const std::stri
 }  // namespace
 
 int main(int argc, char** argv) {
-  const fs::path data = argc > 1 ? fs::path(argv[1]) : fs::path(TWOSQ_SHARED_DATA);
+  const fs::path data = argc > 1 ? fs::path(argv[1]) : bench::data_root();
   const fs::path example = argc > 2 ? fs::path(argv[2]) : fs::path(TWOSQ_EXAMPLE_DATA);
   std::vector<Pair> pairs;
   const fs::path cats = data / "sumner_cat_lion_poses" / "cat-poses";

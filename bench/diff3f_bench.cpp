@@ -71,7 +71,7 @@ int usage(const char* message) {
 
 int main(int argc, char** argv) {
   std::setvbuf(stdout, nullptr, _IOLBF, 0);
-  fs::path mesh_file = fs::path(TWOSQ_SHARED_DATA) / "TOSCA_r5k_isometric" / "cat0.off";
+  fs::path mesh_file;  // empty: TOSCA's cat0 under bench::data_root()
   fs::path card = fs::path(TWOSQ_SOURCE_DIR) / "configs" / "models" / "isnet_medium.yaml";
   int views = 10, resolution = 512, threads = int(std::clamp(std::thread::hardware_concurrency(), 1u, 64u));
   std::string unprojection = "barycentric";
@@ -102,6 +102,7 @@ int main(int argc, char** argv) {
     }
   }
   try {
+    if (mesh_file.empty()) mesh_file = bench::data_root() / "TOSCA_r5k_isometric" / "cat0.off";
     Mesh mesh = read_mesh(mesh_file);
     mesh.name = mesh_file.filename().string();
     std::printf("twosq_bench_diff3f: %s (%lld vertices, %lld faces), %s, %d x %d views at %d px, %d threads\n",

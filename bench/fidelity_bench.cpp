@@ -42,7 +42,7 @@ struct Options {
   int every = 1, steps = 2000, threads = 1;
   std::string velocity_params;
   bool camel = true;  ///< more velocity_mlp parameters, "a: 1, b: 2"
-  fs::path data = TWOSQ_SHARED_DATA;
+  fs::path data;      ///< empty: bench::data_root()
 };
 
 struct Method {
@@ -125,6 +125,7 @@ int main(int argc, char** argv) {
     return usage(e.what());
   }
 
+  if (o.data.empty()) o.data = bench::data_root();
   const fs::path dir = o.data / "flamingo_fly_morph";
   std::vector<Mesh> frames;
   for (int k = 0;; ++k) {

@@ -4,7 +4,7 @@
 //   twosq_bench_matching --faust [--pairs N] [--methods a,b,...]
 //   twosq_bench_matching --scaling [--methods a,b,...]
 //
-// DATA_DIR defaults to ../shared/data/TOSCA_r5k_isometric beside the source tree. A folder with `pairs.txt` (and
+// DATA_DIR defaults to $TWOSQ_DATA/TOSCA_r5k_isometric. A folder with `pairs.txt` (and
 // no `test_pairs.txt`), such as FAUST_r5k_subjects0-4 (--faust names it), is a listed set: every pair of the
 // file in its order (the first N with --pairs), always against the mirrored truth too, summarised per group
 // (FAUST: same subject / across subjects, subject = registration id / 10) with the pairs above 0.05. A map X←Y (for
@@ -863,10 +863,10 @@ int usage(const char* message) {
       stderr,
       "usage: twosq_bench_matching [DATA_DIR] [--pairs N] [--quick] [--symmetric] [--methods a,b,...] "
       "[--threads T]\n"
-      "  DATA_DIR   TOSCA_r5k_isometric folder (default %s/TOSCA_r5k_isometric)\n"
+      "  DATA_DIR   TOSCA_r5k_isometric folder (default $TWOSQ_DATA/TOSCA_r5k_isometric)\n"
       "  --pairs N  test pairs averaged (default 20)\n"
       "  --quick    cat0<-cat1 and cat1<-cat0 only\n"
-      "  --faust    DATA_DIR = %s/FAUST_r5k_subjects0-4: its 97 listed pairs (pairs.txt), against the\n"
+      "  --faust    DATA_DIR = $TWOSQ_DATA/FAUST_r5k_subjects0-4: its 97 listed pairs (pairs.txt), against the\n"
       "             mirrored truth too, per group (same subject / across subjects)\n"
       "  --select X<-Y,...  a listed set's pairs by label\n"
       "  --symmetric  also the error against the mirrored ground truth (<shape>.sym.vts): a map that\n"
@@ -879,8 +879,7 @@ int usage(const char* message) {
       "  --views E  diff3f_onnx: E elevations x E azimuths (default 4)   --resolution R (default 512)\n"
       "  --scaling  cat0<-cat1 at about 5k, 10k and 20k vertices (longest-edge splits): whole-match time, peak\n"
       "             memory, accuracy and each step's work\n"
-      "  --methods  rows by id:",
-      TWOSQ_SHARED_DATA, TWOSQ_SHARED_DATA);
+      "  --methods  rows by id:");
   for (const auto& m : all_methods()) std::fprintf(stderr, " %s%s", m.id.c_str(), m.by_default ? "" : "(*)");
   std::fprintf(stderr, "\n             (*: not run by default)\n");
   return 2;
@@ -937,7 +936,7 @@ static int scaling(const Options& opt, std::vector<const Method*> methods) {
 int main(int argc, char** argv) {
   std::setvbuf(stdout, nullptr, _IOLBF, 0);  // progress lines show up when piped
   Options opt;
-  opt.data = fs::path(TWOSQ_SHARED_DATA) / "TOSCA_r5k_isometric";
+  std::string subset = "TOSCA_r5k_isometric";  // under $TWOSQ_DATA, unless DATA_DIR is given
   opt.threads = int(std::clamp(std::thread::hardware_concurrency(), 1u, 64u));
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -948,7 +947,7 @@ int main(int argc, char** argv) {
     } else if (arg == "--scaling") {
       opt.scaling = true;
     } else if (arg == "--faust") {
-      opt.data = fs::path(TWOSQ_SHARED_DATA) / "FAUST_r5k_subjects0-4";
+      subset = "FAUST_r5k_subjects0-4";
     } else if (arg == "--self-check") {  // hidden: the harness on ground truth
       opt.self_check = true;
     } else if (arg == "--pairs" || arg == "--threads" || arg == "--methods" || arg == "--x" || arg == "--diff3f" ||
@@ -992,6 +991,7 @@ int main(int argc, char** argv) {
       opt.data = arg;
     }
   }
+  if (opt.data.empty()) opt.data = bench::data_root() / subset;
 
   std::vector<const Method*> methods;
   const auto diff3f_row = [](const Method& m) { return m.descriptor.find("diff3f:") != std::string::npos; };

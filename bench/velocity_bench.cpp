@@ -52,7 +52,7 @@ struct Options {
   int steps = 600, threads = 1, speed_steps_cpu = 50, speed_steps_paper = 2;  // paper: ~30 s/step on 2 cores
   std::vector<std::string> inputs = {"rigid", "stretch", "cat01", "camel"};
   std::vector<std::string> rows = {"full", "no_lo", "no_ln", "no_ls", "init", "arap", "linear"};
-  fs::path data = TWOSQ_SHARED_DATA;
+  fs::path data;  ///< empty: bench::data_root()
 };
 
 Mesh load(const fs::path& p) {
@@ -350,6 +350,7 @@ int main(int argc, char** argv) {
     }
   }
   if (!opt.speed && !opt.quality) return usage();
+  if (opt.data.empty()) opt.data = bench::data_root();
   if (opt.steps < 1 || opt.threads < 1 || opt.speed_steps_cpu < 1 || opt.speed_steps_paper < 1) return usage();
   try {
     if (opt.speed) run_speed(opt);

@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -103,6 +104,25 @@ TEST(GridFile, BadGridsAreRefusedWithTheKeyAndWhatIsAccepted) {
   EXPECT_EQ(error(""), g + ": nothing to sweep: give grid: (key → values) or zip: (groups)");
   EXPECT_EQ(error("bind: {a: nodes.source.params.path}\ngrid: {nodes.area.params.frames: [5]}\n"),
             g + ":2:1: bind: bind: refers to a dataset, but the grid has no dataset:");
+}
+
+TEST(GridFile, ADatasetRootNamesItsFolderThroughTheEnvironment) {
+  const fs::path dir = twosq::test::scratch_dir("grid");
+  const std::string cases = "\ncases:\n  - id: bull\n    source: bull_s0.off\n    target: bull_s1.off\n";
+  write(dir / "cases.yaml", "root: ${TWOSQ_TEST_DATA}/data" + cases);
+  ::unsetenv("TWOSQ_TEST_DATA");
+  EXPECT_EQ(error_text([&] { core::load_dataset(dir / "cases.yaml"); }),
+            (dir / "cases.yaml").string() +
+                ":1:7: root: '${TWOSQ_TEST_DATA}/data' needs the environment variable TWOSQ_TEST_DATA, which is not "
+                "set: set it to the folder that holds the data (e.g. TWOSQ_TEST_DATA=/path/to/data)");
+  ::setenv("TWOSQ_TEST_DATA", kExample.parent_path().string().c_str(), 1);
+  const core::Dataset d = core::load_dataset(dir / "cases.yaml");
+  ASSERT_EQ(d.cases.size(), 1u);
+  ::unsetenv("TWOSQ_TEST_DATA");
+  write(dir / "cases.yaml", "root: ${lower}" + cases);
+  EXPECT_EQ(error_text([&] { core::load_dataset(dir / "cases.yaml"); }),
+            (dir / "cases.yaml").string() +
+                ":1:7: root: '${lower}': ${...} must name an environment variable (A-Z, 0-9, _), e.g. ${TWOSQ_DATA}");
 }
 
 TEST(GridFile, DatasetCasesNeedTheirFilesAndBindFieldsTheyHave) {

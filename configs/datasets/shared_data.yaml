@@ -1,11 +1,11 @@
-# Evaluation cases from the shared research data beside the checkout (../shared/data; see its README for
-# provenance and terms: the data is read from there, never copied into the repository). Paths are relative to
-# `root`. A case lists only the ground truth it has; a grid drops the metrics whose ground truth a case lacks.
+# Evaluation cases from the shared research data (TOSCA, FAUST, Sumner's poses, the camel gallop): set TWOSQ_DATA
+# to the folder that holds it (see its README for provenance and terms: the data is read from there, never copied
+# into the repository). Paths are relative to `root`. A case lists only the ground truth it has; a grid drops the metrics whose ground truth a case lacks.
 #   truth, truth_times              meshes at times t (any connectivity): Chamfer / Hausdorff (inbetween)
 #   vertex_truth, vertex_truth_times  meshes with the source's vertices: vertex error (vertices)
 #   source_vts, target_vts, target_sym_vts  true vertex pairs (one-based, row k of each is one pair) and the
 #                                   target's mirrored ids: geodesic matching error and flip share (matching)
-root: ../../../shared/data
+root: ${TWOSQ_DATA}
 cases:
   # Sumner & Popović's cat: the reference pose to a pose, identical connectivity (identity ground truth).
   - id: cat-pose-01

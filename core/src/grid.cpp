@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cstdio>
+#include <cstdlib>
 #include <set>
 
 #include "twosq/core/config.hpp"
@@ -146,6 +147,34 @@ std::string flow_text(const ConfigNode& value) {
   return "";
 }
 
+/// A scalar with each ${NAME} (NAME: A-Z, 0-9, _) replaced by that environment variable; an unset or empty one is
+/// an error naming it (a dataset's data lives where each machine says, not in the file).
+std::string expand_environment(const ConfigNode& value, const std::string& key) {
+  std::string out;
+  const std::string& s = value.scalar;
+  for (std::size_t at = 0; at < s.size();) {
+    const std::size_t open = s.find("${", at);
+    if (open == std::string::npos) {
+      out.append(s, at, std::string::npos);
+      break;
+    }
+    const std::size_t close = s.find('}', open);
+    const std::string name = close == std::string::npos ? std::string() : s.substr(open + 2, close - open - 2);
+    if (name.empty() || name.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_") != std::string::npos)
+      throw ConfigError(value.mark, key,
+                        "'" + s + "': ${...} must name an environment variable (A-Z, 0-9, _), e.g. ${TWOSQ_DATA}");
+    const char* set = std::getenv(name.c_str());
+    if (!set || !*set)
+      throw ConfigError(value.mark, key,
+                        "'" + s + "' needs the environment variable " + name +
+                            ", which is not set: set it to the folder that holds the data (e.g. " + name +
+                            "=/path/to/data)");
+    out.append(s, at, open - at).append(set);
+    at = close + 1;
+  }
+  return out;
+}
+
 Dataset load_dataset(const fs::path& path) {
   const ConfigNode root = parse_yaml_file(path);
   for (const auto& [key, value] : root.entries)
@@ -159,7 +188,7 @@ Dataset load_dataset(const fs::path& path) {
   if (const ConfigNode* r = root.find("root")) {
     if (!r->is_scalar() || r->scalar.empty())
       throw ConfigError(r->mark, "root", "expected a directory path, got " + r->describe());
-    root_dir = relative_to(path, r->scalar);
+    root_dir = relative_to(path, expand_environment(*r, "root"));
     std::error_code ec;
     if (!fs::is_directory(root_dir, ec))
       throw ConfigError(r->mark, "root", "'" + root_dir.string() + "' is " + file_kind(root_dir) + ", not a directory");
