@@ -62,11 +62,13 @@ if(TWOSQ_BUILD_TESTS)
 endif()
 
 include(${PROJECT_SOURCE_DIR}/cmake/TwosqPlugin.cmake)  # twosq_add_plugin(), as find_package(twosquared) gives it
+include(${PROJECT_SOURCE_DIR}/cmake/TwosqLibrary.cmake)  # twosq_library(), twosq_use_library(): libs/
 
-add_subdirectory(sdk)
-add_subdirectory(core)
+add_subdirectory(sdk)   # the plugin contract
+add_subdirectory(libs)  # the toolbox (and, on demand, the solvers)
+add_subdirectory(core)  # the host: config, graph, loader, runner, grids, node cache; the twosq CLI
 if(TWOSQ_BUILD_TESTS OR TWOSQ_BUILD_BENCH)
-  add_subdirectory(sdk/testing)
+  add_subdirectory(testing)  # the harness and the conformance suite
 endif()
 if(TWOSQ_BUILD_TESTS)
   enable_testing()  # before plugins/: each plugin folder registers its own tests

@@ -24,13 +24,14 @@ add_dependencies(twosq_bench_classical pcl_descriptors nearest_neighbour ceres_a
 
 # twosq_bench_matching: shape-matching accuracy (geodesic error / sqrt(area), BCICP's TOSCA set) and speed of
 # descriptor + matcher graphs. Geodesics from CGAL's heat method, in their own TU like the ARAP baseline.
-include(${PROJECT_SOURCE_DIR}/plugins/metrics/geodesics.cmake)  # twosq_geodesics: the heat method
+twosq_use_library(geodesics)  # the heat method
 add_library(twosq_bench_matching_cgal OBJECT matching_bench_cgal.cpp)
-target_link_libraries(twosq_bench_matching_cgal PRIVATE twosquared::sdk twosq_geodesics CGAL::CGAL CGAL::Eigen3_support)
+target_link_libraries(twosq_bench_matching_cgal PRIVATE twosquared::sdk twosquared::geodesics CGAL::CGAL
+                      CGAL::Eigen3_support)
 add_executable(twosq_bench_matching matching_bench.cpp $<TARGET_OBJECTS:twosq_bench_matching_cgal>)
 # LINK_ONLY: the exact shortest paths (Epick kernel) need GMP at link time, not CGAL's compile flags.
 target_link_libraries(twosq_bench_matching PRIVATE twosquared::harness twosquared::meshio twosquared::onnx
-                      twosquared::spatial twosq_geodesics Threads::Threads OpenMeshCore OpenMeshTools
+                      twosquared::spatial twosquared::geodesics Threads::Threads OpenMeshCore OpenMeshTools
                       $<LINK_ONLY:CGAL::CGAL>)
 add_dependencies(twosq_bench_matching pcl_descriptors nearest_neighbour)
 # Rows 1-5 need plugins that may not exist yet in a tree (they are skipped at run time when not registered).

@@ -27,7 +27,7 @@
 #include "arap_bench_cgal.hpp"
 #include "bench_common.hpp"
 #include "twosq/geometry.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 #include "twosq/testing/harness.hpp"
 
 namespace fs = std::filesystem;

@@ -14,7 +14,7 @@
 #include <map>
 
 #include "bench_common.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 #include "twosq/testing/harness.hpp"
 
 namespace fs = std::filesystem;

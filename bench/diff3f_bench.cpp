@@ -19,7 +19,7 @@
 
 #include "bench_common.hpp"
 #include "twosq/error.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 #include "twosq/testing/harness.hpp"
 
 namespace fs = std::filesystem;

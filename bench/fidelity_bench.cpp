@@ -26,7 +26,7 @@
 #include <vector>
 
 #include "bench_common.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 #include "twosq/testing/harness.hpp"
 
 namespace fs = std::filesystem;

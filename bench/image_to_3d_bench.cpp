@@ -20,7 +20,7 @@
 #include "bench_common.hpp"
 #include "hunyuan.hpp"
 #include "meshing.hpp"
-#include "twosq/onnx.hpp"
+#include "twosq/onnx/onnx.hpp"
 
 using namespace twosq;
 using namespace twosq::plugins::image3d;

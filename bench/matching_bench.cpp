@@ -51,10 +51,10 @@
 
 #include "bench_common.hpp"
 #include "matching_bench_cgal.hpp"
-#include "twosq/dense.hpp"
 #include "twosq/error.hpp"
-#include "twosq/mesh_io.hpp"
-#include "twosq/onnx.hpp"
+#include "twosq/meshio/mesh_io.hpp"
+#include "twosq/onnx/onnx.hpp"
+#include "twosq/spatial/dense.hpp"
 #include "twosq/testing/harness.hpp"
 
 namespace fs = std::filesystem;

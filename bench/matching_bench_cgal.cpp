@@ -8,8 +8,8 @@
 
 #include <algorithm>
 
-#include "geodesics.hpp"
 #include "twosq/error.hpp"
+#include "twosq/geodesics/geodesics.hpp"
 
 namespace twosq::bench {
 

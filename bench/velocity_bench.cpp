@@ -36,7 +36,7 @@
 
 #include "bench_common.hpp"
 #include "training_data.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 #include "twosq/testing/harness.hpp"
 #include "velocity_field.hpp"
 

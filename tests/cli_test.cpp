@@ -15,7 +15,7 @@
 
 #include "test_support.hpp"
 #include "twosq/core/config.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 #include "twosq/version.hpp"
 
 namespace fs = std::filesystem;

@@ -1,6 +1,6 @@
 // twosquared::image: PNG/JPEG reading with its checks (signature, truncation, size bound, EXIF orientation),
 // masks (alpha, flat colour, largest component) and the recentring, against answers computed by hand.
-#include "twosq/image.hpp"
+#include "twosq/image/image.hpp"
 
 #include <gtest/gtest.h>
 #include <stb/stb_image_write.h>

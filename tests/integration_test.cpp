@@ -9,9 +9,9 @@
 
 #include "test_support.hpp"
 #include "twosq/geometry.hpp"
-#include "twosq/image.hpp"
+#include "twosq/image/image.hpp"
 #include "twosq/io.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 
 namespace fs = std::filesystem;
 using namespace twosq;

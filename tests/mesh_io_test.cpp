@@ -1,7 +1,7 @@
 // Mesh files: round trips through PLY (binary, ascii) and OBJ, hand-written OBJ/OFF/STL/PLY, generated
 // glTF and GLB files, non-manifold input, and the exact message of every failure read_mesh and
 // write_mesh report.
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 
 #include <gtest/gtest.h>
 #include <stb/stb_image.h>

@@ -9,7 +9,7 @@
 #include "test_support.hpp"
 #include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 #include "twosq/testing/conformance.hpp"
 
 namespace fs = std::filesystem;

@@ -1,7 +1,7 @@
 // twosquared::onnx: model cards (exact error texts with file:line:col), the check of a model against its card
 // (exact texts naming the model, the tensor, the card's and the model's view), and runs of small models whose
 // outputs are known (tests/models/make_onnx_models.py).
-#include "twosq/onnx.hpp"
+#include "twosq/onnx/onnx.hpp"
 
 #include <gtest/gtest.h>
 #include <unistd.h>

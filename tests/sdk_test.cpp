@@ -10,16 +10,16 @@
 #include <random>
 
 #include "test_support.hpp"
-#include "twosq/closed_loop.hpp"
-#include "twosq/dense.hpp"
 #include "twosq/error.hpp"
 #include "twosq/feature_pca.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
-#include "twosq/nearest.hpp"
+#include "twosq/spatial/closed_loop.hpp"
+#include "twosq/spatial/dense.hpp"
+#include "twosq/spatial/nearest.hpp"
+#include "twosq/spatial/vertex_blend.hpp"
 #include "twosq/testing/errors.hpp"
 #include "twosq/testing/harness.hpp"
-#include "twosq/vertex_blend.hpp"
 
 namespace fs = std::filesystem;
 using namespace twosq;

@@ -2,7 +2,7 @@
 // W·1 = 0, PSD, mass = area), the mesh report, the Laplace–Beltrami eigenbasis against the unit sphere's
 // spectrum l(l+1) with multiplicity 2l+1, M-orthonormality, dense vs Lanczos, components, isolated vertices,
 // degenerate triangles, the exact error texts, bounded iterations, and the process-wide cache.
-#include "twosq/spectral.hpp"
+#include "twosq/spectral/spectral.hpp"
 
 #include <gtest/gtest.h>
 

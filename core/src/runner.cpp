@@ -31,7 +31,7 @@
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
 #include "twosq/io.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 
 namespace fs = std::filesystem;
 

@@ -18,9 +18,9 @@
 
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
-#include "twosq/image.hpp"
-#include "twosq/mesh_io.hpp"
-#include "twosq/render.hpp"
+#include "twosq/image/image.hpp"
+#include "twosq/meshio/mesh_io.hpp"
+#include "twosq/render/render.hpp"
 
 namespace fs = std::filesystem;
 using namespace twosq;

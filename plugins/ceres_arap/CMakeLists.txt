@@ -1,8 +1,9 @@
 # ceres_arap: ARAP deformer (local/global with a prefactored CHOLMOD LDLᵀ, optional robust Ceres refinement).
 find_package(Ceres 2.1 REQUIRED)  # Ceres::ceres
-include(${CMAKE_CURRENT_SOURCE_DIR}/arap_core.cmake)  # twosq_arap_core: the solver and the interpolation
+find_package(OpenMP REQUIRED)
+twosq_use_library(arap)  # the solver and the interpolation
 twosq_add_plugin(ceres_arap SOURCES ceres_arap.cpp ceres_refinement.cpp
-                 LINK twosq_arap_core Ceres::ceres twosquared::spatial OpenMP::OpenMP_CXX)
+                 LINK twosquared::arap Ceres::ceres twosquared::spatial OpenMP::OpenMP_CXX)
 
 if(TWOSQ_BUILD_TESTS)
   add_executable(ceres_arap_test tests/ceres_arap_test.cpp)

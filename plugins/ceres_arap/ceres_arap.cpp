@@ -24,14 +24,14 @@
 #include <mutex>
 #include <optional>
 
-#include "arap_system.hpp"
 #include "ceres_refinement.hpp"
+#include "twosq/arap/arap_system.hpp"
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/plugin.hpp"
 #include "twosq/resources.hpp"
-#include "twosq/vertex_blend.hpp"
+#include "twosq/spatial/vertex_blend.hpp"
 
 namespace twosq::plugins {
 

@@ -10,7 +10,7 @@
 #pragma once
 #include <memory>
 
-#include "arap_system.hpp"
+#include "twosq/arap/arap_system.hpp"
 
 namespace twosq::plugins::arap {
 

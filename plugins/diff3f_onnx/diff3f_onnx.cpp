@@ -24,11 +24,11 @@
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
-#include "twosq/nearest.hpp"
-#include "twosq/onnx.hpp"
+#include "twosq/onnx/onnx.hpp"
 #include "twosq/plugin.hpp"
-#include "twosq/render.hpp"
+#include "twosq/render/render.hpp"
 #include "twosq/resources.hpp"
+#include "twosq/spatial/nearest.hpp"
 
 namespace fs = std::filesystem;
 

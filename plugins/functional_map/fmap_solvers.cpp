@@ -9,10 +9,10 @@
 #include <cmath>
 #include <limits>
 
-#include "twosq/dense.hpp"
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
-#include "twosq/spectral.hpp"
+#include "twosq/spatial/dense.hpp"
+#include "twosq/spectral/spectral.hpp"
 
 namespace twosq::fmap {
 

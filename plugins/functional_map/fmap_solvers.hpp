@@ -10,8 +10,8 @@
 #include <memory>
 #include <vector>
 
-#include "twosq/nearest.hpp"
-#include "twosq/spectral.hpp"
+#include "twosq/spatial/nearest.hpp"
+#include "twosq/spectral/spectral.hpp"
 #include "twosq/types.hpp"
 
 namespace twosq::fmap {

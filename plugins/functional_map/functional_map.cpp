@@ -11,7 +11,6 @@
 #include <optional>
 
 #include "fmap_solvers.hpp"
-#include "twosq/closed_loop.hpp"
 #include "twosq/error.hpp"
 #include "twosq/feature_pca.hpp"
 #include "twosq/format.hpp"
@@ -19,7 +18,8 @@
 #include "twosq/io.hpp"
 #include "twosq/plugin.hpp"
 #include "twosq/resources.hpp"
-#include "twosq/spectral.hpp"
+#include "twosq/spatial/closed_loop.hpp"
+#include "twosq/spectral/spectral.hpp"
 
 namespace twosq::plugins {
 

@@ -20,7 +20,7 @@
 
 #include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
-#include "twosq/image.hpp"
+#include "twosq/image/image.hpp"
 #include "twosq/io.hpp"
 #include "twosq/plugin.hpp"
 #include "twosq/resources.hpp"

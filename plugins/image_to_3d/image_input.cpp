@@ -3,7 +3,7 @@
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
 #include "twosq/io.hpp"
-#include "twosq/onnx.hpp"
+#include "twosq/onnx/onnx.hpp"
 
 namespace twosq::plugins::image3d {
 

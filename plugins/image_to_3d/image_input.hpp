@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "twosq/image.hpp"
+#include "twosq/image/image.hpp"
 #include "twosq/options.hpp"
 #include "twosq/stage.hpp"
 

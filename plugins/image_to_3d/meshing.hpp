@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "twosq/image.hpp"
+#include "twosq/image/image.hpp"
 #include "twosq/types.hpp"
 
 namespace twosq::plugins::image3d {

@@ -17,7 +17,7 @@
 #include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
-#include "twosq/onnx.hpp"
+#include "twosq/onnx/onnx.hpp"
 #include "twosq/plugin.hpp"
 #include "twosq/resources.hpp"
 

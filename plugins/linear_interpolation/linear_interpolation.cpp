@@ -7,7 +7,7 @@
 
 #include "twosq/error.hpp"
 #include "twosq/plugin.hpp"
-#include "twosq/vertex_blend.hpp"
+#include "twosq/spatial/vertex_blend.hpp"
 
 namespace twosq::plugins {
 

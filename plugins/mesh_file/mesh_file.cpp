@@ -6,7 +6,7 @@
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 #include "twosq/plugin.hpp"
 
 namespace fs = std::filesystem;

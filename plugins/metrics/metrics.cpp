@@ -21,15 +21,15 @@
 #include <string>
 #include <vector>
 
-#include "geodesics.hpp"
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
+#include "twosq/geodesics/geodesics.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
-#include "twosq/mesh_io.hpp"
-#include "twosq/nearest.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 #include "twosq/plugin.hpp"
 #include "twosq/resources.hpp"
+#include "twosq/spatial/nearest.hpp"
 
 namespace fs = std::filesystem;
 

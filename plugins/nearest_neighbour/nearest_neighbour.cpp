@@ -4,10 +4,10 @@
 // C = (δ − D) / max D clamped to [0,1]).
 #include <chrono>
 
-#include "twosq/closed_loop.hpp"
 #include "twosq/error.hpp"
-#include "twosq/nearest.hpp"
 #include "twosq/plugin.hpp"
+#include "twosq/spatial/closed_loop.hpp"
+#include "twosq/spatial/nearest.hpp"
 
 namespace twosq::plugins {
 

@@ -16,9 +16,9 @@
 #include <cstdio>
 
 #include "twosq/geometry.hpp"
-#include "twosq/image.hpp"
+#include "twosq/image/image.hpp"
 #include "twosq/plugin.hpp"
-#include "twosq/render.hpp"
+#include "twosq/render/render.hpp"
 #include "twosq/resources.hpp"
 
 namespace fs = std::filesystem;

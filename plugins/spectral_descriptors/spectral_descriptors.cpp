@@ -18,7 +18,7 @@
 #include "twosq/format.hpp"
 #include "twosq/plugin.hpp"
 #include "twosq/resources.hpp"
-#include "twosq/spectral.hpp"
+#include "twosq/spectral/spectral.hpp"
 
 namespace twosq::plugins::spectral_descriptors {
 

@@ -3,8 +3,8 @@
 # plugin around it (parameters, presets, sampling, the Deformation).
 find_package(Torch REQUIRED)
 include(${CMAKE_CURRENT_SOURCE_DIR}/core.cmake)
-include(${CMAKE_CURRENT_SOURCE_DIR}/../ceres_arap/arap_core.cmake)  # init: arap_interpolation
-twosq_add_plugin(velocity_mlp SOURCES velocity_mlp.cpp LINK twosq_velocity_core twosq_arap_core ${CMAKE_DL_LIBS})
+twosq_use_library(arap)  # init: arap_interpolation
+twosq_add_plugin(velocity_mlp SOURCES velocity_mlp.cpp LINK twosq_velocity_core twosquared::arap ${CMAKE_DL_LIBS})
 
 if(TWOSQ_BUILD_TESTS)
   add_executable(velocity_mlp_test tests/velocity_mlp_test.cpp)

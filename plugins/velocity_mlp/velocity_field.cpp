@@ -9,7 +9,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "twosq/nearest.hpp"
+#include "twosq/spatial/nearest.hpp"
 
 namespace twosq::velocity {
 

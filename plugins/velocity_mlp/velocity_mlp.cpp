@@ -18,8 +18,8 @@
 #include <sstream>
 #include <tuple>
 
-#include "arap_system.hpp"
 #include "training_data.hpp"
+#include "twosq/arap/arap_system.hpp"
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
 #include "twosq/geometry.hpp"

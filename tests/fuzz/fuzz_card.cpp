@@ -4,7 +4,7 @@
 
 #include "fuzz_file.hpp"
 #include "twosq/error.hpp"
-#include "twosq/onnx.hpp"
+#include "twosq/onnx/onnx.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const auto path = twosq::fuzz::as_file(data, size, "card.yaml");

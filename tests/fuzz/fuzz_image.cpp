@@ -5,7 +5,7 @@
 
 #include "fuzz_file.hpp"
 #include "twosq/error.hpp"
-#include "twosq/image.hpp"
+#include "twosq/image/image.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const auto path = twosq::fuzz::as_file(data, size, "input.png");

@@ -4,7 +4,7 @@
 
 #include "fuzz_file.hpp"
 #include "twosq/error.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 #include "twosq/types.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {

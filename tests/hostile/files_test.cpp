@@ -5,9 +5,9 @@
 
 #include "hostile.hpp"
 #include "twosq/error.hpp"
-#include "twosq/image.hpp"
+#include "twosq/image/image.hpp"
 #include "twosq/io.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 
 namespace twosq::hostile {
 namespace {

@@ -5,7 +5,7 @@
 #include "hostile.hpp"
 #include "twosq/error.hpp"
 #include "twosq/io.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 #include "twosq/testing/harness.hpp"
 
 namespace twosq::hostile {

@@ -10,7 +10,7 @@
 
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
-#include "twosq/render.hpp"
+#include "twosq/render/render.hpp"
 #include "twosq/testing/conformance.hpp"
 #include "twosq/testing/errors.hpp"
 

@@ -13,7 +13,7 @@
 
 #include "fmap_solvers.hpp"
 #include "twosq/geometry.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 #include "twosq/testing/conformance.hpp"
 #include "twosq/testing/errors.hpp"
 

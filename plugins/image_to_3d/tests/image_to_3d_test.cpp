@@ -16,9 +16,9 @@
 #include "meshing.hpp"
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
-#include "twosq/image.hpp"
+#include "twosq/image/image.hpp"
 #include "twosq/io.hpp"
-#include "twosq/onnx.hpp"
+#include "twosq/onnx/onnx.hpp"
 #include "twosq/testing/conformance.hpp"
 #include "twosq/testing/errors.hpp"
 

@@ -5,7 +5,7 @@
 #include <map>
 
 #include "twosq/geometry.hpp"
-#include "twosq/mesh_io.hpp"
+#include "twosq/meshio/mesh_io.hpp"
 #include "twosq/testing/conformance.hpp"
 #include "twosq/testing/errors.hpp"
 

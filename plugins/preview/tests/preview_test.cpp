@@ -6,7 +6,7 @@
 
 #include <filesystem>
 
-#include "twosq/image.hpp"
+#include "twosq/image/image.hpp"
 #include "twosq/testing/conformance.hpp"
 #include "twosq/testing/errors.hpp"
 

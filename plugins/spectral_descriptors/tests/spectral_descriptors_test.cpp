@@ -4,8 +4,8 @@
 // cache, the exact error texts, and the conformance suite.
 #include <cmath>
 
-#include "twosq/mesh_io.hpp"
-#include "twosq/spectral.hpp"
+#include "twosq/meshio/mesh_io.hpp"
+#include "twosq/spectral/spectral.hpp"
 #include "twosq/testing/conformance.hpp"
 #include "twosq/testing/errors.hpp"
 

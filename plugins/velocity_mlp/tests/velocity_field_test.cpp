@@ -9,7 +9,7 @@
 #include <random>
 #include <string>
 
-#include "twosq/nearest.hpp"
+#include "twosq/spatial/nearest.hpp"
 
 namespace tv = twosq::velocity;
 
