@@ -86,6 +86,9 @@ TEST(GridFile, BadGridsAreRefusedWithTheKeyAndWhatIsAccepted) {
   EXPECT_EQ(error("grid:\n  nodes.aera.params.frames: [5]\n"),
             g + ":3:3: grid.nodes.aera.params.frames: 'nodes.aera.params.frames': the base graph has no node 'aera'; "
                 "did you mean 'area'?");
+  EXPECT_EQ(error("grid:\n  node.area.params.frames: [5]\n"),
+            g + ":3:3: grid.node.area.params.frames: 'node.area.params.frames': a key must start with 'nodes.<id>' or "
+                "'run.'; did you mean 'nodes'?");
   EXPECT_EQ(error("grid:\n  nodes.area.parms.frames: [5]\n"),
             g + ":3:3: grid.nodes.area.parms.frames: 'nodes.area.parms.frames': a node has stage, plugin, inputs and "
                 "params, not 'parms'; did you mean 'params'?");

@@ -16,6 +16,7 @@
 #include "twosq/core/node_cache.hpp"
 #include "twosq/core/runner.hpp"
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 #include "twosq/io.hpp"
 #include "twosq/version.hpp"
 
@@ -203,9 +204,7 @@ int cmd_plugins(const std::vector<std::string>& args) {
     if (!t) {
       std::vector<std::string> all;
       for (const auto* x : types) all.push_back(x->name);
-      const std::string guess = closest_match(name, all);
-      throw UsageError("twosq plugins: no plugin type '" + name + "'" +
-                       (guess.empty() ? std::string() : "; did you mean '" + guess + "'?"));
+      throw UsageError("twosq plugins: no plugin type '" + name + "'" + did_you_mean(name, all));
     }
     types = {t};
   }
@@ -232,18 +231,6 @@ int cmd_plugins(const std::vector<std::string>& args) {
   return 0;
 }
 
-/// "0 B", "512 B", "33.0 KiB", "1.5 MiB", "2.0 GiB".
-std::string byte_size(std::uintmax_t bytes) {
-  if (bytes < 1024) return std::to_string(bytes) + " B";
-  double value = double(bytes) / 1024;
-  const char* unit = "KiB";
-  for (const char* larger : {"MiB", "GiB", "TiB"})
-    if (value >= 1024) value /= 1024, unit = larger;
-  std::ostringstream text;
-  text << std::fixed << std::setprecision(1) << value << " " << unit;
-  return text.str();
-}
-
 int cmd_cache(const std::vector<std::string>& args) {
   po::options_description options("twosq cache list|clear [options]");
   options.add_options()("action", po::value<std::string>(), "list (the entries) or clear (remove them)")(
@@ -259,9 +246,8 @@ int cmd_cache(const std::vector<std::string>& args) {
     throw UsageError(
         "twosq cache: missing the action (usage: twosq cache list|clear [--cache DIR]; see twosq cache --help)");
   if (action != "list" && action != "clear") {
-    const std::string guess = closest_match(action, {"list", "clear"});
     throw UsageError("twosq cache: unknown action '" + action + "' (accepted: list, clear)" +
-                     (guess.empty() ? std::string() : "; did you mean '" + guess + "'?"));
+                     did_you_mean(action, {"list", "clear"}));
   }
   const fs::path cache = cache_argument(vm, "cache");
   if (action == "clear") {
@@ -295,13 +281,13 @@ int cmd_cache(const std::vector<std::string>& args) {
     std::cout << e.kind << " " << e.key << " " << (e.plugin.empty() ? "?" : e.plugin);
     if (!e.library.empty() || !e.plugin_version.empty())
       std::cout << " (" << e.library << " " << e.plugin_version << ")";
-    std::cout << " " << byte_size(e.bytes);
+    std::cout << " " << format_bytes(double(e.bytes));
     if (!e.valid) std::cout << "  corrupt: " << e.problem;
     std::cout << "\n";
   }
   std::cout << entries.size() << (entries.size() == 1 ? " entry" : " entries");
   if (corrupt) std::cout << " (" << corrupt << " corrupt)";
-  std::cout << ", " << byte_size(bytes) << " in " << cache.string() << "\n";
+  std::cout << ", " << format_bytes(double(bytes)) << " in " << cache.string() << "\n";
   return 0;
 }
 
@@ -329,9 +315,9 @@ int main(int argc, char** argv) {
     if (command == "cache") return cmd_cache(rest);
     if (command == "grid") return cli::cmd_grid(rest);
     if (command == "view") return cli::cmd_view(rest);
-    const std::string guess = closest_match(command, {"run", "validate", "plugins", "grid", "cache", "view"});
     throw UsageError("twosq: unknown command '" + command + "'" +
-                     (guess.empty() ? std::string() : "; did you mean '" + guess + "'?") + " (see twosq --help)");
+                     did_you_mean(command, {"run", "validate", "plugins", "grid", "cache", "view"}) +
+                     " (see twosq --help)");
   } catch (const UsageError& e) {
     std::cerr << e.what() << "\n";
     return 2;

@@ -5,6 +5,7 @@
 #include <thread>
 
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 #include "twosq/options.hpp"
 #include "twosq/resources.hpp"
 
@@ -18,12 +19,6 @@ const Node& Graph::node(std::string_view id) const {
 
 namespace {
 
-std::string join(const std::vector<std::string>& items) {
-  std::string out;
-  for (const auto& s : items) out += (out.empty() ? "" : ", ") + s;
-  return out;
-}
-
 // "a generator", "an exporter": the kind with its article.
 std::string a(std::string_view kind) {
   const bool vowel = !kind.empty() && std::string_view("aeiou").find(kind.front()) != std::string_view::npos;
@@ -31,8 +26,7 @@ std::string a(std::string_view kind) {
 }
 
 std::string suggestion(const std::string& word, const std::vector<std::string>& candidates) {
-  const std::string guess = closest_match(word, candidates);
-  return guess.empty() ? "" : "; did you mean '" + guess + "'?";
+  return did_you_mean(word, candidates);
 }
 
 // `noun` names the key ("top-level key", "key"), `where` the map it is in (" in node 'a'", or "").

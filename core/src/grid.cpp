@@ -90,22 +90,16 @@ void check_key(const std::string& key, const Mark& mark, const std::string& path
     return;
   }
   if (parts[0] != "nodes") {
-    const std::string guess = closest_match(parts[0], {"nodes", "run"});
-    fail("a key must start with nodes.<id> or run." +
-         (guess.empty() ? std::string() : " (did you mean '" + guess + "'?)"));
+    fail("a key must start with 'nodes.<id>' or 'run.'" + did_you_mean(parts[0], {"nodes", "run"}));
   }
   if (parts.size() < 3) fail("expected nodes.<id>.<plugin|params|inputs|stage>[...]");
   const auto ids = node_ids(base);
   if (std::find(ids.begin(), ids.end(), parts[1]) == ids.end()) {
-    const std::string guess = closest_match(parts[1], ids);
-    fail("the base graph has no node '" + parts[1] + "'" +
-         (guess.empty() ? std::string() : "; did you mean '" + guess + "'?"));
+    fail("the base graph has no node '" + parts[1] + "'" + did_you_mean(parts[1], ids));
   }
   const std::vector<std::string> fields = {"stage", "plugin", "inputs", "params"};
   if (std::find(fields.begin(), fields.end(), parts[2]) == fields.end()) {
-    const std::string guess = closest_match(parts[2], fields);
-    fail("a node has stage, plugin, inputs and params, not '" + parts[2] + "'" +
-         (guess.empty() ? std::string() : "; did you mean '" + guess + "'?"));
+    fail("a node has stage, plugin, inputs and params, not '" + parts[2] + "'" + did_you_mean(parts[2], fields));
   }
   if ((parts[2] == "stage" || parts[2] == "plugin") && parts.size() != 3)
     fail("nodes.<id>." + parts[2] + " is a single value");
@@ -179,10 +173,9 @@ Dataset load_dataset(const fs::path& path) {
   const ConfigNode root = parse_yaml_file(path);
   for (const auto& [key, value] : root.entries)
     if (key != "root" && key != "cases") {
-      const std::string guess = closest_match(key, {"root", "cases"});
-      throw ConfigError(value.key_mark, key,
-                        "unknown key '" + key + "' in a dataset (accepted: root, cases)" +
-                            (guess.empty() ? std::string() : "; did you mean '" + guess + "'?"));
+      throw ConfigError(
+          value.key_mark, key,
+          "unknown key '" + key + "' in a dataset (accepted: root, cases)" + did_you_mean(key, {"root", "cases"}));
     }
   fs::path root_dir = path.parent_path();
   if (const ConfigNode* r = root.find("root")) {
@@ -241,11 +234,10 @@ Grid load_grid(const fs::path& path) {
   const std::vector<std::string> sections = {"base", "dataset", "cases", "bind", "grid", "zip", "report"};
   for (const auto& [key, value] : root.entries)
     if (std::find(sections.begin(), sections.end(), key) == sections.end()) {
-      const std::string guess = closest_match(key, sections);
       throw ConfigError(value.key_mark, key,
                         "unknown key '" + key +
                             "' in a grid (accepted: base, dataset, cases, bind, grid, zip, report)" +
-                            (guess.empty() ? std::string() : "; did you mean '" + guess + "'?"));
+                            did_you_mean(key, sections));
     }
   Grid grid;
   grid.file = path;
@@ -344,10 +336,9 @@ Grid load_grid(const fs::path& path) {
         targets.push_back(&keys);
       if (targets.empty()) throw ConfigError(keys.mark, keys.path, "expected a graph key or a list of them, got []");
       if (!fields.count(field)) {
-        const std::string guess = closest_match(field, std::vector<std::string>(fields.begin(), fields.end()));
         throw ConfigError(keys.key_mark, keys.path,
                           "no case of " + file.string() + " has a field '" + field + "'" +
-                              (guess.empty() ? std::string() : "; did you mean '" + guess + "'?"));
+                              did_you_mean(field, std::vector<std::string>(fields.begin(), fields.end())));
       }
       for (const ConfigNode* key : targets) {
         if (!key->is_scalar()) throw ConfigError(key->mark, key->path, "expected a graph key, got " + key->describe());
@@ -368,10 +359,9 @@ Grid load_grid(const fs::path& path) {
         const auto it = std::find_if(grid.dataset->cases.begin(), grid.dataset->cases.end(),
                                      [&](const DatasetCase& c) { return id.is_scalar() && c.id == id.scalar; });
         if (it == grid.dataset->cases.end()) {
-          const std::string guess = id.is_scalar() ? closest_match(id.scalar, ids) : "";
           throw ConfigError(id.mark, id.path,
                             "the dataset " + file.string() + " has no case '" + id.describe() + "'" +
-                                (guess.empty() ? std::string() : "; did you mean '" + guess + "'?"));
+                                (id.is_scalar() ? did_you_mean(id.scalar, ids) : std::string()));
         }
         if (std::any_of(kept.begin(), kept.end(), [&](const DatasetCase& c) { return c.id == it->id; }))
           throw ConfigError(id.mark, id.path, "case '" + it->id + "' is selected twice");
@@ -398,10 +388,8 @@ Grid load_grid(const fs::path& path) {
             metrics.push_back(id);
       const std::string node = c.scalar.substr(0, c.scalar.find('.'));
       if (std::find(metrics.begin(), metrics.end(), node) == metrics.end()) {
-        const std::string guess = closest_match(node, metrics);
         throw ConfigError(c.mark, c.path,
-                          "the base graph has no metric node '" + node + "'" +
-                              (guess.empty() ? std::string() : "; did you mean '" + guess + "'?"));
+                          "the base graph has no metric node '" + node + "'" + did_you_mean(node, metrics));
       }
       grid.report.push_back(c.scalar);
     }

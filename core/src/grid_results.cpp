@@ -14,6 +14,7 @@
 #include "twosq/core/grid.hpp"
 #include "twosq/core/node_cache.hpp"
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 #include "twosq/io.hpp"
 
 extern char** environ;

@@ -14,6 +14,7 @@
 
 #include "twosq/core/node_cache.hpp"
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 
 namespace fs = std::filesystem;
 

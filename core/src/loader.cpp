@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 #include "twosq/io.hpp"
 
 namespace fs = std::filesystem;
@@ -440,8 +441,8 @@ std::vector<fs::path> plugin_search_path() {
 std::optional<fs::path> registry_cache_path() {
   // One file per twosquared installation (build tree or prefix), so two of them never overwrite each other's
   // descriptions: named after the location of libtwosq_core (FNV-1a of its path).
-  std::uint64_t hash = 14695981039346656037ull;
-  for (const unsigned char c : boost::dll::this_line_location().string()) hash = (hash ^ c) * 1099511628211ull;
+  const std::string location = boost::dll::this_line_location().string();
+  const std::uint64_t hash = fnv1a(location.data(), location.size());
   char hex[17];
   std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(hash));
   const std::string file = "registry-abi" + std::to_string(TWOSQ_ABI_VERSION) + "-" + hex + ".json";

@@ -17,6 +17,7 @@
 #include <tuple>
 
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 #include "twosq/io.hpp"
 
 namespace fs = std::filesystem;
@@ -144,12 +145,6 @@ void require_directory(const fs::path& cache) {
 }
 
 }  // namespace
-
-std::uint64_t fnv1a(const void* data, std::size_t size, std::uint64_t state) {
-  const auto* p = static_cast<const unsigned char*>(data);
-  for (std::size_t i = 0; i < size; ++i) state = (state ^ p[i]) * 1099511628211ull;
-  return state;
-}
 
 fs::path default_node_cache() {
   if (const char* env = std::getenv("TWOSQ_NODE_CACHE"); env && *env) return env;

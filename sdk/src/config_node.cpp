@@ -75,4 +75,9 @@ std::string closest_match(std::string_view word, const std::vector<std::string>&
   return best;
 }
 
+std::string did_you_mean(std::string_view word, const std::vector<std::string>& candidates) {
+  const std::string guess = closest_match(word, candidates);
+  return guess.empty() ? std::string() : "; did you mean '" + guess + "'?";
+}
+
 }  // namespace twosq

@@ -37,15 +37,6 @@ std::string_view to_string(ParamType type) {
 
 namespace {
 
-std::string join(const std::vector<std::string>& items, std::string_view sep) {
-  std::string out;
-  for (const auto& s : items) {
-    if (!out.empty()) out.append(sep);
-    out.append(s);
-  }
-  return out;
-}
-
 std::string expected_text(const ParamSpec& spec) {
   switch (spec.type) {
     case ParamType::boolean:
@@ -235,7 +226,7 @@ ParamValue convert(const ParamSpec& spec, const ConfigNode& node, const std::str
     case ParamType::choice: {
       if (std::find(spec.choices.begin(), spec.choices.end(), text) != spec.choices.end()) return text;
       std::string msg = "'" + text + "' is not one of: " + join(spec.choices, ", ");
-      if (auto guess = closest_match(text, spec.choices); !guess.empty()) msg += "; did you mean '" + guess + "'?";
+      msg += did_you_mean(text, spec.choices);
       throw ConfigError(node.mark, path, msg);
     }
     case ParamType::path:
@@ -262,7 +253,7 @@ Params::Params(const ParamSpecs& specs, const ConfigNode* node, std::string path
       if (!spec) {
         std::string msg = "unknown parameter '" + key + "' of " + owner_ +
                           (names_.empty() ? " (it takes no parameters)" : " (accepted: " + join(names_, ", ") + ")");
-        if (auto guess = closest_match(key, names_); !guess.empty()) msg += "; did you mean '" + guess + "'?";
+        msg += did_you_mean(key, names_);
         throw ConfigError(value.key_mark.known() ? value.key_mark : value.mark, join_path(path_, key), msg);
       }
     }

@@ -84,13 +84,6 @@ std::string memory_budget_source() {
   return available ? "80 % of MemAvailable" : "a default, as MemAvailable is unknown";
 }
 
-std::string format_bytes(double bytes) {
-  const char* units[] = {"B", "kB", "MB", "GB", "TB", "PB", "EB"};
-  int u = 0;
-  while (bytes >= 1000 && u < 6) bytes /= 1000, ++u;
-  return format_number(bytes, 3) + " " + units[u];
-}
-
 void check_memory(double bytes, const std::string& who, const std::string& what, const std::string& advice) {
   const double budget = double(memory_budget());
   if (!(bytes > budget)) return;

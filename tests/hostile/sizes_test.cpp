@@ -5,6 +5,7 @@
 
 #include "hostile.hpp"
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 #include "twosq/options.hpp"
 #include "twosq/resources.hpp"
 #include "twosq/testing/harness.hpp"

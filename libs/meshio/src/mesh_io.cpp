@@ -35,12 +35,6 @@ const std::vector<Format>& formats() {
   return all;
 }
 
-std::string join(const std::vector<std::string>& items, const std::string& separator) {
-  std::string joined;
-  for (const auto& item : items) joined += (joined.empty() ? "" : separator) + item;
-  return joined;
-}
-
 std::string one_line(const std::string& text) {
   std::vector<std::string> lines;
   std::istringstream in(text);
@@ -115,7 +109,7 @@ const meshio::Format* format_of(const std::string& extension) {
   const std::string extension = path.extension().string();
   fail(path,
        (extension.empty() ? std::string("no mesh extension") : "unsupported mesh extension \"" + extension + "\"") +
-           purpose + " (accepted: " + meshio::join(accepted, ", ") + ")");
+           purpose + " (accepted: " + join(accepted, ", ") + ")");
 }
 
 /// Rejects what would make the writers read out of bounds: attribute sizes and face ids.

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "twosq/format.hpp"
 #include "twosq/meshio/mesh_io.hpp"
 
 namespace twosq::meshio {
@@ -23,7 +24,6 @@ const std::vector<Format>& formats();
 
 // ---- shared by the formats (mesh_io.cpp) ---------------------------------------------------------------
 
-std::string join(const std::vector<std::string>& items, const std::string& separator);
 /// A library's (possibly multi-line) diagnostics as one line: trimmed non-empty lines joined by "; ".
 std::string one_line(const std::string& text);
 [[noreturn]] void fail(const fs::path& path, const std::string& message);

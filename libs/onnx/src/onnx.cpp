@@ -30,12 +30,6 @@ constexpr int kMaxSide = 16384;
 constexpr std::size_t kMaxChannels = 64;
 constexpr std::uintmax_t kMaxCardBytes = 1 << 20;
 
-std::string join(const std::vector<std::string>& items, const char* separator) {
-  std::string out;
-  for (const auto& item : items) out += (out.empty() ? "" : separator) + item;
-  return out;
-}
-
 /// Errors of one card: "<card>:<line>:<col>: <key>: <problem>".
 struct CardReader {
   fs::path file;

@@ -262,13 +262,10 @@ Basis compute_basis(const Points& vertices, const Triangles& triangles, const Ba
 
 // ---- the cache --------------------------------------------------------------------------------------------
 
-/// FNV-1a, 64 bit.
+/// FNV-1a, 64 bit (twosq::fnv1a).
 struct Hasher {
-  std::uint64_t value = 14695981039346656037ull;
-  void bytes(const void* data, std::size_t size) {
-    const auto* p = static_cast<const unsigned char*>(data);
-    for (std::size_t i = 0; i < size; ++i) value = (value ^ p[i]) * 1099511628211ull;
-  }
+  std::uint64_t value = kFnv1aOffset;
+  void bytes(const void* data, std::size_t size) { value = fnv1a(data, size, value); }
   template <class T>
   void add(const T& x) {
     bytes(&x, sizeof x);

@@ -55,5 +55,7 @@ std::string join_path(std::string_view path, std::string_view key);
 
 /// Closest candidate by edit distance (for "did you mean"), or "" if none is close enough.
 std::string closest_match(std::string_view word, const std::vector<std::string>& candidates);
+/// "; did you mean '<closest_match>'?", or "" when no candidate is close: the tail of every "unknown …" message.
+std::string did_you_mean(std::string_view word, const std::vector<std::string>& candidates);
 
 }  // namespace twosq

@@ -17,7 +17,6 @@ std::uint64_t memory_budget();
 /// Where memory_budget() comes from, for messages: "80 % of MemAvailable", "TWOSQ_MEMORY_BUDGET", ...
 std::string memory_budget_source();
 /// "512 B", "3.2 MB", "1.9 GB" (powers of 1000, three significant digits).
-std::string format_bytes(double bytes);
 /// Throws InputError "<who>: <what> needs about <bytes>; the memory budget is <budget> (<source>)<advice>"
 /// when `bytes` exceeds memory_budget().
 void check_memory(double bytes, const std::string& who, const std::string& what, const std::string& advice = {});

@@ -26,10 +26,6 @@
 
 namespace twosq::core {
 
-/// FNV-1a (64 bit) over `size` bytes, continuing from `state` (the standard offset basis starts a hash).
-constexpr std::uint64_t kFnv1aOffset = 14695981039346656037ull;
-std::uint64_t fnv1a(const void* data, std::size_t size, std::uint64_t state = kFnv1aOffset);
-
 /// The node cache location: $TWOSQ_NODE_CACHE when set and not empty, else $XDG_CACHE_HOME/twosquared/nodes,
 /// else $HOME/.cache/twosquared/nodes; empty when none of these is set.
 std::filesystem::path default_node_cache();
