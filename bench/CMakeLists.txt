@@ -42,12 +42,12 @@ foreach(plugin IN ITEMS spectral_descriptors functional_map diff3f_onnx)
 endforeach()
 
 # twosq_bench_velocity: velocity_mlp training speed (--speed: ms/step, per-term shares, GFLOP/s against the sgemm
-# peak; links twosq_velocity_core to call twosq::velocity::train directly) and quality (--quality: rigid, stretch,
+# peak; links twosquared::velocity to call twosq::velocity::train directly) and quality (--quality: rigid, stretch,
 # cat pose, camel gallop; loss ablations against ceres_arap and linear_interpolation). Long: not in the default run.
 if(TARGET velocity_mlp)
-  find_package(Torch REQUIRED)  # its imported targets are directory-scoped: twosq_velocity_core needs them here too
+  find_package(Torch REQUIRED)  # its imported targets are directory-scoped: twosquared::velocity needs them here too
   add_executable(twosq_bench_velocity velocity_bench.cpp)
-  target_link_libraries(twosq_bench_velocity PRIVATE twosquared::harness twosquared::meshio twosq_velocity_core)
+  target_link_libraries(twosq_bench_velocity PRIVATE twosquared::harness twosquared::meshio twosquared::velocity)
   add_dependencies(twosq_bench_velocity velocity_mlp ceres_arap linear_interpolation pcl_descriptors)
   if(TARGET functional_map)
     add_dependencies(twosq_bench_velocity functional_map)

@@ -35,10 +35,10 @@
 #include <vector>
 
 #include "bench_common.hpp"
-#include "training_data.hpp"
 #include "twosq/meshio/mesh_io.hpp"
 #include "twosq/testing/harness.hpp"
-#include "velocity_field.hpp"
+#include "twosq/velocity/training_data.hpp"
+#include "twosq/velocity/velocity_field.hpp"
 
 namespace fs = std::filesystem;
 using namespace twosq;

@@ -1,10 +1,9 @@
-# velocity_mlp: the paper's deformer. LibTorch (Debian's libtorch-dev 1.13.1, CPU) in two targets: the
-# numerical core (twosq_velocity_core: network, losses, training; core.cmake, with its unit tests) and the
-# plugin around it (parameters, presets, sampling, the Deformation).
-find_package(Torch REQUIRED)
-include(${CMAKE_CURRENT_SOURCE_DIR}/core.cmake)
+# velocity_mlp: the paper's deformer — parameters, presets, sampling and the Deformation around the numerical core
+# in twosquared::velocity (network, losses, training on LibTorch).
+find_package(Torch REQUIRED)  # the core's headers include LibTorch's
+twosq_use_library(velocity)
 twosq_use_library(arap)  # init: arap_interpolation
-twosq_add_plugin(velocity_mlp SOURCES velocity_mlp.cpp LINK twosq_velocity_core twosquared::arap ${CMAKE_DL_LIBS})
+twosq_add_plugin(velocity_mlp SOURCES velocity_mlp.cpp LINK twosquared::velocity twosquared::arap ${CMAKE_DL_LIBS})
 
 if(TWOSQ_BUILD_TESTS)
   add_executable(velocity_mlp_test tests/velocity_mlp_test.cpp)

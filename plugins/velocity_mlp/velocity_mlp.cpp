@@ -18,7 +18,6 @@
 #include <sstream>
 #include <tuple>
 
-#include "training_data.hpp"
 #include "twosq/arap/arap_system.hpp"
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
@@ -26,7 +25,8 @@
 #include "twosq/io.hpp"
 #include "twosq/plugin.hpp"
 #include "twosq/resources.hpp"
-#include "velocity_field.hpp"
+#include "twosq/velocity/training_data.hpp"
+#include "twosq/velocity/velocity_field.hpp"
 
 namespace twosq::plugins {
 

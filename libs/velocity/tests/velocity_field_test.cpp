@@ -1,5 +1,5 @@
 // Known-answer tests of the velocity MLP core: derivatives, losses on analytic fields, training, integration.
-#include "velocity_field.hpp"
+#include "twosq/velocity/velocity_field.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "training_data.hpp"
+#include "twosq/velocity/training_data.hpp"
 
 #include <random>
 #include <vector>

@@ -1,5 +1,5 @@
 // Velocity MLP, forward Euler, the six TwoSquared losses and the training loop (see velocity_field.hpp).
-#include "velocity_field.hpp"
+#include "twosq/velocity/velocity_field.hpp"
 
 #include <chrono>
 #include <cmath>

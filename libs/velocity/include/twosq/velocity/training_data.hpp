@@ -5,7 +5,7 @@
 #include <cstdint>
 
 #include "twosq/types.hpp"
-#include "velocity_field.hpp"
+#include "twosq/velocity/velocity_field.hpp"
 
 namespace twosq::velocity {
 
