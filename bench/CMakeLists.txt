@@ -67,12 +67,9 @@ endif()
 # 384) and the iso-surface, VTK's FlyingEdges3D against OpenVDB's volumeToMesh (Debian's libopenvdb-dev).
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 find_package(OpenVDB REQUIRED)
-find_package(VTK 9.1 REQUIRED COMPONENTS CommonCore CommonDataModel FiltersCore)
-set(_image3d ${PROJECT_SOURCE_DIR}/plugins/image_to_3d)
-add_executable(twosq_bench_image_to_3d image_to_3d_bench.cpp ${_image3d}/hunyuan.cpp ${_image3d}/meshing.cpp)
-target_include_directories(twosq_bench_image_to_3d PRIVATE ${_image3d})
-target_link_libraries(twosq_bench_image_to_3d PRIVATE twosquared::image twosquared::onnx OpenVDB::openvdb VTK::CommonCore
-                      VTK::CommonDataModel VTK::FiltersCore OpenMeshCore OpenMeshTools)
+twosq_use_library(image3d)
+add_executable(twosq_bench_image_to_3d image_to_3d_bench.cpp)
+target_link_libraries(twosq_bench_image_to_3d PRIVATE twosquared::image3d twosquared::onnx OpenVDB::openvdb)
 
 # twosq_bench_fidelity: in-betweens against a real animation's true in-between frames (the flamingo wing-flap):
 # linear_interpolation, ceres_arap (both in-between modes), velocity_mlp (full, w/o L_s), true and estimated matches.

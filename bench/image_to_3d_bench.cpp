@@ -18,12 +18,12 @@
 #include <vector>
 
 #include "bench_common.hpp"
-#include "hunyuan.hpp"
-#include "meshing.hpp"
+#include "twosq/image3d/hunyuan.hpp"
+#include "twosq/image3d/meshing.hpp"
 #include "twosq/onnx/onnx.hpp"
 
 using namespace twosq;
-using namespace twosq::plugins::image3d;
+using namespace twosq::image3d;
 using twosq::bench::peak_rss_mb;
 using twosq::bench::reset_peak_rss;
 using twosq::bench::seconds_since;

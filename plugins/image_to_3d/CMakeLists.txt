@@ -1,12 +1,10 @@
 # image_to_3d: the generators that start from a picture — silhouette_inflation (no weights) and onnx_image_to_3d (a
-# Hunyuan3D-2-shaped model on ONNX Runtime). Both share the image input (twosquared::image), the iso-surface (VTK's
-# FlyingEdges3D), the cleanup (VTK's connectivity filter) and the decimation (OpenMesh's quadric decimater).
-find_package(VTK 9.1 REQUIRED COMPONENTS CommonCore CommonDataModel FiltersCore)
-find_package(OpenMesh REQUIRED)
+# Hunyuan3D-2-shaped model on ONNX Runtime). Both share the image input (image_input.cpp: twosquared::image and a
+# foreground network through twosquared::onnx) and the meshing of twosquared::image3d.
 find_package(yaml-cpp REQUIRED)
-set(_image3d_core meshing.cpp hunyuan.cpp image_input.cpp)
-set(_image3d_libs twosquared::image twosquared::onnx VTK::CommonCore VTK::CommonDataModel VTK::FiltersCore
-    OpenMeshCore OpenMeshTools yaml-cpp)
+twosq_use_library(image3d)
+set(_image3d_core image_input.cpp)
+set(_image3d_libs twosquared::image twosquared::onnx twosquared::image3d yaml-cpp)
 twosq_add_plugin(image_to_3d SOURCES plugin.cpp silhouette_inflation.cpp onnx_image_to_3d.cpp ${_image3d_core}
                  LINK ${_image3d_libs})
 

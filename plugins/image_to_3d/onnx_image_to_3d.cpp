@@ -10,12 +10,12 @@
 #include <mutex>
 #include <random>
 
-#include "hunyuan.hpp"
 #include "image_input.hpp"
-#include "meshing.hpp"
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
+#include "twosq/image3d/hunyuan.hpp"
+#include "twosq/image3d/meshing.hpp"
 #include "twosq/io.hpp"
 #include "twosq/onnx/onnx.hpp"
 #include "twosq/plugin.hpp"
@@ -24,6 +24,8 @@
 namespace fs = std::filesystem;
 
 namespace twosq::plugins::image3d {
+
+using namespace ::twosq::image3d;  // the iso-surface, cleanup, decimation, sampling and decoding
 
 TWOSQ_ENUM(Unconditional, zeros, blank_image);
 TWOSQ_ENUM(Decoding, hierarchical, dense);

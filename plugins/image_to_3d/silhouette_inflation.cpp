@@ -9,14 +9,16 @@
 #include <cmath>
 
 #include "image_input.hpp"
-#include "meshing.hpp"
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
+#include "twosq/image3d/meshing.hpp"
 #include "twosq/plugin.hpp"
 #include "twosq/resources.hpp"
 
 namespace twosq::plugins::image3d {
+
+using namespace ::twosq::image3d;  // the iso-surface, cleanup, decimation, sampling and decoding
 
 struct InflationOptions {
   ImageInput input;

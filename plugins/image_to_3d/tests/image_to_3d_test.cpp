@@ -12,18 +12,18 @@
 #include <fstream>
 #include <numbers>
 
-#include "hunyuan.hpp"
-#include "meshing.hpp"
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/image/image.hpp"
+#include "twosq/image3d/hunyuan.hpp"
+#include "twosq/image3d/meshing.hpp"
 #include "twosq/io.hpp"
 #include "twosq/onnx/onnx.hpp"
 #include "twosq/testing/conformance.hpp"
 #include "twosq/testing/errors.hpp"
 
 using namespace twosq;
-using namespace twosq::plugins::image3d;
+using namespace twosq::image3d;
 using twosq::testing::create;
 using twosq::testing::error_text;
 namespace fs = std::filesystem;

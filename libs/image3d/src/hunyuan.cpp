@@ -1,11 +1,11 @@
-#include "hunyuan.hpp"
+#include "twosq/image3d/hunyuan.hpp"
 
 #include <algorithm>
 #include <cmath>
 
 #include "twosq/error.hpp"
 
-namespace twosq::plugins::image3d {
+namespace twosq::image3d {
 
 int flow_evaluations(const FlowSampling& s) {
   const int steps = std::max(0, s.steps - 1);
@@ -182,4 +182,4 @@ DecodedGrid decode_grid(const GridDecoding& d, const Logits& logits, const std::
   return out;
 }
 
-}  // namespace twosq::plugins::image3d
+}  // namespace twosq::image3d

@@ -1,4 +1,4 @@
-#include "meshing.hpp"
+#include "twosq/image3d/meshing.hpp"
 
 #include <vtkCellArray.h>
 #include <vtkCellArrayIterator.h>
@@ -27,7 +27,7 @@
 
 #include "twosq/error.hpp"
 
-namespace twosq::plugins::image3d {
+namespace twosq::image3d {
 
 namespace {
 
@@ -276,4 +276,4 @@ std::vector<std::string> keyframe_warnings(const Mesh& mesh, std::int64_t face_b
   return out;
 }
 
-}  // namespace twosq::plugins::image3d
+}  // namespace twosq::image3d

@@ -10,7 +10,7 @@
 #include "twosq/image/image.hpp"
 #include "twosq/types.hpp"
 
-namespace twosq::plugins::image3d {
+namespace twosq::image3d {
 
 /// Values on a regular grid of nx × ny × nz nodes (x fastest), node (i, j, k) at origin + spacing·(i, j, k).
 struct Volume {
@@ -55,4 +55,4 @@ bool is_closed(const Mesh& mesh);
 /// stopped where every collapse would flip a face), not closed.
 std::vector<std::string> keyframe_warnings(const Mesh& mesh, std::int64_t face_budget, bool closed);
 
-}  // namespace twosq::plugins::image3d
+}  // namespace twosq::image3d

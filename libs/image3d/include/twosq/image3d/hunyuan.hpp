@@ -6,9 +6,9 @@
 #include <functional>
 #include <vector>
 
-#include "meshing.hpp"
+#include "twosq/image3d/meshing.hpp"
 
-namespace twosq::plugins::image3d {
+namespace twosq::image3d {
 
 /// Flow-matching sampling as Hunyuan3D-2's pipeline runs it: times τ_i = i/(N − 1), i = 0 … N − 1, then 1; noise
 /// at τ = 0, data at τ = 1; x ← x + (τ_{i+1} − τ_i)·v(x, τ_i). The last of the N times is 1 already, so its step
@@ -60,4 +60,4 @@ struct DecodedGrid {
 DecodedGrid decode_grid(const GridDecoding& decoding, const Logits& logits,
                         const std::function<void(int, int)>& on_level = {});
 
-}  // namespace twosq::plugins::image3d
+}  // namespace twosq::image3d
