@@ -311,6 +311,25 @@ TEST_F(NodeCache, APluginRebuiltWithOtherCodeUnderTheSameVersionMissesTheCache) 
   EXPECT_EQ(cache_of("c", "features"), "hit");
 }
 
+TEST_F(NodeCache, AParameterUnderItsFormerNameWorksWithAWarning) {
+  // nearest_neighbour's `search` was called `index`: validate says so on stderr, a run in its log.
+  const Result v = twosq("validate " + quote(config_.string()) + " --set nodes.match.params.index=kdtree");
+  EXPECT_EQ(v.code, 0) << v.err;
+  EXPECT_EQ(v.err,
+            "twosq: warning: <--set nodes.match.params.index=kdtree>: nodes.match.params.index: 'index' is now "
+            "called 'search' (the old name works in this release only)\n");
+  run("a", " --set nodes.match.params.index=exact");
+  EXPECT_NE(read_text(dir_ / "a" / "log.txt")
+                .find("twosq: warning: <--set nodes.match.params.index=exact>: "
+                      "nodes.match.params.index: 'index' is now called 'search'"),
+            std::string::npos);
+  const Result both = twosq("validate " + quote(config_.string()) +
+                            " --set nodes.match.params.index=kdtree --set "
+                            "nodes.match.params.search=exact");
+  EXPECT_EQ(both.code, 2);
+  EXPECT_NE(both.err.find("'index' is the former name of 'search', which is given too"), std::string::npos) << both.err;
+}
+
 TEST_F(NodeCache, ListShowsEachEntryAndClearRemovesThem) {
   run("a");
   const std::string key0 = key_of("a", "features0"), key1 = key_of("a", "features1"), key_m = key_of("a", "match");

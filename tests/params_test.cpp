@@ -43,7 +43,7 @@ void declare(OptionSpecs<Options>& s) {
   s.boolean("flag", &Options::flag, "a switch");
   s.integer("count", &Options::count, "how many").at_least(1).at_most(10);
   s.real("ratio", &Options::ratio, "a fraction").greater_than(0).less_than(1);
-  s.real("scale", &Options::scale, "a positive factor").at_least(0);
+  s.real("scale", &Options::scale, "a positive factor").at_least(0).renamed_from("scale_factor");
   s.string("label", &Options::label, "a name");
   s.choice("mode", &Options::mode, "how to do it");
   s.path("file", &Options::file, "an input file");
@@ -417,6 +417,39 @@ TEST(Options, DeclaringANameTwiceIsAnError) {
               });
             }),
             "parameter 'k' declared twice");
+}
+
+TEST(Options, AFormerNameStillWorksForOneReleaseWithAWarningNamingTheNewOne) {
+  const Params p = demo_params("scale_factor: 2\n");
+  EXPECT_EQ(bound().read(p).scale, 2.0);
+  EXPECT_TRUE(p.is_set("scale"));
+  EXPECT_EQ(p.warnings(), std::vector<std::string>{"<test>:1:1: params.scale_factor: 'scale_factor' is now called "
+                                                   "'scale' (the old name works in this release only)"});
+  EXPECT_EQ(demo_params("scale: 2\n").warnings(), std::vector<std::string>{});
+  EXPECT_EQ(config_error([] { demo_params("scale_factor: 2\nscale: 3\n"); }),
+            "<test>:1:1: params.scale_factor: 'scale_factor' is the former name of 'scale', which is given too: keep "
+            "'scale' only");
+  // A bad value under the former name is reported at it, under the new name.
+  EXPECT_EQ(config_error([] { demo_params("scale_factor: -1\n"); }),
+            "<test>:1:15: params.scale: scale = -1 violates the constraint scale >= 0");
+  EXPECT_EQ(bound().specs().find("scale")->renamed_from, std::vector<std::string>{"scale_factor"});
+}
+
+TEST(Options, AFormerNameThatIsDeclaredIsAnErrorOfTheDeclaration) {
+  EXPECT_EQ(twosq::test::error_text([] {
+              BoundOptions<Reader> b([](OptionSpecs<Reader>& s) {
+                s.integer("k", &Reader::k, "k");
+                s.real("radius", &Reader::radius, "r").renamed_from("k");
+              });
+            }),
+            "parameter 'radius': its former name 'k' is declared already");
+  EXPECT_EQ(twosq::test::error_text([] {
+              BoundOptions<Reader> b([](OptionSpecs<Reader>& s) {
+                s.real("radius", &Reader::radius, "r").renamed_from("k");
+                s.integer("k", &Reader::k, "k");
+              });
+            }),
+            "parameter 'k' is the former name of another");
 }
 
 TEST(Options, ABoundTheDefaultViolatesIsAnErrorOfTheDeclaration) {

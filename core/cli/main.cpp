@@ -168,6 +168,7 @@ int cmd_validate(const std::vector<std::string>& args) {
   const auto overrides = vm.count("set") ? vm["set"].as<std::vector<std::string>>() : std::vector<std::string>{};
   core::Registry registry = load_registry();
   core::Graph graph = core::build_graph(load_with_overrides(config, overrides), registry);
+  for (const std::string& warning : graph.warnings) std::cerr << "twosq: warning: " << warning << "\n";
   std::cout << config.string() << ": ok, " << graph.nodes.size() << " nodes in order:";
   for (const auto& n : graph.nodes) std::cout << " " << n.id;
   std::cout << "\n";
@@ -182,6 +183,7 @@ nlohmann::json describe(const core::RegisteredType& t) {
     if (spec.default_value) p["default"] = format_value(*spec.default_value);
     if (!spec.constraint().empty()) p["constraint"] = spec.constraint();
     if (!spec.choices.empty()) p["choices"] = spec.choices;
+    if (!spec.renamed_from.empty()) p["renamed_from"] = spec.renamed_from;
     params.push_back(p);
   }
   return {{"name", t.name},     {"kind", to_string(t.kind)},   {"doc", t.doc},
@@ -225,6 +227,8 @@ int cmd_plugins(const std::vector<std::string>& args) {
       else
         std::cout << ", required";
       if (p.contains("constraint")) std::cout << ", " << p["constraint"].get<std::string>();
+      if (p.contains("renamed_from"))
+        std::cout << ", formerly " << join(p["renamed_from"].get<std::vector<std::string>>(), ", ");
       std::cout << "): " << p["doc"].get<std::string>() << "\n";
     }
   }

@@ -224,6 +224,7 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
       throw PluginError("plugin type '" + node.plugin + "' from " + node.type->library.string() +
                         " created no stage or one of the wrong kind");
     node.params.emplace(node.stage->parameters(), cfg.find("params"), join_path(cfg.path, "params"), node.plugin);
+    graph.warnings.insert(graph.warnings.end(), node.params->warnings().begin(), node.params->warnings().end());
     node.stage->configure(*node.params);
     // Inputs the configured stage needs (a matcher's features: as its options say; a metric's: as its needs()
     // say, where source, target and correspondences also come through a connected deformation).

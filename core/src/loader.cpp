@@ -263,6 +263,7 @@ json spec_to_json(const ParamSpec& s) {
   if (s.min) j["min"] = *s.min;
   if (s.max) j["max"] = *s.max;
   if (s.list_size) j["list_size"] = *s.list_size;
+  if (!s.renamed_from.empty()) j["renamed_from"] = s.renamed_from;
   return j;
 }
 
@@ -284,6 +285,7 @@ ParamSpec spec_from_json(const json& j) {
   if (j.contains("min")) s.min = j["min"].get<double>();
   if (j.contains("max")) s.max = j["max"].get<double>();
   if (j.contains("list_size")) s.list_size = j["list_size"].get<std::size_t>();
+  if (j.contains("renamed_from")) s.renamed_from = j["renamed_from"].get<std::vector<std::string>>();
   if (j.contains("default")) {
     const json& d = j["default"];
     switch (s.type) {

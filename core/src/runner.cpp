@@ -848,6 +848,7 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
   say("twosq: " + std::string(resume ? "resuming " : "running ") + std::to_string(graph.nodes.size()) + " nodes in " +
       options.out.string());
   for (const std::string& note : notes) say("twosq: " + note);
+  for (const std::string& warning : graph.warnings) say("twosq: warning: " + warning);
   if (graph.settings.requested_threads > 0)
     say("twosq: run.threads = " + std::to_string(graph.settings.requested_threads) + " clamped to " +
         std::to_string(graph.settings.threads) + " (4 × the hardware threads)");

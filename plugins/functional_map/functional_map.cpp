@@ -57,7 +57,6 @@ constexpr double kConsistencySigma = 0.05;
 constexpr double kConsistencyTolerance = 0.15;
 
 TWOSQ_ENUM(Initialization, similarity, functional_map);
-TWOSQ_ENUM(Similarity, cosine, l2);
 TWOSQ_ENUM(Refinement, none, zoomout, smooth_discrete);
 TWOSQ_ENUM(KeepMaps, better, repaired);
 
@@ -69,7 +68,7 @@ struct FunctionalMapOptions {
   int feature_pca = 0;
   // Initial point maps.
   Initialization initialization = Initialization::similarity;
-  Similarity similarity = Similarity::cosine;
+  FeatureMetric metric = FeatureMetric::cosine;
   int fmap_size = 35;
   fmap::DescriptorEnergy energy;
   int num_descriptors = 20;
@@ -80,9 +79,12 @@ struct FunctionalMapOptions {
   fmap::SmoothDiscrete smooth;
   std::vector<double> primal_reweight_range = {0.15, 1.5};
   // Nearest-neighbour search in embedding spaces.
-  SearchIndex search = SearchIndex::exact;
+  NearestSearch search = [] {
+    NearestSearch s;
+    s.trees = 1, s.checks = 16;
+    return s;
+  }();
   bool local_search = true;
-  int trees = 1, checks = 16;
   // Orientation check of the refined maps.
   bool orientation_check = true;
   double orientation_check_threshold = 0.2;
@@ -124,14 +126,19 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
               "and spectral_end)")
         .at_least(0)
         .at_most(kMaxEigenpairs);
-    s.integer("eigen_max_iterations", &O::eigen_max_iterations, "bound on the eigensolver's Lanczos restarts")
+    s.integer("eigen_max_iterations", &O::eigen_max_iterations,
+              "bound on the eigensolver's Lanczos restarts (not converging within it is an error saying how many "
+              "eigenpairs did)")
         .at_least(1)
         .at_most(100000);
     // Initial point maps.
     s.choice("initialization", &O::initialization,
              "initial point maps: nearest feature in both directions (the paper), or the point maps of a "
              "descriptor-based functional map");
-    s.choice("similarity", &O::similarity, "feature similarity for initialization: similarity");
+    s.choice("metric", &O::metric,
+             "how feature rows are compared (initialization: similarity, the orientation "
+             "check's landmarks); cosine = L2 on L2-normalised rows")
+        .renamed_from("similarity");
     s.integer("feature_pca", &O::feature_pca,
               "reduce both meshes' features to this many principal components, fitted on the two together so that "
               "they share one basis (0: off; at most the features' dimension)")
@@ -203,18 +210,10 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
         .size(2)
         .greater_than(0);
     // Nearest-neighbour search in embedding spaces.
-    s.choice("search", &O::search,
-             "global nearest-neighbour search of the point-map steps: exact (blocked float GEMM; reproducible), or "
-             "FLANN's approximate kdtree / hierarchical indices polished by descent over the target's edges (faster, "
-             "not reproducible from run to run, and on TOSCA cat1<-cat0 the kdtree sent the refinement into a "
-             "flipped map: 0.21 vs 0.045 mean geodesic error)");
+    declare_search(s, &O::search);  // the point-map steps' global search (approximate ones polished by descent)
     s.boolean("local_search", &O::local_search,
               "after the first iteration at each spectral size, search by descent from the previous match over the "
               "target's edges instead of globally (the map moves little between inner iterations)");
-    s.integer("trees", &O::trees, "randomised k-d trees (search: kdtree)").at_least(1).at_most(16);
-    s.integer("checks", &O::checks, "leaves checked per query (search: kdtree, hierarchical)")
-        .at_least(1)
-        .at_most(1000000);
     // Orientation check.
     s.boolean("orientation_check", &O::orientation_check,
               "after the refinement, find the parts the maps turn over (a part sent onto its mirror image, such as a "
@@ -354,9 +353,7 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
       ~EigenThreads() { Eigen::setNbThreads(saved); }
     } eigen_threads;
     fmap::Search search;
-    search.nearest.index = o.search;
-    search.nearest.trees = o.trees;
-    search.nearest.checks = o.checks;
+    search.nearest = o.search;
     search.nearest.threads = threads;
     search.local = o.local_search;
 
@@ -406,7 +403,7 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     // The initial point maps of one initialization (landmarks pinned).
     auto initialize = [&](Initialization init, fmap::Map& p12, fmap::Map& p21) {
       if (init == Initialization::similarity) {
-        const bool cosine = o.similarity == Similarity::cosine;
+        const bool cosine = o.metric == FeatureMetric::cosine;
         fmap::MapPair maps = fmap::most_similar(f1, f2, cosine, threads);
         p12 = std::move(maps.p12), p21 = std::move(maps.p21);
       } else {
@@ -560,7 +557,7 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
             const auto tc = Clock::now();
             fmap::ConsistencyReport q;
             fmap::MapPair maps =
-                fmap::consistent_feature_maps(s1, s2, f1, f2, o.similarity == Similarity::cosine, kConsistencyLandmarks,
+                fmap::consistent_feature_maps(s1, s2, f1, f2, o.metric == FeatureMetric::cosine, kConsistencyLandmarks,
                                               kConsistencySigma, kConsistencyTolerance, threads, &q);
             consistent.emplace();
             consistent->name = "consistent";

@@ -11,14 +11,9 @@
 
 namespace twosq::plugins {
 
-TWOSQ_ENUM(FeatureMetric, cosine, l2);
-
 struct NearestNeighbourOptions {
   FeatureMetric metric = FeatureMetric::cosine;
-  SearchIndex index = SearchIndex::exact;
-  int trees = 4;
-  int branching = 32;
-  int checks = 256;
+  NearestSearch search;  // trees 4, branching 32, checks 256
   bool mutual = false;
   ClosedLoopParams closed_loop;
   ScaleGuard scale_guard;
@@ -30,16 +25,7 @@ class NearestNeighbour final : public WithOptions<Matcher, NearestNeighbourOptio
   using O = NearestNeighbourOptions;
   void declare(OptionSpecs<O>& s) const override {
     s.choice("metric", &O::metric, "feature distance; cosine = L2 on L2-normalised rows");
-    s.choice(
-        "index", &O::index,
-        "search index: exact (every pair, by blocked GEMM; reproducible), or FLANN's approximate kdtree "
-        "(randomised k-d trees, for low dimensions) or hierarchical (clustering, for high dimensions). FLANN seeds "
-        "their random choices from std::random_device, so their matches can differ from run to run; on the "
-        "bull's 33-D FPFH kdtree found the same matches 3x faster, on its 352-D SHOT hierarchical was 10% faster "
-        "and lost a match");
-    s.integer("trees", &O::trees, "randomised k-d trees (index: kdtree)").at_least(1).at_most(64);
-    s.integer("branching", &O::branching, "branching factor (index: hierarchical)").at_least(2).at_most(1024);
-    s.integer("checks", &O::checks, "leaves checked per query by approximate indices").at_least(1).at_most(1000000);
+    declare_search(s, &O::search, "index");
     s.boolean("mutual", &O::mutual, "keep only mutual nearest neighbours (loop distance exactly 0)");
     declare_closed_loop(s, &O::closed_loop);
     declare_scale_guard(s, &O::scale_guard);
@@ -66,9 +52,7 @@ class NearestNeighbour final : public WithOptions<Matcher, NearestNeighbourOptio
     const O& o = options();
     o.scale_guard.check(source, target, "nearest_neighbour");
     const FeatureMatrix a = prepared(*fs, context), b = prepared(*ft, context);
-    NearestSearch search;
-    search.index = o.index;
-    search.trees = o.trees, search.branching = o.branching, search.checks = o.checks;
+    NearestSearch search = o.search;
     search.threads = resolve_threads(o.threads, context);
     const auto t0 = std::chrono::steady_clock::now();
     std::vector<int> forward, backward;  // source → target, target → source

@@ -49,11 +49,12 @@ void declare_basis(OptionSpecs<O>& specs, BasisParams O::*member) {
   s.choice("mass", &BasisParams::mass,
            "mass matrix of the Laplacian: lumped (a third of the incident areas per vertex, the usual choice) or "
            "consistent (linear FEM)");
-  s.integer("max_iterations", &BasisParams::max_iterations,
+  s.integer("eigen_max_iterations", &BasisParams::max_iterations,
             "bound on the eigensolver's Lanczos restarts (not converging within it is an error saying how many "
             "eigenpairs did)")
       .at_least(1)
-      .at_most(100000);
+      .at_most(100000)
+      .renamed_from("max_iterations");
   s.boolean("scaled", &BasisParams::scaled,
             "divide each column by the sum of its weights over the eigenpairs (pyFM's scaled=True): a weighted "
             "mean of the squared eigenvectors");

@@ -128,12 +128,19 @@ std::string ParamSpec::constraint() const {
 
 void ParamSpecs::add(ParamSpec spec) {
   if (find(spec.name)) throw Error("parameter '" + spec.name + "' declared twice");
+  if (find_renamed(spec.name)) throw Error("parameter '" + spec.name + "' is the former name of another");
   specs_.push_back(std::move(spec));
 }
 
 const ParamSpec* ParamSpecs::find(std::string_view name) const {
   for (const auto& s : specs_)
     if (s.name == name) return &s;
+  return nullptr;
+}
+
+const ParamSpec* ParamSpecs::find_renamed(std::string_view old_name) const {
+  for (const auto& s : specs_)
+    if (std::find(s.renamed_from.begin(), s.renamed_from.end(), old_name) != s.renamed_from.end()) return &s;
   return nullptr;
 }
 
@@ -250,6 +257,18 @@ Params::Params(const ParamSpecs& specs, const ConfigNode* node, std::string path
   if (node) {
     for (const auto& [key, value] : node->entries) {
       const ParamSpec* spec = specs.find(key);
+      if (const ParamSpec* renamed = spec ? nullptr : specs.find_renamed(key)) {
+        const Mark& at = value.key_mark.known() ? value.key_mark : value.mark;
+        if (node->find(renamed->name))
+          throw ConfigError(at, join_path(path_, key),
+                            "'" + key + "' is the former name of '" + renamed->name + "', which is given too: keep '" +
+                                renamed->name + "' only");
+        warnings_.push_back(
+            ConfigError(at, join_path(path_, key),
+                        "'" + key + "' is now called '" + renamed->name + "' (the old name works in this release only)")
+                .what());
+        continue;
+      }
       if (!spec) {
         std::string msg = "unknown parameter '" + key + "' of " + owner_ +
                           (names_.empty() ? " (it takes no parameters)" : " (accepted: " + join(names_, ", ") + ")");
@@ -260,6 +279,8 @@ Params::Params(const ParamSpecs& specs, const ConfigNode* node, std::string path
   }
   for (const auto& spec : specs.specs()) {
     const ConfigNode* value = node ? node->find(spec.name) : nullptr;
+    for (std::size_t i = 0; node && !value && i < spec.renamed_from.size(); ++i)
+      value = node->find(spec.renamed_from[i]);
     if (value) {
       entries_.emplace(spec.name, Entry{convert(spec, *value, join_path(path_, spec.name)), true, value->mark});
     } else if (spec.default_value) {
@@ -299,6 +320,13 @@ std::vector<std::pair<std::string, ParamValue>> Params::values() const {
 
 ParamBuilder& ParamBuilder::required() {
   spec().default_value.reset();
+  return *this;
+}
+
+ParamBuilder& ParamBuilder::renamed_from(std::string old_name) {
+  if (state_->specs.find(old_name) || state_->specs.find_renamed(old_name))
+    throw Error("parameter '" + spec().name + "': its former name '" + old_name + "' is declared already");
+  spec().renamed_from.push_back(std::move(old_name));
   return *this;
 }
 

@@ -34,7 +34,7 @@ TEST(NearestNeighbour, RecoversAPermutationFromDistinctFeatures) {
     for (int j = 0; j < 3; ++j) target.triangles(f, j) = int(n - 1) - source.triangles(f, j);
   target.normals.resize(0, 3);
   for (const char* index : {"exact", "kdtree", "hierarchical"}) {
-    auto m = create<Matcher>("nearest_neighbour", std::string("{index: ") + index + ", metric: l2}");
+    auto m = create<Matcher>("nearest_neighbour", std::string("{search: ") + index + ", metric: l2}");
     BasicContext context;
     const Features fs = coordinates(source), ft = coordinates(target);
     const Correspondences c = m->match(source, target, &fs, &ft, context);
@@ -139,7 +139,7 @@ TWOSQ_CONFORMANCE(NearestNeighbour,
                       .params = "{closed_loop_threshold: 0.5}",
                       .bad_params = {{"{closed_loop_threshold: -1}",
                                       "closed_loop_threshold = -1 violates the constraint closed_loop_threshold > 0"},
-                                     {"{index: kd}", "'kd' is not one of: exact, kdtree, hierarchical"},
+                                     {"{search: kd}", "'kd' is not one of: exact, kdtree, hierarchical"},
                                      {"{closed_loop_unit: metres}",
                                       "'metres' is not one of: mean_edge_length, bbox_diagonal, sqrt_area"}}});
 

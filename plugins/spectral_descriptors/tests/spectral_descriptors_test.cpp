@@ -232,7 +232,7 @@ TEST(SpectralDescriptors, NeedNonZeroEigenvalues) {
 // One restart is not enough for 50 eigenpairs of icosphere(4): the eigensolver's bound surfaces as a RunError.
 TEST(SpectralDescriptors, ReportTheEigensolverBound) {
   const std::string text =
-      error_text<RunError>([] { describe("wks", "{num_eigenvectors: 50, max_iterations: 1}", icosphere(4)); });
+      error_text<RunError>([] { describe("wks", "{num_eigenvectors: 50, eigen_max_iterations: 1}", icosphere(4)); });
   EXPECT_EQ(text.rfind("wks: Laplace-Beltrami basis: shift-invert Lanczos converged ", 0), 0u) << text;
   EXPECT_NE(text.find(" of 50 eigenpairs after 1 restart (max_iterations = 1, "), std::string::npos) << text;
 }
@@ -246,7 +246,7 @@ TEST(SpectralDescriptors, RejectBadParametersWithExactMessages) {
             "<test>:1:8: params.mass: 'diagonal' is not one of: lumped, consistent");
   EXPECT_EQ(error_text<ConfigError>([] { create<Descriptor>("hks", "{num_energies: 5}"); }),
             "<test>:1:2: params.num_energies: unknown parameter 'num_energies' of hks (accepted: num_eigenvectors, "
-            "mass, max_iterations, scaled, num_times)");
+            "mass, eigen_max_iterations, scaled, num_times)");
 }
 
 // ---- conformance ------------------------------------------------------------------------------------------
@@ -261,8 +261,8 @@ TWOSQ_CONFORMANCE(
                        {"{num_energies: 24}", "num_energies = 24 must exceed 4 · variance = 24"},
                        {"{variance: 0}", "variance = 0 violates the constraint variance > 0"},
                        {"{mass: diagonal}", "'diagonal' is not one of: lumped, consistent"},
-                       {"{max_iterations: 0}",
-                        "max_iterations = 0 violates the constraint 1 <= max_iterations <= 100000"},
+                       {"{eigen_max_iterations: 0}",
+                        "eigen_max_iterations = 0 violates the constraint 1 <= eigen_max_iterations <= 100000"},
                        {"{scaled: 2}", "expected a boolean (true or false), got '2'"}}},
     twosq::testing::ConformanceCase{
         .type = "hks",
@@ -270,5 +270,6 @@ TWOSQ_CONFORMANCE(
             {"{num_eigenvectors: -1}", "num_eigenvectors = -1 violates the constraint 1 <= num_eigenvectors <= 1000"},
             {"{num_times: 0}", "num_times = 0 violates the constraint 1 <= num_times <= 10000"},
             {"{mass: area}", "'area' is not one of: lumped, consistent"},
-            {"{max_iterations: -5}", "max_iterations = -5 violates the constraint 1 <= max_iterations <= 100000"},
+            {"{eigen_max_iterations: -5}",
+             "eigen_max_iterations = -5 violates the constraint 1 <= eigen_max_iterations <= 100000"},
             {"{variance: 6}", "unknown parameter 'variance' of hks"}}});

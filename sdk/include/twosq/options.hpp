@@ -53,6 +53,9 @@ class ParamBuilder {
       : state_(std::move(state)), index_(index) {}
   /// No default: the YAML must give the parameter.
   ParamBuilder& required();
+  /// The parameter was called `old_name` before: the YAML may still use that name for one release (the value
+  /// goes to this parameter, with a warning naming the new name).
+  ParamBuilder& renamed_from(std::string old_name);
 
  protected:
   ParamSpec& spec() const { return state_->specs.at(index_); }
@@ -76,6 +79,7 @@ class BoundedBuilder : public ParamBuilder {
   Self& at_most(double v) { return bound(false, v, false), self(); }
   Self& less_than(double v) { return bound(false, v, true), self(); }
   Self& required() { return ParamBuilder::required(), self(); }
+  Self& renamed_from(std::string old_name) { return ParamBuilder::renamed_from(std::move(old_name)), self(); }
 
  private:
   Self& self() { return static_cast<Self&>(*this); }
@@ -100,6 +104,7 @@ class PathListBuilder final : public ParamBuilder {
   using ParamBuilder::ParamBuilder;
   PathListBuilder& size(std::size_t n);
   PathListBuilder& required() { return ParamBuilder::required(), *this; }
+  PathListBuilder& renamed_from(std::string old_name) { return ParamBuilder::renamed_from(std::move(old_name)), *this; }
 };
 
 /// Declares the parameters of options struct O (or of a group of options inside it, see group()).

@@ -34,6 +34,8 @@ struct ParamSpec {
   std::optional<std::size_t> list_size;  ///< real_list, path_list: the exact number of elements, when fixed
   std::vector<std::string> choices;      ///< for ParamType::choice
   std::string doc;
+  /// Names it had before: still accepted for one release, with a warning naming this one.
+  std::vector<std::string> renamed_from;
 
   bool required() const { return !default_value.has_value(); }
   /// Human-readable constraint, e.g. "k >= 1", "0 < w <= 1", "one of: none, area".
@@ -47,6 +49,8 @@ class ParamSpecs {
   void add(ParamSpec spec);
   const std::vector<ParamSpec>& specs() const { return specs_; }
   const ParamSpec* find(std::string_view name) const;
+  /// The spec that `old_name` is a former name of (ParamSpec::renamed_from), or null.
+  const ParamSpec* find_renamed(std::string_view old_name) const;
   ParamSpec& at(std::size_t index) { return specs_.at(index); }
   std::size_t size() const { return specs_.size(); }
 
@@ -75,6 +79,9 @@ class Params {
   const std::string& owner() const { return owner_; }
   /// All values, resolved (defaults filled in), in declaration order.
   std::vector<std::pair<std::string, ParamValue>> values() const;
+  /// What the YAML did that still works but should change ("file:line:col: path: 'index' is now called
+  /// 'search' ..."): parameters given under a former name.
+  const std::vector<std::string>& warnings() const { return warnings_; }
 
  private:
   struct Entry {
@@ -87,6 +94,7 @@ class Params {
   std::map<std::string, Entry, std::less<>> entries_;
   std::string path_, owner_;
   Mark mark_;
+  std::vector<std::string> warnings_;
 };
 
 }  // namespace twosq

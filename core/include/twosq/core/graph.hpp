@@ -36,6 +36,9 @@ struct Graph {
   std::vector<Node> nodes;  ///< in execution (topological) order
   RunSettings settings;
   ConfigNode config;  ///< the merged config the graph was built from
+  /// What the config does that still works but should change (parameters under a former name), one located line
+  /// each: `twosq validate` prints them, a run logs them.
+  std::vector<std::string> warnings;
   const Node& node(std::string_view id) const;
 };
 

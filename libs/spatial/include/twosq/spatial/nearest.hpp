@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "twosq/enum.hpp"
+#include "twosq/options.hpp"
 #include "twosq/types.hpp"
 
 namespace twosq {
@@ -17,6 +18,9 @@ namespace twosq {
 /// reproducible.
 TWOSQ_ENUM(SearchIndex, exact, kdtree, hierarchical);
 
+/// How feature rows are compared: cosine (L2 on L2-normalised rows) or plain L2.
+TWOSQ_ENUM(FeatureMetric, cosine, l2);
+
 struct NearestSearch {
   SearchIndex index = SearchIndex::exact;
   int trees = 4;       ///< kdtree: randomised trees
@@ -24,6 +28,27 @@ struct NearestSearch {
   int checks = 256;    ///< approximate indices: leaves checked per query
   int threads = 1;     ///< ≥ 1
 };
+
+/// The search parameters every matcher shares, one declaration: `search` (the index), `trees`, `branching` and
+/// `checks` (defaults: the member's initial values). `former_search_name`: what `search` was called in that plugin
+/// before (accepted for one release). The thread count is declared apart (declare_threads).
+template <class O>
+void declare_search(OptionSpecs<O>& specs, NearestSearch O::*member, const char* former_search_name = nullptr) {
+  OptionSpecs<NearestSearch> s = specs.group(member);
+  auto search = s.choice("search", &NearestSearch::index,
+                         "nearest-neighbour search: exact (every pair, by blocked float GEMM; reproducible), or "
+                         "FLANN's approximate kdtree (randomised k-d trees, for low dimensions) or hierarchical "
+                         "(clustering, for high dimensions), whose random choices FLANN draws from "
+                         "std::random_device: their matches can differ from run to run");
+  if (former_search_name) search.renamed_from(former_search_name);
+  s.integer("trees", &NearestSearch::trees, "randomised k-d trees (search: kdtree)").at_least(1).at_most(64);
+  s.integer("branching", &NearestSearch::branching, "branching factor (search: hierarchical)")
+      .at_least(2)
+      .at_most(1024);
+  s.integer("checks", &NearestSearch::checks, "leaves checked per query (search: kdtree, hierarchical)")
+      .at_least(1)
+      .at_most(1000000);
+}
 
 /// For every row of `queries`, the index of the nearest row of `data` (squared L2; both N×D, same D). Exact
 /// ties go to the lowest index.
