@@ -13,6 +13,16 @@ cmake -S "$source/examples/hello_plugin" -B "$work/hello" -G Ninja -DCMAKE_PREFI
 cmake --build "$work/hello" > "$work/build.log" || { cat "$work/build.log"; exit 1; }
 if grep -q "warning:" "$work/build.log"; then cat "$work/build.log"; echo "hello_plugin built with warnings"; exit 1; fi
 ctest --test-dir "$work/hello" --output-on-failure
+# The toolbox headers are installed under twosq/<library>/; a former SDK path still compiles, with a warning naming
+# the new one.
+for h in meshio/mesh_io spatial/nearest spectral/spectral onnx/onnx image/image render/render; do
+  test -f "$work/prefix/include/twosq/$h.hpp" || { echo "twosq/$h.hpp not installed"; exit 1; }
+done
+echo '#include <twosq/mesh_io.hpp>' > "$work/old.cpp"
+c++ -std=c++20 -fsyntax-only -I"$work/prefix/include" -I/usr/include/eigen3 "$work/old.cpp" 2> "$work/old.log" ||
+  { cat "$work/old.log"; echo "the former header path does not compile"; exit 1; }
+grep -q "twosq/mesh_io.hpp is deprecated: include twosq/meshio/mesh_io.hpp" "$work/old.log" ||
+  { cat "$work/old.log"; echo "no deprecation warning for the former header path"; exit 1; }
 export TWOSQ_PLUGIN_PATH="$work/hello/plugins"
 twosq="$work/prefix/bin/twosq"
 "$twosq" plugins > "$work/plugins.txt"
