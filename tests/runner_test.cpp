@@ -99,11 +99,11 @@ class Runner : public ::testing::Test {
 
 TEST_F(Runner, ANodeSilentForLongerThanTheHeartbeatLogsALinePerHeartbeat) {
   std::string shown;
-  const std::string log = run("milliseconds: 1300", std::chrono::milliseconds(200), &shown);
-  // 1.3 s at 200 ms: six beats, give or take one for the scheduler.
+  const std::string log = run("milliseconds: 1500", std::chrono::milliseconds(200), &shown);
+  // 1.5 s at 200 ms: seven beats, fewer when the scheduler is slow (each waits 200 ms after the one before).
   const int beats = count(log, "  slow: working, ");
   EXPECT_GE(beats, 4) << log;
-  EXPECT_LE(beats, 7) << log;
+  EXPECT_LE(beats, 8) << log;
   EXPECT_NE(log.find("  slow: working, 1 s\n"), std::string::npos) << log;
   EXPECT_EQ(count(shown, "  slow: working, "), beats) << shown;  // no bar: every beat is shown too
   EXPECT_EQ(count(log, "  load: working"), 0) << log;            // the quick node has none
