@@ -65,6 +65,191 @@ struct Declaration {
   std::map<std::string, std::pair<std::string, const ConfigNode*>> inputs;  // port -> (id, value node)
 };
 
+/// 1. The structure of every node and its input references (to nodes that exist).
+std::vector<Declaration> declarations(const ConfigNode& nodes) {
+  std::vector<Declaration> decls;
+  std::vector<std::string> ids;
+  for (const auto& [id, node] : nodes.entries) ids.push_back(id);
+  for (const auto& [id, node] : nodes.entries) {
+    if (!valid_node_id(id)) throw ConfigError(node.key_mark, node.path, "node id '" + id + "' " + kNodeIdRule);
+    if (!node.is_map()) throw ConfigError(node.mark, node.path, "expected a node (a map), got " + node.describe());
+    check_keys(node, {"stage", "plugin", "params", "inputs"}, "key", " in node '" + id + "'");
+    Declaration d{id, &node, {}};
+    if (const ConfigNode* inputs = node.find("inputs")) {
+      if (!inputs->is_null() && !inputs->is_map())
+        throw ConfigError(inputs->mark, inputs->path,
+                          "expected a map from input name to node id, got " + inputs->describe());
+      for (const auto& [port, ref] : inputs->entries) {
+        if (!ref.is_scalar() || ref.scalar.empty())
+          throw ConfigError(ref.mark, ref.path, "expected a node id, got " + ref.describe());
+        if (!nodes.find(ref.scalar)) {
+          std::vector<std::string> others;
+          for (const auto& other : ids)
+            if (other != id) others.push_back(other);
+          throw ConfigError(
+              ref.mark, ref.path,
+              "input '" + port + "' refers to unknown node '" + ref.scalar + "'" + suggestion(ref.scalar, others));
+        }
+        d.inputs[port] = {ref.scalar, &ref};
+      }
+    }
+    decls.push_back(std::move(d));
+  }
+  return decls;
+}
+
+/// 2. Refuses a cycle (depth-first search, reporting the first one found as a chain of ids); `index`: id → position.
+void refuse_cycles(const std::vector<Declaration>& decls, const std::map<std::string, std::size_t>& index) {
+  std::vector<int> state(decls.size(), 0);  // 0 new, 1 on stack, 2 done
+  std::vector<std::string> stack;
+  std::function<void(std::size_t)> visit = [&](std::size_t i) {
+    state[i] = 1;
+    stack.push_back(decls[i].id);
+    for (const auto& [port, ref] : decls[i].inputs) {
+      const std::size_t j = index.at(ref.first);
+      if (state[j] == 1) {
+        auto start = std::find(stack.begin(), stack.end(), ref.first);
+        std::string cycle;
+        for (auto it = start; it != stack.end(); ++it) cycle += *it + " -> ";
+        cycle += ref.first;
+        throw ConfigError(ref.second->mark, ref.second->path, "the graph has a cycle: " + cycle);
+      }
+      if (state[j] == 0) visit(j);
+    }
+    stack.pop_back();
+    state[i] = 2;
+  };
+  for (std::size_t i = 0; i < decls.size(); ++i)
+    if (state[i] == 0) visit(i);
+}
+
+/// The execution order: repeatedly the first node in declaration order whose inputs are all placed.
+std::vector<std::size_t> execution_order(const std::vector<Declaration>& decls,
+                                         const std::map<std::string, std::size_t>& index) {
+  std::vector<std::size_t> order;
+  std::vector<bool> placed(decls.size(), false);
+  while (order.size() < decls.size()) {
+    for (std::size_t i = 0; i < decls.size(); ++i) {
+      if (placed[i]) continue;
+      const bool ready = std::all_of(decls[i].inputs.begin(), decls[i].inputs.end(),
+                                     [&](const auto& in) { return placed[index.at(in.second.first)]; });
+      if (ready) {
+        placed[i] = true;
+        order.push_back(i);
+        break;
+      }
+    }
+  }
+  return order;
+}
+
+/// 3. The stage kind of every node.
+std::vector<StageKind> stage_kinds(const std::vector<Declaration>& decls) {
+  std::vector<std::string> kind_names;
+  for (StageKind k : all_stage_kinds()) kind_names.emplace_back(to_string(k));
+  std::vector<StageKind> kinds(decls.size());
+  for (std::size_t i = 0; i < decls.size(); ++i) {
+    const ConfigNode& stage = require_scalar(*decls[i].node, "stage", "a stage kind: " + join(kind_names));
+    auto kind = enum_from_string<StageKind>(stage.scalar);
+    if (!kind)
+      throw ConfigError(stage.mark, stage.path,
+                        "unknown stage '" + stage.scalar + "' (accepted: " + join(kind_names) + ")" +
+                            suggestion(stage.scalar, kind_names));
+    kinds[i] = *kind;
+  }
+  return kinds;
+}
+
+/// 4. Node i of the declarations, built: its plugin type, inputs (checked against its kind's ports), parameters and
+/// configured stage, and the inputs the configured stage needs. Warnings of its parameters go into `warnings`.
+Node build_node(std::size_t i, const std::vector<Declaration>& decls, const std::vector<StageKind>& kinds,
+                const std::map<std::string, std::size_t>& index, const Registry& registry,
+                std::vector<std::string>& warnings) {
+  const Declaration& d = decls[i];
+  const ConfigNode& cfg = *d.node;
+  Node node;
+  node.id = d.id;
+  node.kind = kinds[i];
+  node.mark = cfg.key_mark;
+  const std::string kind_text(to_string(node.kind));
+  const ConfigNode& plugin = require_scalar(cfg, "plugin", a(kind_text) + " plugin type");
+  const std::vector<std::string> available = registry.names(node.kind);
+  node.type = registry.find(plugin.scalar);
+  if (!node.type) {
+    throw ConfigError(plugin.mark, plugin.path,
+                      "unknown " + kind_text + " plugin '" + plugin.scalar +
+                          "' (available: " + (available.empty() ? std::string("none") : join(available)) + ")" +
+                          suggestion(plugin.scalar, available));
+  }
+  if (node.type->kind != node.kind)
+    throw ConfigError(plugin.mark, plugin.path,
+                      "plugin '" + plugin.scalar + "' is " + a(to_string(node.type->kind)) + ", not " + a(kind_text) +
+                          " (" + kind_text +
+                          " plugins: " + (available.empty() ? std::string("none") : join(available)) + ")");
+  node.plugin = plugin.scalar;
+
+  const std::vector<Port>& accepted = input_ports(node.kind);
+  std::vector<std::string> port_names;
+  for (const auto& p : accepted) port_names.emplace_back(p.name);
+  for (const auto& [port, ref] : d.inputs) {
+    const std::string& name = port;  // (clang 14 cannot capture a structured binding)
+    auto p = std::find_if(accepted.begin(), accepted.end(), [&](const Port& x) { return x.name == name; });
+    if (p == accepted.end())
+      throw ConfigError(
+          ref.second->key_mark, ref.second->path,
+          "unknown input '" + port + "' of " + a(kind_text) +
+              (port_names.empty() ? std::string(" (it takes no inputs)") : " (accepted: " + join(port_names) + ")") +
+              suggestion(port, port_names));
+    const StageKind from = kinds[index.at(ref.first)];
+    if (from != p->from)
+      throw ConfigError(ref.second->mark, ref.second->path,
+                        "input '" + port + "' must be " + a(to_string(p->from)) + " node, but '" + ref.first + "' is " +
+                            a(to_string(from)));
+    node.inputs[port] = ref.first;
+  }
+
+  node.stage = node.type->create();
+  if (!node.stage || node.stage->kind() != node.kind)
+    throw PluginError("plugin type '" + node.plugin + "' from " + node.type->library.string() +
+                      " created no stage or one of the wrong kind");
+  node.params.emplace(node.stage->parameters(), cfg.find("params"), join_path(cfg.path, "params"), node.plugin);
+  warnings.insert(warnings.end(), node.params->warnings().begin(), node.params->warnings().end());
+  node.stage->configure(*node.params);
+  // Inputs the configured stage needs (a matcher's features: as its options say; a metric's: as its needs()
+  // say, where source, target and correspondences also come through a connected deformation).
+  const auto* metric = dynamic_cast<const Metric*>(node.stage.get());
+  const std::vector<std::string_view> metric_needs = metric ? metric->needs() : std::vector<std::string_view>{};
+  auto needs = [&](const Port& p) {
+    if (p.required) return true;
+    if (metric)
+      return std::find(metric_needs.begin(), metric_needs.end(), p.name) != metric_needs.end() &&
+             (p.name == port::deformation || !node.inputs.count(std::string(port::deformation)));
+    auto* matcher = dynamic_cast<const Matcher*>(node.stage.get());
+    return matcher && matcher->needs_features() && (p.name == port::source_features || p.name == port::target_features);
+  };
+  for (const auto& p : accepted)
+    if (needs(p) && !node.inputs.count(std::string(p.name))) {
+      const ConfigNode* inputs = cfg.find("inputs");
+      throw ConfigError(inputs ? missing_key_mark(*inputs) : missing_key_mark(cfg), join_path(cfg.path, "inputs"),
+                        "missing input '" + std::string(p.name) + "' (" + a(to_string(p.from)) +
+                            " node: " + std::string(p.doc) + ") of " + node.plugin);
+    }
+  // A matcher's features must describe the meshes it matches.
+  for (const char* side : {"source", "target"}) {
+    auto f = node.inputs.find(std::string(side) + "_features");
+    if (f == node.inputs.end()) continue;
+    const Declaration& fd = decls[index.at(f->second)];
+    const std::string described = fd.inputs.count("mesh") ? fd.inputs.at("mesh").first : "";
+    if (described != node.inputs.at(side)) {
+      const ConfigNode* ref = d.inputs.at(f->first).second;
+      throw ConfigError(ref->mark, ref->path,
+                        "'" + f->second + "' describes mesh '" + described + "', but the " + side + " mesh is '" +
+                            node.inputs.at(side) + "'");
+    }
+  }
+  return node;
+}
+
 }  // namespace
 
 Graph build_graph(const ConfigNode& config, const Registry& registry) {
@@ -86,182 +271,13 @@ Graph build_graph(const ConfigNode& config, const Registry& registry) {
                       "expected a non-empty map from node id to node, got " +
                           (nodes->is_map() ? std::string("an empty map") : nodes->describe()));
 
-  // 1. Structure of every node, and its input references.
-  std::vector<Declaration> decls;
-  std::vector<std::string> ids;
-  for (const auto& [id, node] : nodes->entries) ids.push_back(id);
-  for (const auto& [id, node] : nodes->entries) {
-    if (!valid_node_id(id)) throw ConfigError(node.key_mark, node.path, "node id '" + id + "' " + kNodeIdRule);
-    if (!node.is_map()) throw ConfigError(node.mark, node.path, "expected a node (a map), got " + node.describe());
-    check_keys(node, {"stage", "plugin", "params", "inputs"}, "key", " in node '" + id + "'");
-    Declaration d{id, &node, {}};
-    if (const ConfigNode* inputs = node.find("inputs")) {
-      if (!inputs->is_null() && !inputs->is_map())
-        throw ConfigError(inputs->mark, inputs->path,
-                          "expected a map from input name to node id, got " + inputs->describe());
-      for (const auto& [port, ref] : inputs->entries) {
-        if (!ref.is_scalar() || ref.scalar.empty())
-          throw ConfigError(ref.mark, ref.path, "expected a node id, got " + ref.describe());
-        if (!nodes->find(ref.scalar)) {
-          std::vector<std::string> others;
-          for (const auto& other : ids)
-            if (other != id) others.push_back(other);
-          throw ConfigError(
-              ref.mark, ref.path,
-              "input '" + port + "' refers to unknown node '" + ref.scalar + "'" + suggestion(ref.scalar, others));
-        }
-        d.inputs[port] = {ref.scalar, &ref};
-      }
-    }
-    decls.push_back(std::move(d));
-  }
-
-  // 2. Cycles (depth-first search, reporting the first cycle found as a chain of ids), then the execution
-  // order: repeatedly the first node in declaration order whose inputs are all placed.
+  const std::vector<Declaration> decls = declarations(*nodes);
   std::map<std::string, std::size_t> index;
   for (std::size_t i = 0; i < decls.size(); ++i) index[decls[i].id] = i;
-  {
-    std::vector<int> state(decls.size(), 0);  // 0 new, 1 on stack, 2 done
-    std::vector<std::string> stack;
-    std::function<void(std::size_t)> visit = [&](std::size_t i) {
-      state[i] = 1;
-      stack.push_back(decls[i].id);
-      for (const auto& [port, ref] : decls[i].inputs) {
-        const std::size_t j = index.at(ref.first);
-        if (state[j] == 1) {
-          auto start = std::find(stack.begin(), stack.end(), ref.first);
-          std::string cycle;
-          for (auto it = start; it != stack.end(); ++it) cycle += *it + " -> ";
-          cycle += ref.first;
-          throw ConfigError(ref.second->mark, ref.second->path, "the graph has a cycle: " + cycle);
-        }
-        if (state[j] == 0) visit(j);
-      }
-      stack.pop_back();
-      state[i] = 2;
-    };
-    for (std::size_t i = 0; i < decls.size(); ++i)
-      if (state[i] == 0) visit(i);
-  }
-  std::vector<std::size_t> order;
-  {
-    std::vector<bool> placed(decls.size(), false);
-    while (order.size() < decls.size()) {
-      for (std::size_t i = 0; i < decls.size(); ++i) {
-        if (placed[i]) continue;
-        const bool ready = std::all_of(decls[i].inputs.begin(), decls[i].inputs.end(),
-                                       [&](const auto& in) { return placed[index.at(in.second.first)]; });
-        if (ready) {
-          placed[i] = true;
-          order.push_back(i);
-          break;
-        }
-      }
-    }
-  }
-
-  // 3. Stage kinds and plugin types.
-  std::vector<std::string> kind_names;
-  for (StageKind k : all_stage_kinds()) kind_names.emplace_back(to_string(k));
-  std::vector<StageKind> kinds(decls.size());
-  for (std::size_t i = 0; i < decls.size(); ++i) {
-    const ConfigNode& stage = require_scalar(*decls[i].node, "stage", "a stage kind: " + join(kind_names));
-    auto kind = enum_from_string<StageKind>(stage.scalar);
-    if (!kind)
-      throw ConfigError(stage.mark, stage.path,
-                        "unknown stage '" + stage.scalar + "' (accepted: " + join(kind_names) + ")" +
-                            suggestion(stage.scalar, kind_names));
-    kinds[i] = *kind;
-  }
-
-  // 4. Build nodes in execution order: plugin, inputs, params.
-  for (std::size_t i : order) {
-    const Declaration& d = decls[i];
-    const ConfigNode& cfg = *d.node;
-    Node node;
-    node.id = d.id;
-    node.kind = kinds[i];
-    node.mark = cfg.key_mark;
-    const std::string kind_text(to_string(node.kind));
-    const ConfigNode& plugin = require_scalar(cfg, "plugin", a(kind_text) + " plugin type");
-    const std::vector<std::string> available = registry.names(node.kind);
-    node.type = registry.find(plugin.scalar);
-    if (!node.type) {
-      throw ConfigError(plugin.mark, plugin.path,
-                        "unknown " + kind_text + " plugin '" + plugin.scalar +
-                            "' (available: " + (available.empty() ? std::string("none") : join(available)) + ")" +
-                            suggestion(plugin.scalar, available));
-    }
-    if (node.type->kind != node.kind)
-      throw ConfigError(plugin.mark, plugin.path,
-                        "plugin '" + plugin.scalar + "' is " + a(to_string(node.type->kind)) + ", not " + a(kind_text) +
-                            " (" + kind_text +
-                            " plugins: " + (available.empty() ? std::string("none") : join(available)) + ")");
-    node.plugin = plugin.scalar;
-
-    const std::vector<Port>& accepted = input_ports(node.kind);
-    std::vector<std::string> port_names;
-    for (const auto& p : accepted) port_names.emplace_back(p.name);
-    for (const auto& [port, ref] : d.inputs) {
-      const std::string& name = port;  // (clang 14 cannot capture a structured binding)
-      auto p = std::find_if(accepted.begin(), accepted.end(), [&](const Port& x) { return x.name == name; });
-      if (p == accepted.end())
-        throw ConfigError(
-            ref.second->key_mark, ref.second->path,
-            "unknown input '" + port + "' of " + a(kind_text) +
-                (port_names.empty() ? std::string(" (it takes no inputs)") : " (accepted: " + join(port_names) + ")") +
-                suggestion(port, port_names));
-      const StageKind from = kinds[index.at(ref.first)];
-      if (from != p->from)
-        throw ConfigError(ref.second->mark, ref.second->path,
-                          "input '" + port + "' must be " + a(to_string(p->from)) + " node, but '" + ref.first +
-                              "' is " + a(to_string(from)));
-      node.inputs[port] = ref.first;
-    }
-
-    node.stage = node.type->create();
-    if (!node.stage || node.stage->kind() != node.kind)
-      throw PluginError("plugin type '" + node.plugin + "' from " + node.type->library.string() +
-                        " created no stage or one of the wrong kind");
-    node.params.emplace(node.stage->parameters(), cfg.find("params"), join_path(cfg.path, "params"), node.plugin);
-    graph.warnings.insert(graph.warnings.end(), node.params->warnings().begin(), node.params->warnings().end());
-    node.stage->configure(*node.params);
-    // Inputs the configured stage needs (a matcher's features: as its options say; a metric's: as its needs()
-    // say, where source, target and correspondences also come through a connected deformation).
-    const auto* metric = dynamic_cast<const Metric*>(node.stage.get());
-    const std::vector<std::string_view> metric_needs = metric ? metric->needs() : std::vector<std::string_view>{};
-    auto needs = [&](const Port& p) {
-      if (p.required) return true;
-      if (metric)
-        return std::find(metric_needs.begin(), metric_needs.end(), p.name) != metric_needs.end() &&
-               (p.name == port::deformation || !node.inputs.count(std::string(port::deformation)));
-      auto* matcher = dynamic_cast<const Matcher*>(node.stage.get());
-      return matcher && matcher->needs_features() &&
-             (p.name == port::source_features || p.name == port::target_features);
-    };
-    for (const auto& p : accepted)
-      if (needs(p) && !node.inputs.count(std::string(p.name))) {
-        const ConfigNode* inputs = cfg.find("inputs");
-        throw ConfigError(inputs ? missing_key_mark(*inputs) : missing_key_mark(cfg), join_path(cfg.path, "inputs"),
-                          "missing input '" + std::string(p.name) + "' (" + a(to_string(p.from)) +
-                              " node: " + std::string(p.doc) + ") of " + node.plugin);
-      }
-    // A matcher's features must describe the meshes it matches.
-    for (const char* side : {"source", "target"}) {
-      auto f = node.inputs.find(std::string(side) + "_features");
-      if (f == node.inputs.end()) continue;
-      const Declaration& fd = decls[index.at(f->second)];
-      const std::string described = fd.inputs.count("mesh") ? fd.inputs.at("mesh").first : "";
-      if (described != node.inputs.at(side)) {
-        const ConfigNode* ref = d.inputs.at(f->first).second;
-        throw ConfigError(ref->mark, ref->path,
-                          "'" + f->second + "' describes mesh '" + described + "', but the " + side + " mesh is '" +
-                              node.inputs.at(side) + "'");
-      }
-    }
-
-    graph.nodes.push_back(std::move(node));
-  }
+  refuse_cycles(decls, index);
+  const std::vector<StageKind> kinds = stage_kinds(decls);
+  for (std::size_t i : execution_order(decls, index))
+    graph.nodes.push_back(build_node(i, decls, kinds, index, registry, graph.warnings));
   return graph;
 }
 
