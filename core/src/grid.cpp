@@ -229,92 +229,49 @@ std::vector<std::string> Grid::columns() const {
   return out;
 }
 
-Grid load_grid(const fs::path& path) {
-  const ConfigNode root = parse_yaml_file(path);
-  const std::vector<std::string> sections = {"base", "dataset", "cases", "bind", "grid", "zip", "report"};
-  for (const auto& [key, value] : root.entries)
-    if (std::find(sections.begin(), sections.end(), key) == sections.end()) {
-      throw ConfigError(value.key_mark, key,
-                        "unknown key '" + key +
-                            "' in a grid (accepted: base, dataset, cases, bind, grid, zip, report)" +
-                            did_you_mean(key, sections));
-    }
-  Grid grid;
-  grid.file = path;
-  const ConfigNode& base = require(root, "base", "the graph every cell starts from");
-  if (!base.is_scalar() || base.scalar.empty())
-    throw ConfigError(base.mark, "base", "expected the path of a graph config, got " + base.describe());
-  grid.base_file = relative_to(path, base.scalar);
-  try {
-    grid.base = load_config(grid.base_file);
-  } catch (const ConfigError& e) {
-    if (e.mark().file == grid.base_file.string() && !e.mark().known())  // the file itself: point at `base:`
-      throw ConfigError(base.mark, "base", "'" + grid.base_file.string() + "': " + e.message());
-    throw;
-  }
+namespace {
 
-  // Groups in the order the file gives them (grid: keys one group each, zip: groups): the first varies slowest.
-  for (const auto& [section, node] : root.entries) {
-    if (section == "grid") {
-      const ConfigNode* g = &node;
-      if (!g->is_map() && !g->is_null())
-        throw ConfigError(g->mark, "grid", "expected a map of key → list of values, got " + g->describe());
-      for (const auto& [key, values] : g->entries) {
-        GridGroup one;
-        one.axes.push_back(axis(key, values, grid.base));
-        grid.groups.push_back(std::move(one));
-      }
-    } else if (section == "zip") {
-      const ConfigNode* z = &node;
-      if (!z->is_sequence())
-        throw ConfigError(z->mark, "zip", "expected a list of groups (maps of key → list), got " + z->describe());
-      for (const ConfigNode& group : z->items) {
-        if (!group.is_map() || group.entries.empty())
-          throw ConfigError(
-              group.mark, group.path,
-              "expected a group: a map of key → list of values that advance together, got " + group.describe());
-        GridGroup gg;
-        const ConfigNode* labels = group.find("label");
-        if (const ConfigNode* name = group.find("name")) {
-          if (!name->is_scalar() || name->scalar.empty())
-            throw ConfigError(name->mark, name->path, "a group's name is a text (its column), got " + name->describe());
-          if (!labels)
-            throw ConfigError(name->key_mark, name->path, "name: is the column of a group's label:, and there is none");
-          gg.name = name->scalar;
-        }
-        for (const auto& [key, values] : group.entries)
-          if (key != "label" && key != "name") gg.axes.push_back(axis(key, values, grid.base));
-        if (gg.axes.empty()) throw ConfigError(group.mark, group.path, "the group has a label but no key to sweep");
-        const GridAxis& first = gg.axes.front();
-        for (const GridAxis& a : gg.axes)
-          if (a.values.size() != first.values.size())
-            throw ConfigError(a.mark, join_path(group.path, a.key),
-                              "zip lengths differ: '" + a.key + "' has " + std::to_string(a.values.size()) +
-                                  " values, '" + first.key + "' has " + std::to_string(first.values.size()) +
-                                  " (the values of a group advance together)");
-        if (labels) {
-          if (!labels->is_sequence() || labels->items.size() != first.values.size())
-            throw ConfigError(labels->mark, labels->path,
-                              "expected " + std::to_string(first.values.size()) + " labels, one per value of '" +
-                                  first.key + "', got " +
-                                  (labels->is_sequence() ? std::to_string(labels->items.size()) : labels->describe()));
-          for (const ConfigNode& l : labels->items) {
-            if (!l.is_scalar()) throw ConfigError(l.mark, l.path, "a label is a text, got " + l.describe());
-            gg.labels.push_back(l.scalar);
-          }
-        }
-        grid.groups.push_back(std::move(gg));
-      }
+/// One group of zip: (keys whose values advance together, optional label: and name:).
+GridGroup zip_group(const ConfigNode& group, const ConfigNode& base) {
+  if (!group.is_map() || group.entries.empty())
+    throw ConfigError(group.mark, group.path,
+                      "expected a group: a map of key → list of values that advance together, got " + group.describe());
+  GridGroup gg;
+  const ConfigNode* labels = group.find("label");
+  if (const ConfigNode* name = group.find("name")) {
+    if (!name->is_scalar() || name->scalar.empty())
+      throw ConfigError(name->mark, name->path, "a group's name is a text (its column), got " + name->describe());
+    if (!labels)
+      throw ConfigError(name->key_mark, name->path, "name: is the column of a group's label:, and there is none");
+    gg.name = name->scalar;
+  }
+  for (const auto& [key, values] : group.entries)
+    if (key != "label" && key != "name") gg.axes.push_back(axis(key, values, base));
+  if (gg.axes.empty()) throw ConfigError(group.mark, group.path, "the group has a label but no key to sweep");
+  const GridAxis& first = gg.axes.front();
+  for (const GridAxis& a : gg.axes)
+    if (a.values.size() != first.values.size())
+      throw ConfigError(a.mark, join_path(group.path, a.key),
+                        "zip lengths differ: '" + a.key + "' has " + std::to_string(a.values.size()) + " values, '" +
+                            first.key + "' has " + std::to_string(first.values.size()) +
+                            " (the values of a group advance together)");
+  if (labels) {
+    if (!labels->is_sequence() || labels->items.size() != first.values.size())
+      throw ConfigError(labels->mark, labels->path,
+                        "expected " + std::to_string(first.values.size()) + " labels, one per value of '" + first.key +
+                            "', got " +
+                            (labels->is_sequence() ? std::to_string(labels->items.size()) : labels->describe()));
+    for (const ConfigNode& l : labels->items) {
+      if (!l.is_scalar()) throw ConfigError(l.mark, l.path, "a label is a text, got " + l.describe());
+      gg.labels.push_back(l.scalar);
     }
   }
-  if (grid.groups.empty())
-    throw ConfigError(Mark{path.string()}, "", "nothing to sweep: give grid: (key → values) or zip: (groups)");
-  std::set<std::string> swept;
-  for (const auto& g : grid.groups)
-    for (const auto& a : g.axes)
-      if (!swept.insert(a.key).second)
-        throw ConfigError(a.mark, a.key, "'" + a.key + "' is swept twice (in grid: and zip:, or in two groups)");
+  return gg;
+}
 
+/// dataset:, bind: and cases: of a grid file at `path` (bind: and cases: need a dataset:); `swept`: the swept keys,
+/// which no field may be bound to.
+void read_dataset(const ConfigNode& root, const fs::path& path, const std::set<std::string>& swept, Grid& grid) {
   if (const ConfigNode* d = root.find("dataset")) {
     if (!d->is_scalar() || d->scalar.empty())
       throw ConfigError(d->mark, "dataset", "expected the path of a dataset file, got " + d->describe());
@@ -374,6 +331,10 @@ Grid load_grid(const fs::path& path) {
       if (const ConfigNode* b = root.find(key))
         throw ConfigError(b->key_mark, key, std::string(key) + ": refers to a dataset, but the grid has no dataset:");
   }
+}
+
+/// report: the metric columns of the table, each <metric node>.<figure> of the base graph.
+void read_report(const ConfigNode& root, Grid& grid) {
   if (const ConfigNode* r = root.find("report")) {
     if (!r->is_sequence() || r->items.empty())
       throw ConfigError(r->mark, "report",
@@ -394,6 +355,62 @@ Grid load_grid(const fs::path& path) {
       grid.report.push_back(c.scalar);
     }
   }
+}
+
+}  // namespace
+
+Grid load_grid(const fs::path& path) {
+  const ConfigNode root = parse_yaml_file(path);
+  const std::vector<std::string> sections = {"base", "dataset", "cases", "bind", "grid", "zip", "report"};
+  for (const auto& [key, value] : root.entries)
+    if (std::find(sections.begin(), sections.end(), key) == sections.end()) {
+      throw ConfigError(value.key_mark, key,
+                        "unknown key '" + key +
+                            "' in a grid (accepted: base, dataset, cases, bind, grid, zip, report)" +
+                            did_you_mean(key, sections));
+    }
+  Grid grid;
+  grid.file = path;
+  const ConfigNode& base = require(root, "base", "the graph every cell starts from");
+  if (!base.is_scalar() || base.scalar.empty())
+    throw ConfigError(base.mark, "base", "expected the path of a graph config, got " + base.describe());
+  grid.base_file = relative_to(path, base.scalar);
+  try {
+    grid.base = load_config(grid.base_file);
+  } catch (const ConfigError& e) {
+    if (e.mark().file == grid.base_file.string() && !e.mark().known())  // the file itself: point at `base:`
+      throw ConfigError(base.mark, "base", "'" + grid.base_file.string() + "': " + e.message());
+    throw;
+  }
+
+  // Groups in the order the file gives them (grid: keys one group each, zip: groups): the first varies slowest.
+  for (const auto& [section, node] : root.entries) {
+    if (section == "grid") {
+      const ConfigNode* g = &node;
+      if (!g->is_map() && !g->is_null())
+        throw ConfigError(g->mark, "grid", "expected a map of key → list of values, got " + g->describe());
+      for (const auto& [key, values] : g->entries) {
+        GridGroup one;
+        one.axes.push_back(axis(key, values, grid.base));
+        grid.groups.push_back(std::move(one));
+      }
+    } else if (section == "zip") {
+      const ConfigNode* z = &node;
+      if (!z->is_sequence())
+        throw ConfigError(z->mark, "zip", "expected a list of groups (maps of key → list), got " + z->describe());
+      for (const ConfigNode& group : z->items) grid.groups.push_back(zip_group(group, grid.base));
+    }
+  }
+  if (grid.groups.empty())
+    throw ConfigError(Mark{path.string()}, "", "nothing to sweep: give grid: (key → values) or zip: (groups)");
+  std::set<std::string> swept;
+  for (const auto& g : grid.groups)
+    for (const auto& a : g.axes)
+      if (!swept.insert(a.key).second)
+        throw ConfigError(a.mark, a.key, "'" + a.key + "' is swept twice (in grid: and zip:, or in two groups)");
+
+  read_dataset(root, path, swept, grid);
+  read_report(root, grid);
   std::size_t cells = 1;
   for (const auto& g : grid.groups) {
     cells *= g.size();
