@@ -474,6 +474,106 @@ const char* kGridUsage =
     "  --sbatch-arg ARG     slurm: one more sbatch argument (repeatable), e.g. --sbatch-arg=--time=10\n"
     "A grid killed and run again runs only what is missing; exit code 0 when every run succeeded, 1 otherwise.\n";
 
+/// A worker: one run, by id (--run, local jobs) or by array index into a task file (--task-file, --task: Slurm).
+/// Returns the exit code.
+int run_worker(const po::variables_map& vm, const fs::path& grid_file, const fs::path& out, int threads,
+               const fs::path& cache, const core::Registry& registry) {
+  std::string id;
+  if (vm.count("run")) {
+    id = vm["run"].as<std::string>();
+  } else {
+    if (!vm.count("task")) throw UsageError("twosq grid: --task-file needs --task N");
+    // The task file is read whole through the regular-file check (a FIFO or a device is refused, not read).
+    std::istringstream in(read_whole_file(vm["task-file"].as<std::string>(), "task file", std::size_t(1) << 26));
+    long n = vm["task"].as<long>();
+    for (std::string line; n >= 0 && std::getline(in, line); --n) id = n == 0 ? line : "";
+    if (id.empty())
+      throw UsageError("twosq grid: task " + std::to_string(vm["task"].as<long>()) + " is not in " +
+                       vm["task-file"].as<std::string>());
+  }
+  // The worker trusts the coordinator's validation of the other runs: it builds only its own graph.
+  Plan plan{core::load_grid(grid_file), {}, {}};
+  plan.runs = core::grid_runs(plan.grid);
+  const core::GridRun* run = plan.find(id);
+  if (!run && vm.count("task-file"))  // the line is not echoed: the file may be anything
+    throw UsageError("twosq grid: line " + std::to_string(vm["task"].as<long>() + 1) + " of " +
+                     vm["task-file"].as<std::string>() +
+                     " names no run of this grid (a task file lists run ids, one per line, as twosq grid writes "
+                     "it)");
+  if (!run) throw UsageError("twosq grid: the grid has no run '" + id + "'");
+  plan.hashes.assign(plan.runs.size(), "");
+  core::Graph graph = build_run(plan, *run, registry, 0);
+  plan.hashes[std::size_t(run - plan.runs.data())] = core::run_config_hash(core::to_yaml(core::resolved_config(graph)));
+  return run_one(plan, *run, out, threads, cache, registry);
+}
+
+/// Makes `out` the directory of this grid: refuses a file, a directory holding anything but a grid, one another
+/// coordinator holds (its lock stays taken until the process ends) and one of another grid unless `overwrite`
+/// (then the old grid's run directories the new one lacks are removed); writes grid.json.
+void claim_directory(const Plan& plan, const fs::path& grid_file, const fs::path& out, bool overwrite) {
+  std::error_code ec;
+  if (fs::exists(out, ec) && !fs::is_directory(out, ec))
+    throw UsageError("twosq grid: --out " + out.string() + " is " + file_kind(out) + ", not a directory");
+  if (fs::is_directory(out, ec) && !fs::is_empty(out, ec) && !is_regular(out / kGridMarker))
+    throw UsageError("twosq grid: --out " + out.string() +
+                     " is not empty and holds no grid (no grid.json); nothing in it is touched: choose a new or "
+                     "empty directory");
+  fs::create_directories(out);
+  // One coordinator per grid directory: a second would run the same cells into the same run directories.
+  const int lock_fd = ::open((out / ".grid.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock_fd < 0 || ::flock(lock_fd, LOCK_EX | LOCK_NB) != 0)
+    throw UsageError("twosq grid: another twosq grid is running in " + out.string() + " (it holds " +
+                     (out / ".grid.lock").string() + "); wait for it to finish");
+  // The grid a directory holds is its runs with their resolved configs: only that grid resumes there.
+  std::string runs_text;
+  nlohmann::json dirs = nlohmann::json::array();
+  for (std::size_t i = 0; i < plan.runs.size(); ++i) {
+    runs_text += plan.runs[i].dir.generic_string() + "\t" + plan.hashes[i] + "\n";
+    dirs.push_back(plan.runs[i].dir.generic_string());
+  }
+  const std::string fingerprint = core::run_config_hash(runs_text);
+  const std::string grid_path = fs::absolute(grid_file).lexically_normal().string();
+  if (is_regular(out / kGridMarker)) {
+    nlohmann::json previous;
+    try {
+      previous = nlohmann::json::parse(read_whole_file(out / kGridMarker, "grid marker", std::size_t(1) << 26));
+    } catch (const nlohmann::json::exception&) {
+      previous = nlohmann::json::object();
+    }
+    const std::string old_grid = previous.is_object() && previous.value("grid", nlohmann::json()).is_string()
+                                     ? previous["grid"].get<std::string>()
+                                     : std::string("a grid of unknown name");
+    const std::string old_fingerprint =
+        previous.is_object() && previous.value("fingerprint", nlohmann::json()).is_string()
+            ? previous["fingerprint"].get<std::string>()
+            : "";
+    // A marker of an older twosq has no fingerprint: the same grid file is taken for the same grid.
+    const bool same = old_fingerprint.empty() ? old_grid == grid_path : old_fingerprint == fingerprint;
+    if (!same && !overwrite)
+      throw UsageError("twosq grid: --out " + out.string() + " holds the results of another grid (" + old_grid +
+                       (old_fingerprint.empty() || old_grid != grid_path ? "" : ", with other runs or values") +
+                       "); pass --overwrite to replace them, or choose another --out");
+    if (!same && previous.is_object() && previous.value("dirs", nlohmann::json()).is_array()) {
+      // --overwrite: the old grid's run directories the new one does not have go (only real directories inside).
+      std::set<std::string> kept;
+      for (const auto& r : plan.runs) kept.insert(r.dir.generic_string());
+      for (const auto& d : previous["dirs"]) {
+        if (!d.is_string() || kept.count(d.get<std::string>())) continue;
+        const fs::path dir = (out / d.get<std::string>()).lexically_normal();
+        std::error_code e;
+        const auto rel = dir.lexically_relative(out);
+        if (rel.empty() || *rel.begin() == ".." || !fs::is_directory(fs::symlink_status(dir, e))) continue;
+        fs::remove_all(dir, e);
+      }
+    }
+  }
+  write_file_atomically(
+      out / kGridMarker,
+      nlohmann::json({{"grid", grid_path}, {"runs", plan.runs.size()}, {"fingerprint", fingerprint}, {"dirs", dirs}})
+              .dump(2) +
+          "\n");
+}
+
 }  // namespace
 
 int cmd_grid(const std::vector<std::string>& args) {
@@ -522,101 +622,11 @@ int cmd_grid(const std::vector<std::string>& args) {
   const auto started = Clock::now();
   core::Registry registry = load_registry();
 
-  // A worker: one run, by id (local jobs) or by array index into a task file (Slurm).
-  if (vm.count("run") || vm.count("task-file")) {
-    std::string id;
-    if (vm.count("run")) {
-      id = vm["run"].as<std::string>();
-    } else {
-      if (!vm.count("task")) throw UsageError("twosq grid: --task-file needs --task N");
-      // The task file is read whole through the regular-file check (a FIFO or a device is refused, not read).
-      std::istringstream in(read_whole_file(vm["task-file"].as<std::string>(), "task file", std::size_t(1) << 26));
-      long n = vm["task"].as<long>();
-      for (std::string line; n >= 0 && std::getline(in, line); --n) id = n == 0 ? line : "";
-      if (id.empty())
-        throw UsageError("twosq grid: task " + std::to_string(vm["task"].as<long>()) + " is not in " +
-                         vm["task-file"].as<std::string>());
-    }
-    // The worker trusts the coordinator's validation of the other runs: it builds only its own graph.
-    Plan plan{core::load_grid(grid_file), {}, {}};
-    plan.runs = core::grid_runs(plan.grid);
-    const core::GridRun* run = plan.find(id);
-    if (!run && vm.count("task-file"))  // the line is not echoed: the file may be anything
-      throw UsageError("twosq grid: line " + std::to_string(vm["task"].as<long>() + 1) + " of " +
-                       vm["task-file"].as<std::string>() +
-                       " names no run of this grid (a task file lists run ids, one per line, as twosq grid writes "
-                       "it)");
-    if (!run) throw UsageError("twosq grid: the grid has no run '" + id + "'");
-    plan.hashes.assign(plan.runs.size(), "");
-    core::Graph graph = build_run(plan, *run, registry, 0);
-    plan.hashes[std::size_t(run - plan.runs.data())] =
-        core::run_config_hash(core::to_yaml(core::resolved_config(graph)));
-    return run_one(plan, *run, out, threads, cache, registry);
-  }
+  if (vm.count("run") || vm.count("task-file")) return run_worker(vm, grid_file, out, threads, cache, registry);
 
   // The coordinator: validate everything, then run what is missing.
   const Plan plan = make_plan(grid_file, registry);
-  std::error_code ec;
-  if (fs::exists(out, ec) && !fs::is_directory(out, ec))
-    throw UsageError("twosq grid: --out " + out.string() + " is " + file_kind(out) + ", not a directory");
-  if (fs::is_directory(out, ec) && !fs::is_empty(out, ec) && !is_regular(out / kGridMarker))
-    throw UsageError("twosq grid: --out " + out.string() +
-                     " is not empty and holds no grid (no grid.json); nothing in it is touched: choose a new or "
-                     "empty directory");
-  fs::create_directories(out);
-  // One coordinator per grid directory: a second would run the same cells into the same run directories.
-  const int lock_fd = ::open((out / ".grid.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-  if (lock_fd < 0 || ::flock(lock_fd, LOCK_EX | LOCK_NB) != 0)
-    throw UsageError("twosq grid: another twosq grid is running in " + out.string() + " (it holds " +
-                     (out / ".grid.lock").string() + "); wait for it to finish");
-  // The grid a directory holds is its runs with their resolved configs: only that grid resumes there.
-  std::string runs_text;
-  nlohmann::json dirs = nlohmann::json::array();
-  for (std::size_t i = 0; i < plan.runs.size(); ++i) {
-    runs_text += plan.runs[i].dir.generic_string() + "\t" + plan.hashes[i] + "\n";
-    dirs.push_back(plan.runs[i].dir.generic_string());
-  }
-  const std::string fingerprint = core::run_config_hash(runs_text);
-  const std::string grid_path = fs::absolute(grid_file).lexically_normal().string();
-  if (is_regular(out / kGridMarker)) {
-    nlohmann::json previous;
-    try {
-      previous = nlohmann::json::parse(read_whole_file(out / kGridMarker, "grid marker", std::size_t(1) << 26));
-    } catch (const nlohmann::json::exception&) {
-      previous = nlohmann::json::object();
-    }
-    const std::string old_grid = previous.is_object() && previous.value("grid", nlohmann::json()).is_string()
-                                     ? previous["grid"].get<std::string>()
-                                     : std::string("a grid of unknown name");
-    const std::string old_fingerprint =
-        previous.is_object() && previous.value("fingerprint", nlohmann::json()).is_string()
-            ? previous["fingerprint"].get<std::string>()
-            : "";
-    // A marker of an older twosq has no fingerprint: the same grid file is taken for the same grid.
-    const bool same = old_fingerprint.empty() ? old_grid == grid_path : old_fingerprint == fingerprint;
-    if (!same && !vm.count("overwrite"))
-      throw UsageError("twosq grid: --out " + out.string() + " holds the results of another grid (" + old_grid +
-                       (old_fingerprint.empty() || old_grid != grid_path ? "" : ", with other runs or values") +
-                       "); pass --overwrite to replace them, or choose another --out");
-    if (!same && previous.is_object() && previous.value("dirs", nlohmann::json()).is_array()) {
-      // --overwrite: the old grid's run directories the new one does not have go (only real directories inside).
-      std::set<std::string> kept;
-      for (const auto& r : plan.runs) kept.insert(r.dir.generic_string());
-      for (const auto& d : previous["dirs"]) {
-        if (!d.is_string() || kept.count(d.get<std::string>())) continue;
-        const fs::path dir = (out / d.get<std::string>()).lexically_normal();
-        std::error_code e;
-        const auto rel = dir.lexically_relative(out);
-        if (rel.empty() || *rel.begin() == ".." || !fs::is_directory(fs::symlink_status(dir, e))) continue;
-        fs::remove_all(dir, e);
-      }
-    }
-  }
-  write_file_atomically(
-      out / kGridMarker,
-      nlohmann::json({{"grid", grid_path}, {"runs", plan.runs.size()}, {"fingerprint", fingerprint}, {"dirs", dirs}})
-              .dump(2) +
-          "\n");
+  claim_directory(plan, grid_file, out, vm.count("overwrite") > 0);
   Coordinator c{plan, out, std::vector<core::RunOutcome>(plan.runs.size())};
   std::vector<std::size_t> pending;
   for (std::size_t i = 0; i < plan.runs.size(); ++i) {
