@@ -1,28 +1,15 @@
 #include "twosq/core/runner.hpp"
 
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <array>
-#include <cerrno>
 #include <chrono>
-#include <condition_variable>
-#include <cstdio>
-#include <cstring>
 #include <fstream>
 #include <functional>
 #include <iomanip>
 #include <limits>
 #include <map>
-#include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
-#include <ostream>
-#include <set>
 #include <sstream>
-#include <thread>
 #include <variant>
 
 #include "run_directory.hpp"

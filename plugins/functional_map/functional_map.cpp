@@ -79,11 +79,7 @@ struct FunctionalMapOptions {
   fmap::SmoothDiscrete smooth;
   std::vector<double> primal_reweight_range = {0.15, 1.5};
   // Nearest-neighbour search in embedding spaces.
-  NearestSearch search = [] {
-    NearestSearch s;
-    s.trees = 1, s.checks = 16;
-    return s;
-  }();
+  NearestSearch search{.trees = 1, .checks = 16};
   bool local_search = true;
   // Orientation check of the refined maps.
   bool orientation_check = true;

@@ -2,6 +2,7 @@
 
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
+#include "twosq/image3d/meshing.hpp"
 #include "twosq/io.hpp"
 #include "twosq/onnx/onnx.hpp"
 
@@ -111,6 +112,13 @@ Foreground load_foreground(const ImageInput& in, int size, int threads, Context&
     write_png(context.output_dir() / "mask.png", mask_image(fg.view.mask));
   }
   return fg;
+}
+
+void report_keyframe(const Mesh& mesh, std::int64_t face_budget, Context& context, const std::string& who) {
+  const bool closed = ::twosq::image3d::is_closed(mesh);
+  context.metric("closed", closed ? 1.0 : 0.0);
+  for (const std::string& w : ::twosq::image3d::keyframe_warnings(mesh, face_budget, closed))
+    context.log(who + ": warning: " + w);
 }
 
 }  // namespace twosq::plugins::image3d

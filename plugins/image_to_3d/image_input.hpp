@@ -79,4 +79,7 @@ struct Foreground {
 /// pixels or more than 95 % of the image.
 Foreground load_foreground(const ImageInput& input, int size, int threads, Context& context, const std::string& who);
 
+/// A finished keyframe's `closed` metric, and its warnings (image3d::keyframe_warnings) in the log.
+void report_keyframe(const Mesh& mesh, std::int64_t face_budget, Context& context, const std::string& who);
+
 }  // namespace twosq::plugins::image3d

@@ -446,9 +446,7 @@ class OnnxImageTo3d final : public WithOptions<Generator, ImageTo3dOptions> {
     context.metric("vertices", double(mesh.num_vertices()));
     context.metric("triangles", double(mesh.num_triangles()));
     context.metric("surface_area", surface_area(mesh));
-    const bool closed = is_closed(mesh);
-    context.metric("closed", closed ? 1.0 : 0.0);
-    for (const std::string& w : keyframe_warnings(mesh, o.face_budget, closed)) context.log(who + ": warning: " + w);
+    report_keyframe(mesh, o.face_budget, context, who);
     context.log(who + ": " + c.name + ": " + std::to_string(flow_evaluations(sampling)) + " denoiser calls, " +
                 std::to_string(decoded.queries) + " decoder queries (" +
                 format_number(100.0 * double(decoded.queries) / double(decoded.dense_queries), 3) +

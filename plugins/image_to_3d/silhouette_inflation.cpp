@@ -190,9 +190,7 @@ class SilhouetteInflation final : public WithOptions<Generator, InflationOptions
     context.metric("vertices", double(mesh.num_vertices()));
     context.metric("triangles", double(mesh.num_triangles()));
     context.metric("surface_area", surface_area(mesh));
-    const bool closed = is_closed(mesh);
-    context.metric("closed", closed ? 1.0 : 0.0);
-    for (const std::string& w : keyframe_warnings(mesh, o.face_budget, closed)) context.log(who + ": warning: " + w);
+    report_keyframe(mesh, o.face_budget, context, who);
     context.log(who + ": " + std::to_string(count) + " silhouette cells, " + std::to_string(mesh.num_vertices()) +
                 " vertices, " + std::to_string(mesh.num_triangles()) +
                 " triangles (frame: the recentred image is "

@@ -158,7 +158,6 @@ Cleanup clean(Mesh& mesh, double min_face_fraction) {
     merge->Update();
     Mesh merged = from_vtk(merge->GetOutput());
     merged.name = mesh.name;
-    c.merged_vertices = mesh.num_vertices() - merged.num_vertices();
     c.degenerate_faces = mesh.num_triangles() - merged.num_triangles();
     mesh = std::move(merged);
     if (mesh.num_triangles() == 0) return c;

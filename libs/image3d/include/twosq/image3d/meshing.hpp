@@ -31,7 +31,6 @@ struct Cleanup {
   std::int64_t floater_faces = 0;  ///< faces of the small components removed
   std::int64_t components_removed = 0;
   std::int64_t degenerate_faces = 0;  ///< faces with coincident corners removed
-  std::int64_t merged_vertices = 0;   ///< vertices at the position of another, merged into it
 };
 /// Merges vertices at one position (a face whose corners then repeat goes, leaving no hole), then removes every
 /// connected component with fewer than min_face_fraction of the faces and the vertices no face uses. A small face
