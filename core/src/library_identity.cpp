@@ -123,8 +123,9 @@ bool is_system_library(const fs::path& canonical) {
   return false;
 }
 
-/// own_dependencies, and the needed names this process has not loaded.
-std::vector<fs::path> walk(const fs::path& library, std::set<std::string>* unloaded) {
+/// `library` first, then the non-system libraries it needs (sorted), and the needed names this process has not
+/// loaded.
+std::vector<fs::path> walk(const fs::path& library, std::set<std::string>& unloaded) {
   const fs::path first = fs::weakly_canonical(library);
   const auto loaded = loaded_by_name();
   std::set<fs::path> found;
@@ -135,7 +136,7 @@ std::vector<fs::path> walk(const fs::path& library, std::set<std::string>* unloa
     for (const std::string& name : facts(at).needed) {
       const auto it = loaded.find(name);
       if (it == loaded.end()) {
-        if (unloaded) unloaded->insert(name);
+        unloaded.insert(name);
         continue;
       }
       std::error_code ec;
@@ -151,12 +152,10 @@ std::vector<fs::path> walk(const fs::path& library, std::set<std::string>* unloa
 
 }  // namespace
 
-std::vector<fs::path> own_dependencies(const fs::path& library) { return walk(library, nullptr); }
-
 std::string library_fingerprint(const fs::path& library) {
   std::set<std::string> unloaded;
   std::string text = "twosq library fingerprint 1\n";
-  for (const fs::path& file : walk(library, &unloaded))
+  for (const fs::path& file : walk(library, unloaded))
     text += file.filename().string() + " " + facts(file).hash + "\n";  // names, not places: a moved build is the same
   for (const std::string& name : unloaded) text += name + " (not loaded)\n";
   return hex128(text);

@@ -4,18 +4,14 @@
 #pragma once
 #include <filesystem>
 #include <string>
-#include <vector>
 
 namespace twosq::core {
 
-/// The shared libraries `library` needs (its DT_NEEDED entries, transitively), as this process has them loaded,
-/// that are not system libraries: everything but what lies under /lib, /lib64, /usr/lib or /usr/lib64 (twosquared's
-/// own libraries, libtwosq_*, count wherever they lie). `library` comes first, the rest sorted. A needed library
-/// this process has not loaded is left out (it is named in library_fingerprint's text instead).
-std::vector<std::filesystem::path> own_dependencies(const std::filesystem::path& library);
-
-/// 32 hex digits: a 128-bit hash of the content of `library` and of its own_dependencies (with their names), read
-/// once per file per process. Throws twosq::Error when a file cannot be read.
+/// 32 hex digits: a 128-bit hash of the content of `library` and of the shared libraries it needs (its DT_NEEDED
+/// entries, transitively, as this process has them loaded) that are not system libraries — everything but what
+/// lies under /lib, /lib64, /usr/lib or /usr/lib64; twosquared's own libtwosq_* count wherever they lie — with
+/// their file names (a needed library this process has not loaded is hashed by name). Each file is read once per
+/// process. Throws twosq::Error when a file cannot be read.
 std::string library_fingerprint(const std::filesystem::path& library);
 
 }  // namespace twosq::core
