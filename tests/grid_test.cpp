@@ -1,6 +1,6 @@
 // Ablation grids: the grid file and dataset checks (exact messages), the cells' order and overrides, and whole
 // grids through the `twosq` executable on the example pair (parallel cells, results, resume after SIGKILL, a failed
-// cell, the node cache shared by cells, Slurm missing).
+// cell, the node cache shared by cells, Slurm missing), and the local backend in process (a worker killed or failed).
 #include "twosq/core/grid.hpp"
 
 #include <fcntl.h>
@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "test_support.hpp"
+#include "twosq/core/grid_execution.hpp"
 #include "twosq/error.hpp"
 
 namespace fs = std::filesystem;
@@ -188,6 +189,41 @@ TEST(GridFile, DatasetCasesNeedTheirFilesAndBindFieldsTheyHave) {
                                                            ":7:5: cases[1]: case 'plain' has no field 'truth', which "
                                                            "bind: maps to 'nodes.source.params.path' (not a metric "
                                                            "node, so every case needs it)");
+}
+
+// ---- the local backend, in process ----------------------------------------------------------------------
+
+TEST(GridExecution, AWorkerThatLeavesNoStatusIsFailedByItsExitCodeOrKilledByItsSignal) {
+  const fs::path dir = twosq::test::scratch_dir("grid");
+  core::GridPlan plan{core::load_grid(grid_file(dir, "grid:\n  nodes.area.params.frames: [5, 11, 17]\n")), {}, {}};
+  plan.runs = core::grid_runs(plan.grid);
+  plan.hashes.assign(plan.runs.size(), "h");
+  // The worker gets `--run ID --threads N` as $1 … $4: c000 fails, c001 is killed, c002 records its own failure
+  // (which is what counts, not its exit code).
+  const std::string script =
+      "case \"$2\" in c000) echo working; echo 'gave up'; exit 3;; c001) kill -KILL $$;; esac; mkdir -p " +
+      quote((dir / "out" / "cells" / "c002").string()) +
+      " && printf '%s' '{\"status\": \"failed\", \"config\": \"h\", \"error\": \"bad input\"}' > " +
+      quote((dir / "out" / "cells" / "c002" / "status.json").string()) + "; exit 1";
+  core::GridExecution grid{.plan = plan, .out = dir / "out", .worker = {"/bin/sh", "-c", script, "sh"}};
+  std::vector<std::string> finished;
+  grid.on_finished = [&](const core::GridRun& run, const core::RunOutcome& o, double) {
+    finished.push_back(run.id + " " + o.status);
+  };
+  const auto pending = grid.pending(false);
+  ASSERT_EQ(pending.size(), 3u);
+  core::run_grid_locally(grid, pending, 1);
+  EXPECT_EQ(finished, (std::vector<std::string>{"c000 failed", "c001 killed", "c002 failed"}));
+  EXPECT_EQ(grid.outcomes[0].error, "exit code 3: working / gave up");
+  EXPECT_EQ(grid.outcomes[1].error, "killed by signal 9 (Killed)");
+  EXPECT_EQ(grid.outcomes[2].error, "bad input");
+  EXPECT_EQ(grid.succeeded(), 0u);
+  EXPECT_NE(read_text(dir / "out" / "results.csv").find("c001,,11,killed,killed by signal 9 (Killed)\n"),
+            std::string::npos)
+      << read_text(dir / "out" / "results.csv");
+  // Run again: the killed run runs again; the one that recorded its failure stays failed unless retried.
+  EXPECT_EQ(grid.pending(false), (std::vector<std::size_t>{0, 1}));
+  EXPECT_EQ(grid.pending(true), (std::vector<std::size_t>{0, 1, 2}));
 }
 
 // ---- whole grids -------------------------------------------------------------------------------------------

@@ -12,6 +12,7 @@
 #include "commands.hpp"
 #include "twosq/core/config.hpp"
 #include "twosq/core/graph.hpp"
+#include "twosq/core/grid_execution.hpp"
 #include "twosq/core/loader.hpp"
 #include "twosq/core/node_cache.hpp"
 #include "twosq/core/runner.hpp"
@@ -323,6 +324,9 @@ int main(int argc, char** argv) {
                      did_you_mean(command, {"run", "validate", "plugins", "grid", "cache", "view"}) +
                      " (see twosq --help)");
   } catch (const UsageError& e) {
+    std::cerr << e.what() << "\n";
+    return 2;
+  } catch (const core::GridRefused& e) {
     std::cerr << e.what() << "\n";
     return 2;
   } catch (const ConfigError& e) {
