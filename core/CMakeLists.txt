@@ -1,7 +1,7 @@
 # Core: plugin loading, config parsing, graph validation and running. Not seen by plugins.
 find_package(nlohmann_json 3 REQUIRED)
 
-add_library(twosq_core SHARED src/config.cpp src/registry.cpp src/loader.cpp src/library_identity.cpp src/graph.cpp src/runner.cpp src/run_directory.cpp src/node_cache.cpp src/grid.cpp src/grid_results.cpp src/grid_execution.cpp src/grid_backends.cpp)
+add_library(twosq_core SHARED src/config.cpp src/registry.cpp src/loader.cpp src/library_identity.cpp src/graph.cpp src/runner.cpp src/run_directory.cpp src/node_cache.cpp src/grid.cpp src/grid_results.cpp src/grid_execution.cpp src/grid_backends.cpp src/stage_kinds.cpp)
 target_include_directories(twosq_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(twosq_core PUBLIC twosquared::sdk

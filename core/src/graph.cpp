@@ -4,6 +4,7 @@
 #include <functional>
 #include <thread>
 
+#include "stage_kinds.hpp"
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
 #include "twosq/options.hpp"
@@ -188,7 +189,7 @@ Node build_node(std::size_t i, const std::vector<Declaration>& decls, const std:
                           " plugins: " + (available.empty() ? std::string("none") : join(available)) + ")");
   node.plugin = plugin.scalar;
 
-  const std::vector<Port>& accepted = input_ports(node.kind);
+  const std::vector<Port>& accepted = kinds::rules(node.kind).ports;
   std::vector<std::string> port_names;
   for (const auto& p : accepted) port_names.emplace_back(p.name);
   for (const auto& [port, ref] : d.inputs) {
@@ -215,18 +216,9 @@ Node build_node(std::size_t i, const std::vector<Declaration>& decls, const std:
   node.params.emplace(node.stage->parameters(), cfg.find("params"), join_path(cfg.path, "params"), node.plugin);
   warnings.insert(warnings.end(), node.params->warnings().begin(), node.params->warnings().end());
   node.stage->configure(*node.params);
-  // Inputs the configured stage needs (a matcher's features: as its options say; a metric's: as its needs()
-  // say, where source, target and correspondences also come through a connected deformation).
-  const auto* metric = dynamic_cast<const Metric*>(node.stage.get());
-  const std::vector<std::string_view> metric_needs = metric ? metric->needs() : std::vector<std::string_view>{};
-  auto needs = [&](const Port& p) {
-    if (p.required) return true;
-    if (metric)
-      return std::find(metric_needs.begin(), metric_needs.end(), p.name) != metric_needs.end() &&
-             (p.name == port::deformation || !node.inputs.count(std::string(port::deformation)));
-    auto* matcher = dynamic_cast<const Matcher*>(node.stage.get());
-    return matcher && matcher->needs_features() && (p.name == port::source_features || p.name == port::target_features);
-  };
+  // Inputs the configured stage needs: the required ports and the optional ones its kind's rules ask for.
+  const kinds::KindRules& rules = kinds::rules(node.kind);
+  auto needs = [&](const Port& p) { return p.required || rules.needs(node, p); };
   for (const auto& p : accepted)
     if (needs(p) && !node.inputs.count(std::string(p.name))) {
       const ConfigNode* inputs = cfg.find("inputs");

@@ -10,17 +10,16 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <sstream>
-#include <variant>
 
 #include "run_directory.hpp"
 #include "run_log.hpp"
+#include "stage_kinds.hpp"
 #include "twosq/core/config.hpp"
 #include "twosq/core/library_identity.hpp"
 #include "twosq/core/node_cache.hpp"
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
 #include "twosq/io.hpp"
-#include "twosq/meshio/mesh_io.hpp"
 
 namespace fs = std::filesystem;
 
@@ -47,22 +46,11 @@ void reset_peak() {
   clear << "5";
 }
 
-/// What a node hands to the nodes after it.
-using Output =
-    std::variant<std::monostate, Mesh, Features, Correspondences, std::shared_ptr<const Deformation>, Evaluation>;
-using Outputs = std::map<std::string, Output>;
+using kinds::Output;
+using kinds::Outputs;
+using kinds::rules;
 
-// ---- 3. stored outputs ------------------------------------------------------------------------------------
-
-nlohmann::json evaluation_json(const Evaluation& e) {
-  return {{"summary", e.summary}, {"times", e.times}, {"per_frame", e.per_frame}};
-}
-
-/// The file that holds a descriptor's or a matcher's output in its folder (and in the node cache); "" for the
-/// other kinds.
-std::string output_file(StageKind kind) {
-  return kind == StageKind::descriptor ? "features.npy" : kind == StageKind::matcher ? "correspondences.csv" : "";
-}
+// ---- stored outputs ------------------------------------------------------------------------------------
 
 /// Marks a node's folder complete: its key and, for a descriptor, the descriptor's name.
 void mark_complete(const fs::path& dir, const std::string& key, const Output& output) {
@@ -71,28 +59,13 @@ void mark_complete(const fs::path& dir, const std::string& key, const Output& ou
 }
 
 /// Writes the node's output into its folder (generators: mesh.ply, descriptors: features.npy, matchers:
-/// correspondences.csv, metrics: evaluation.json; deformers keep nothing, exporters wrote their files themselves).
+/// correspondences.csv, metrics: evaluation.json; deformers keep nothing, exporters wrote their files themselves)
+/// and marks the folder complete.
 void store(const Node& node, const Output& output, const fs::path& dir, const std::string& key, NodeReport& report) {
-  switch (node.kind) {
-    case StageKind::generator:
-      report.files.push_back(dir / "mesh.ply");
-      write_mesh(report.files.back(), std::get<Mesh>(output));
-      break;
-    case StageKind::descriptor:
-      report.files.push_back(dir / output_file(node.kind));
-      write_npy(report.files.back(), std::get<Features>(output).values);
-      break;
-    case StageKind::matcher:
-      report.files.push_back(dir / output_file(node.kind));
-      write_correspondences_csv(report.files.back(), std::get<Correspondences>(output));
-      break;
-    case StageKind::metric:
-      report.files.push_back(dir / "evaluation.json");
-      write_file_atomically(report.files.back(), evaluation_json(std::get<Evaluation>(output)).dump(2) + "\n");
-      break;
-    case StageKind::deformer:
-    case StageKind::exporter:
-      break;
+  const kinds::KindRules& r = rules(node.kind);
+  if (*r.file) {
+    report.files.push_back(dir / r.file);
+    r.write(report.files.back(), output);
   }
   mark_complete(dir, key, output);
 }
@@ -105,58 +78,33 @@ std::string stored_key(const fs::path& dir) {
   return key;
 }
 
-/// A descriptor's or matcher's output read back from its file in `dir` (a descriptor named `descriptor`).
-Output read_output(const Node& node, const fs::path& dir, std::string descriptor) {
-  if (node.kind == StageKind::descriptor) {
-    Features f;
-    f.descriptor = std::move(descriptor);
-    f.values = read_npy(dir / output_file(node.kind));
-    return Output(std::move(f));
-  }
-  return Output(read_correspondences_csv(dir / output_file(node.kind)));
-}
-
 /// The stored output of a node that a previous run completed from the same inputs (`key`), when resuming can
-/// reuse it: descriptors and matchers are read back, exporters are skipped (monostate). Generators (cheap, and
-/// their meshes carry more than mesh.ply keeps) and deformers (a Deformation has no file form yet) are
-/// recomputed, deterministically under the same seed: nullopt.
+/// reuse it (rules(kind).resume): read back from its file (a descriptor's name from the marker), or nothing to
+/// hand on (monostate); nullopt when it is recomputed.
 std::optional<Output> stored(const Node& node, const fs::path& dir, const std::string& key) {
   if (stored_key(dir) != key) return std::nullopt;
-  switch (node.kind) {
-    case StageKind::descriptor: {
-      std::ifstream marker(dir / kCompleteMarker);
-      std::string ignored, descriptor;
-      std::getline(marker, ignored);  // the key
-      std::getline(marker, descriptor);
-      return read_output(node, dir, descriptor);
-    }
-    case StageKind::matcher:
-      return read_output(node, dir, "");
-    case StageKind::exporter:
-      return Output();
-    case StageKind::generator:
-    case StageKind::deformer:
-    case StageKind::metric:  // its deformer is recomputed, so is it (cheap beside the deformer)
-      break;
-  }
-  return std::nullopt;
+  const kinds::KindRules& r = rules(node.kind);
+  if (r.resume == kinds::Resume::skip) return Output();
+  if (r.resume == kinds::Resume::recompute) return std::nullopt;
+  std::ifstream marker(dir / kCompleteMarker);
+  std::string ignored, descriptor;
+  std::getline(marker, ignored);  // the key
+  std::getline(marker, descriptor);
+  return r.read(dir / r.file, descriptor);
 }
 
-// ---- 3b. the node cache -----------------------------------------------------------------------------------
-
-/// The kinds the node cache keeps: those whose output has a file form and costs more than reading it.
-bool cacheable(StageKind kind) { return kind == StageKind::descriptor || kind == StageKind::matcher; }
+// ---- the node cache -----------------------------------------------------------------------------------
 
 /// A cache hit: the entry's file goes into the node's folder byte for byte and is read back as the node's output;
 /// then the folder is marked complete. Throws (InputError) when the file does not read back.
 Output restore(const Node& node, const NodeCacheEntry& entry, const fs::path& dir, const std::string& key,
                NodeReport& report) {
-  const std::string name = output_file(node.kind);
-  const auto file = entry.files.find(name);
-  if (file == entry.files.end()) throw InputError("the entry holds no " + name);
-  report.files.push_back(dir / name);
+  const kinds::KindRules& r = rules(node.kind);
+  const auto file = entry.files.find(r.file);
+  if (file == entry.files.end()) throw InputError(std::string("the entry holds no ") + r.file);
+  report.files.push_back(dir / r.file);
   write_file_atomically(report.files.back(), file->second);
-  Output output = read_output(node, dir, entry.descriptor);
+  Output output = r.read(report.files.back(), entry.descriptor);
   mark_complete(dir, key, output);
   return output;
 }
@@ -171,7 +119,7 @@ NodeCacheEntry cache_entry(const Node& node, const Output& output, const fs::pat
   entry.library = node.type->plugin;
   entry.plugin_version = node.type->plugin_version;
   if (const auto* features = std::get_if<Features>(&output)) entry.descriptor = features->descriptor;
-  const std::string name = output_file(node.kind);
+  const std::string name = rules(node.kind).file;
   entry.files[name] = read_whole_file(dir / name, name, std::numeric_limits<std::uintmax_t>::max());
   entry.metrics = metrics;
   return entry;
@@ -197,7 +145,7 @@ std::string through_cache(const NodeCache& cache, const Node& node, const fs::pa
       figures = std::move(entry->metrics);
       return "hit";
     } catch (const std::exception& e) {
-      problem = output_file(node.kind).append(" does not read back: ").append(e.what());
+      problem = std::string(rules(node.kind).file).append(" does not read back: ").append(e.what());
       cache.remove(kind, report.cache_key);
       report.files.clear();
     }
@@ -212,70 +160,7 @@ std::string through_cache(const NodeCache& cache, const Node& node, const fs::pa
   }
 }
 
-// ---- 4. running one node ----------------------------------------------------------------------------------
-
-template <class T>
-const T& input(const Outputs& outputs, const Node& node, std::string_view port) {
-  return std::get<T>(outputs.at(node.inputs.at(std::string(port))));
-}
-
-/// Calls the node's typed stage entry on its inputs.
-Output run(Node& node, const Graph& graph, const Outputs& outputs, Context& context, NodeReport& report) {
-  switch (node.kind) {
-    case StageKind::generator:
-      return static_cast<Generator&>(*node.stage).generate(context);
-    case StageKind::descriptor:
-      return static_cast<Descriptor&>(*node.stage).describe(input<Mesh>(outputs, node, port::mesh), context);
-    case StageKind::matcher: {
-      auto features = [&](std::string_view p) -> const Features* {
-        return node.inputs.count(std::string(p)) ? &input<Features>(outputs, node, p) : nullptr;
-      };
-      return static_cast<Matcher&>(*node.stage)
-          .match(input<Mesh>(outputs, node, port::source), input<Mesh>(outputs, node, port::target),
-                 features(port::source_features), features(port::target_features), context);
-    }
-    case StageKind::deformer:
-      return static_cast<Deformer&>(*node.stage)
-          .deform(input<Mesh>(outputs, node, port::source), input<Mesh>(outputs, node, port::target),
-                  input<Correspondences>(outputs, node, port::correspondences), context);
-    case StageKind::exporter: {
-      const std::string& deformer_id = node.inputs.at(std::string(port::deformation));
-      const Node& deformer = graph.node(deformer_id);
-      // The mesh to move: the exporter's own `mesh` input, else the deformer's source.
-      const Mesh& mesh = node.inputs.count(std::string(port::mesh)) ? input<Mesh>(outputs, node, port::mesh)
-                                                                    : input<Mesh>(outputs, deformer, port::source);
-      const auto& deformation = std::get<std::shared_ptr<const Deformation>>(outputs.at(deformer_id));
-      ExportInputs in;
-      in.deformation = deformation.get();
-      in.mesh = &mesh;
-      in.source = &input<Mesh>(outputs, deformer, port::source);
-      in.target = &input<Mesh>(outputs, deformer, port::target);
-      in.correspondences = &input<Correspondences>(outputs, deformer, port::correspondences);
-      report.files = static_cast<Exporter&>(*node.stage).write(in, context);
-      return Output();
-    }
-    case StageKind::metric: {
-      // Source, target and correspondences: the node's own inputs, else its deformer's.
-      const auto d = node.inputs.find(std::string(port::deformation));
-      const Node* deformer = d != node.inputs.end() ? &graph.node(d->second) : nullptr;
-      auto from = [&]<class T>(std::string_view p) -> const T* {
-        if (node.inputs.count(std::string(p))) return &input<T>(outputs, node, p);
-        return deformer ? &input<T>(outputs, *deformer, p) : nullptr;
-      };
-      MetricInputs in;
-      if (deformer) in.deformation = std::get<std::shared_ptr<const Deformation>>(outputs.at(d->second)).get();
-      in.source = from.operator()<Mesh>(port::source);
-      in.target = from.operator()<Mesh>(port::target);
-      in.correspondences = from.operator()<Correspondences>(port::correspondences);
-      Evaluation e = static_cast<Metric&>(*node.stage).evaluate(in, context);
-      for (const auto& [name, value] : e.summary) context.metric(name, value);
-      return Output(std::move(e));
-    }
-  }
-  return Output();
-}
-
-// ---- 5. metrics.json --------------------------------------------------------------------------------------
+// ---- metrics.json --------------------------------------------------------------------------------------
 
 class MetricsFile {
  public:
@@ -451,15 +336,16 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
     reset_peak();
     const auto t0 = Clock::now();
     try {
-      if (node.kind == StageKind::generator) {  // always run: its mesh is part of every key downstream
-        outputs[node.id] = run(node, graph, outputs, context, nr);
+      const kinds::KindRules& r = rules(node.kind);
+      if (r.keyed_by_output) {  // always run: its mesh is part of every key downstream
+        outputs[node.id] = r.run(node, graph, outputs, context, nr);
         const Mesh& mesh = std::get<Mesh>(outputs[node.id]);
         keys[node.id] = node_key(node, keys, &mesh);
         if (cache) cache_keys[node.id] = cache_key(node, cache_keys, &mesh, graph.settings);
         store(node, outputs[node.id], dir, keys[node.id], nr);
       } else {
         keys[node.id] = node_key(node, keys, nullptr);
-        if (cache && cacheable(node.kind)) cache_keys[node.id] = cache_key(node, cache_keys, nullptr, graph.settings);
+        if (cache && r.cacheable) cache_keys[node.id] = cache_key(node, cache_keys, nullptr, graph.settings);
         std::optional<Output> kept = resume ? stored(node, dir, keys[node.id]) : std::nullopt;
         nr.resumed = kept.has_value();
         if (kept) {
@@ -469,10 +355,10 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
               !previous.empty() && previous != keys[node.id])
             say("twosq: node '" + node.id + "' was completed from other inputs (a changed input file); recomputed");
           auto compute = [&] {
-            outputs[node.id] = run(node, graph, outputs, context, nr);
+            outputs[node.id] = r.run(node, graph, outputs, context, nr);
             store(node, outputs[node.id], dir, keys[node.id], nr);
           };
-          if (cache && cacheable(node.kind)) {
+          if (cache && r.cacheable) {
             nr.cache_key = cache_keys[node.id];
             cache_status = through_cache(*cache, node, dir, keys[node.id], compute, context, say, outputs[node.id], nr,
                                          cached_metrics);
