@@ -276,10 +276,9 @@ VelocityField fit_trajectory(const std::vector<RowPoints>& frames, const TrainOp
   return field;
 }
 
-VelocityField train(const TrainingData& data, const TrainOptions& o, TrainReport* report,
-                    const std::function<void(int, double)>& progress, VelocityField start) {
-  const auto t_start = Clock::now();
-  if (o.threads > 0) torch::set_num_threads(o.threads);
+namespace {
+
+void check_training_data(const TrainingData& data, const TrainOptions& o) {
   if (data.source_points.rows() == 0 || data.target_points.rows() == 0)
     throw std::invalid_argument("velocity training: empty source or target point set");
   if (o.euler_steps < 1 || o.batch_size < 1) throw std::invalid_argument("velocity training: T and batch >= 1");
@@ -291,177 +290,258 @@ VelocityField train(const TrainingData& data, const TrainOptions& o, TrainReport
   check_rows(data.matched_source, data.matched_target_normals, "matched_target_normals");
   if (data.confidence.size() != 0 && data.confidence.size() != data.matched_source.rows())
     throw std::invalid_argument("velocity training: confidence size differs from the correspondences");
+}
 
-  torch::manual_seed(o.seed);
-  VelocityField field = start ? start : VelocityField(o.network);
-  field->train();
-  torch::Generator gen = at::detail::createCPUGenerator(o.seed + 0x9E3779B97F4A7C15ull);
+/// The training data as tensors. Missing normals are zero normals: P = I (stretching on all of R³), and the
+/// normal term is off.
+struct Tensors {
+  torch::Tensor P0, P1, N0;  ///< source and target samples, source normals
+  torch::Tensor X, Y, NX;    ///< matched source and target points, the source's normals
+  torch::Tensor NY, C;       ///< matched target normals, confidences
+  long n_matched = 0;
+  bool have_target_normals = false;
 
-  const torch::Tensor P0 = to_tensor(data.source_points), P1 = to_tensor(data.target_points);
-  // Missing normals → zero normals: P = I (stretching on all of R³), and the normal term is off.
-  const torch::Tensor N0 =
-      data.source_normals.rows() ? safe_normalize(to_tensor(data.source_normals)) : torch::zeros_like(P0);
-  const torch::Tensor X = to_tensor(data.matched_source), Y = to_tensor(data.matched_target);
-  const long n_matched = X.size(0);
-  const torch::Tensor NX = data.matched_source_normals.rows() ? safe_normalize(to_tensor(data.matched_source_normals))
-                                                              : torch::zeros_like(X);
-  const bool have_target_normals = data.matched_target_normals.rows() > 0 && n_matched > 0;
-  const torch::Tensor NY = have_target_normals ? safe_normalize(to_tensor(data.matched_target_normals)) : X;
-  const torch::Tensor C =
-      data.confidence.size()
-          ? torch::from_blob(const_cast<float*>(data.confidence.data()), {n_matched}, torch::kFloat).clone()
-          : torch::ones({n_matched}, torch::kFloat);
+  explicit Tensors(const TrainingData& data)
+      : P0(to_tensor(data.source_points)),
+        P1(to_tensor(data.target_points)),
+        N0(data.source_normals.rows() ? safe_normalize(to_tensor(data.source_normals)) : torch::zeros_like(P0)),
+        X(to_tensor(data.matched_source)),
+        Y(to_tensor(data.matched_target)),
+        n_matched(X.size(0)) {
+    NX = data.matched_source_normals.rows() ? safe_normalize(to_tensor(data.matched_source_normals))
+                                            : torch::zeros_like(X);
+    have_target_normals = data.matched_target_normals.rows() > 0 && n_matched > 0;
+    NY = have_target_normals ? safe_normalize(to_tensor(data.matched_target_normals)) : X;
+    C = data.confidence.size()
+            ? torch::from_blob(const_cast<float*>(data.confidence.data()), {n_matched}, torch::kFloat).clone()
+            : torch::ones({n_matched}, torch::kFloat);
+  }
+};
 
-  const LossWeights& w = o.weights;
-  const bool tree = o.chamfer_search == ChamferSearch::kdtree;
-  std::unique_ptr<PointIndex> target_index;  // P1, fixed: built once
-  if (tree && w.chamfer > 0) target_index = std::make_unique<PointIndex>(data.target_points.cast<double>());
-  torch::optim::Adam adam(field->parameters(), torch::optim::AdamOptions(o.learning_rate));
-  const double dt = 1.0 / o.euler_steps;
-  const long B = o.batch_size;
-  const torch::Tensor eye = torch::eye(3, torch::kFloat);
+/// One step's weights: the warm-up steps fit the correspondences and the smoothness alone.
+struct StepWeights {
+  double ws, wm, wo, wn, wst, wd;
+  bool need_J;
+  StepWeights(const LossWeights& w, bool warm, bool have_target_normals)
+      : ws(w.smoothness),
+        wm(w.match),
+        wo(warm ? 0 : w.chamfer),
+        wn((warm || !have_target_normals) ? 0 : w.normal),
+        wst(warm ? 0 : w.stretching),
+        wd(warm ? 0 : w.distortion),
+        need_J(ws > 0 || wn > 0 || wst > 0 || wd > 0) {}
+};
 
-  // Timing: forward wall time per term (the Jacobian, Laplacian and network forwards have their own entries,
-  // shared by the terms that use them), plus one "backward" entry (autograd backward + finiteness check) and
-  // one "optimizer" entry; backward is not split per term.
-  std::map<std::string, double> tsec;
-  TrainReport rep;
-  std::vector<std::pair<std::string, double>> last_terms;
+/// A step's batch: B source samples, then B matched points (x, n), with the matches' targets (ym, cm, nym) and
+/// the target samples of L_o (y1).
+struct Batch {
+  torch::Tensor x, n, ym, cm, nym, y1;
+};
 
-  for (int step = 0; step < o.steps; ++step) {
-    const bool warm = step < o.warmup_steps;
-    const double ws = w.smoothness, wm = w.match;
-    const double wo = warm ? 0 : w.chamfer, wn = (warm || !have_target_normals) ? 0 : w.normal;
-    const double wst = warm ? 0 : w.stretching, wd = warm ? 0 : w.distortion;
-    const bool need_J = ws > 0 || wn > 0 || wst > 0 || wd > 0;
+/// The training loop of train(). Timing: forward wall time per term (the Jacobian, Laplacian and network forwards
+/// have their own entries, shared by the terms that use them), plus one "backward" entry (autograd backward +
+/// finiteness check) and one "optimizer" entry; backward is not split per term.
+class Trainer {
+ public:
+  Trainer(const TrainingData& data, const TrainOptions& o, VelocityField field)
+      : o_(o),
+        t_(data),
+        field_(std::move(field)),
+        adam_(field_->parameters(), torch::optim::AdamOptions(o.learning_rate)),
+        gen_(at::detail::createCPUGenerator(o.seed + 0x9E3779B97F4A7C15ull)),
+        dt_(1.0 / o.euler_steps),
+        B_(o.batch_size) {
+    if (tree() && o.weights.chamfer > 0)
+      target_index_ = std::make_unique<PointIndex>(data.target_points.cast<double>());
+  }
 
+  /// One optimisation step; the loss (NaN for a skipped step).
+  double step(int step) {
+    const StepWeights w(o_.weights, step < o_.warmup_steps, t_.have_target_normals);
+    Batch b = sample();
+    torch::Tensor Lv = torch::zeros({}), Ld = torch::zeros({}), Ls = torch::zeros({});
+    flow(w, b, Lv, Ld, Ls);
+    const long B = B_;
     auto t0 = Clock::now();
-    const torch::Tensor i0 = torch::randint(0, P0.size(0), {B}, gen, torch::kLong);
+    torch::Tensor Lo = torch::zeros({}), Lm = torch::zeros({}), Ln = torch::zeros({});
+    if (w.wo > 0 && tree()) {
+      const torch::Tensor moved = b.x.slice(0, 0, B);
+      const torch::Tensor moved_rows = moved.detach().to(torch::kDouble).contiguous();
+      const PointIndex batch_index(Eigen::Map<const Points>(moved_rows.data_ptr<double>(), B, 3));
+      Lo = loss::chamfer_pairs(moved, t_.P1, nearest_tensor(*target_index_, moved), b.y1,
+                               nearest_tensor(batch_index, b.y1));
+    } else if (w.wo > 0) {
+      Lo = loss::chamfer(b.x.slice(0, 0, B), b.y1, std::min<long>(B, b.y1.size(0)));
+    }
+    tsec_["chamfer"] += seconds_since(t0);
+    t0 = Clock::now();
+    if (w.wm > 0 && t_.n_matched > 0) Lm = loss::match(b.x.slice(0, B), b.ym, b.cm);
+    tsec_["match"] += seconds_since(t0);
+    t0 = Clock::now();
+    if (w.wn > 0) Ln = loss::normal(b.n.slice(0, B), b.nym);
+    tsec_["normal"] += seconds_since(t0);
+
+    const int T = o_.euler_steps;
+    const std::vector<std::pair<std::string, torch::Tensor>> terms = {
+        {"smoothness", w.ws * Lv / T},  {"chamfer", w.wo * Lo}, {"normal", w.wn * Ln},
+        {"stretching", w.wst * Ls / T}, {"match", w.wm * Lm},   {"distortion", w.wd * Ld / T}};
+    torch::Tensor total = torch::zeros({});
+    for (const auto& [name, value] : terms) total = total + value;
+    const double value = descend(step, total);
+    if (step + 1 == o_.steps) {
+      last_terms_.clear();
+      for (const auto& [name, term] : terms) last_terms_.emplace_back(name, term.item<double>());
+    }
+    return value;
+  }
+
+  VelocityField& field() { return field_; }
+  TrainReport& report() { return rep_; }
+  std::vector<std::pair<std::string, double>>& last_terms() { return last_terms_; }
+  const std::map<std::string, double>& term_seconds() const { return tsec_; }
+
+ private:
+  bool tree() const { return o_.chamfer_search == ChamferSearch::kdtree; }
+
+  Batch sample() {
+    const auto t0 = Clock::now();
+    const torch::Tensor i0 = torch::randint(0, t_.P0.size(0), {B_}, gen_, torch::kLong);
     // L_o's targets. sampled: 4× denser than the batch, so the batch → P1 distances are not floored by P1's
     // sampling (a Chamfer between two sparse random samples of one surface is not 0 and jitters the field);
     // kdtree: the batch → P1 direction searches all of P1, and B samples are matched back.
-    const long target_samples = tree ? B : 4 * B;
+    const long target_samples = tree() ? B_ : 4 * B_;
     const torch::Tensor i1 =
-        torch::randint(0, P1.size(0), {std::min<long>(P1.size(0), target_samples)}, gen, torch::kLong);
-    torch::Tensor xk = P0.index_select(0, i0), nk = N0.index_select(0, i0);
-    torch::Tensor im, ym, cm, nym;
-    if (n_matched > 0) {
-      im = torch::randint(0, n_matched, {B}, gen, torch::kLong);
-      xk = torch::cat({xk, X.index_select(0, im)}, 0);
-      nk = torch::cat({nk, NX.index_select(0, im)}, 0);
-      ym = Y.index_select(0, im);
-      cm = C.index_select(0, im);
-      nym = NY.index_select(0, im);
+        torch::randint(0, t_.P1.size(0), {std::min<long>(t_.P1.size(0), target_samples)}, gen_, torch::kLong);
+    Batch b;
+    b.x = t_.P0.index_select(0, i0);
+    b.n = t_.N0.index_select(0, i0);
+    if (t_.n_matched > 0) {
+      const torch::Tensor im = torch::randint(0, t_.n_matched, {B_}, gen_, torch::kLong);
+      b.x = torch::cat({b.x, t_.X.index_select(0, im)}, 0);
+      b.n = torch::cat({b.n, t_.NX.index_select(0, im)}, 0);
+      b.ym = t_.Y.index_select(0, im);
+      b.cm = t_.C.index_select(0, im);
+      b.nym = t_.NY.index_select(0, im);
     }
-    const torch::Tensor y1 = P1.index_select(0, i1);
-    tsec["sampling"] += seconds_since(t0);
+    b.y1 = t_.P1.index_select(0, i1);
+    tsec_["sampling"] += seconds_since(t0);
+    return b;
+  }
 
-    torch::Tensor Lv = torch::zeros({}), Ld = torch::zeros({}), Ls = torch::zeros({});
-    for (int k = 0; k < o.euler_steps; ++k) {
-      if (k == 0) xk = xk.clone().requires_grad_(true);
-      t0 = Clock::now();
-      const torch::Tensor v = field->forward(xk, torch::full({1}, k * dt));
-      tsec["network"] += seconds_since(t0);
-      if (need_J) {
+  /// Moves the batch through the field (forward Euler), adding up the terms evaluated along the way.
+  void flow(const StepWeights& w, Batch& b, torch::Tensor& Lv, torch::Tensor& Ld, torch::Tensor& Ls) {
+    const torch::Tensor eye = torch::eye(3, torch::kFloat);
+    for (int k = 0; k < o_.euler_steps; ++k) {
+      if (k == 0) b.x = b.x.clone().requires_grad_(true);
+      auto t0 = Clock::now();
+      const torch::Tensor v = field_->forward(b.x, torch::full({1}, k * dt_));
+      tsec_["network"] += seconds_since(t0);
+      if (w.need_J) {
         t0 = Clock::now();
-        const torch::Tensor J = jacobian(v, xk);
-        const torch::Tensor F = eye + dt * J;
-        tsec["jacobian"] += seconds_since(t0);
-        if (ws > 0) {
+        const torch::Tensor J = jacobian(v, b.x);
+        const torch::Tensor F = eye + dt_ * J;
+        tsec_["jacobian"] += seconds_since(t0);
+        if (w.ws > 0) {
           t0 = Clock::now();
           // A ReLU network is piecewise linear: its Hessian, hence ΔV, is exactly 0 wherever it is defined (and
           // autograd returns 0 there), so L_v reduces to ‖V‖² and the second-order passes are skipped. This is
           // also what 4Deform's ReLU velocity net computes with jax.hessian. Softplus fields get the real ΔV.
-          const torch::Tensor lap =
-              o.network.activation == Activation::relu ? torch::zeros_like(v) : laplacian(J, xk, w.laplacian, &gen);
-          Lv = Lv + loss::smoothness(v, lap, w.alpha);
-          tsec["smoothness"] += seconds_since(t0);
+          const torch::Tensor lap = o_.network.activation == Activation::relu
+                                        ? torch::zeros_like(v)
+                                        : laplacian(J, b.x, o_.weights.laplacian, &gen_);
+          Lv = Lv + loss::smoothness(v, lap, o_.weights.alpha);
+          tsec_["smoothness"] += seconds_since(t0);
         }
-        if (wd > 0) {
+        if (w.wd > 0) {
           t0 = Clock::now();
           Ld = Ld + loss::distortion(J);
-          tsec["distortion"] += seconds_since(t0);
+          tsec_["distortion"] += seconds_since(t0);
         }
-        if (wst > 0) {
+        if (w.wst > 0) {
           t0 = Clock::now();
-          Ls = Ls + loss::stretching(F, nk);
-          tsec["stretching"] += seconds_since(t0);
+          Ls = Ls + loss::stretching(F, b.n);
+          tsec_["stretching"] += seconds_since(t0);
         }
-        if (wn > 0) {
+        if (w.wn > 0) {
           t0 = Clock::now();
-          nk = transport_normals(F, nk, &rep.near_singular);
-          tsec["normal"] += seconds_since(t0);
+          b.n = transport_normals(F, b.n, &rep_.near_singular);
+          tsec_["normal"] += seconds_since(t0);
         }
       }
-      xk = xk + dt * v;
+      b.x = b.x + dt_ * v;
     }
-    t0 = Clock::now();
-    torch::Tensor Lo = torch::zeros({}), Lm = torch::zeros({}), Ln = torch::zeros({});
-    if (wo > 0 && tree) {
-      const torch::Tensor moved = xk.slice(0, 0, B);
-      const torch::Tensor moved_rows = moved.detach().to(torch::kDouble).contiguous();
-      const PointIndex batch_index(Eigen::Map<const Points>(moved_rows.data_ptr<double>(), B, 3));
-      Lo = loss::chamfer_pairs(moved, P1, nearest_tensor(*target_index, moved), y1, nearest_tensor(batch_index, y1));
-    } else if (wo > 0) {
-      Lo = loss::chamfer(xk.slice(0, 0, B), y1, std::min<long>(B, y1.size(0)));
-    }
-    tsec["chamfer"] += seconds_since(t0);
-    t0 = Clock::now();
-    if (wm > 0 && n_matched > 0) Lm = loss::match(xk.slice(0, B), ym, cm);
-    tsec["match"] += seconds_since(t0);
-    t0 = Clock::now();
-    if (wn > 0) Ln = loss::normal(nk.slice(0, B), nym);
-    tsec["normal"] += seconds_since(t0);
+  }
 
-    const std::vector<std::pair<std::string, torch::Tensor>> terms = {
-        {"smoothness", ws * Lv / o.euler_steps},  {"chamfer", wo * Lo}, {"normal", wn * Ln},
-        {"stretching", wst * Ls / o.euler_steps}, {"match", wm * Lm},   {"distortion", wd * Ld / o.euler_steps}};
-    torch::Tensor total = torch::zeros({});
-    for (const auto& [name, value] : terms) total = total + value;
-
-    const double lr =
-        std::max(o.learning_rate * std::pow(o.decay_factor, step / std::max(1, o.decay_every)), o.min_learning_rate);
-    for (auto& group : adam.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
-
-    t0 = Clock::now();
-    adam.zero_grad();
+  /// The Adam step on `total` at this step's learning rate; a NaN/Inf loss or gradient skips the step, and too
+  /// many skipped steps abort the training. Returns the loss (NaN when skipped).
+  double descend(int step, const torch::Tensor& total) {
+    const double lr = std::max(o_.learning_rate * std::pow(o_.decay_factor, step / std::max(1, o_.decay_every)),
+                               o_.min_learning_rate);
+    for (auto& group : adam_.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
+    auto t0 = Clock::now();
+    adam_.zero_grad();
     const double total_value = total.item<double>();
     bool ok = std::isfinite(total_value);
     if (ok && total.requires_grad()) {
       total.backward();
       std::vector<torch::Tensor> grads;
-      for (const auto& p : field->parameters()) grads.push_back(p.grad());
+      for (const auto& p : field_->parameters()) grads.push_back(p.grad());
       ok = all_finite(grads);
     }
-    tsec["backward"] += seconds_since(t0);
-    rep.loss_history.push_back(ok ? total_value : std::numeric_limits<double>::quiet_NaN());
+    tsec_["backward"] += seconds_since(t0);
+    rep_.loss_history.push_back(ok ? total_value : std::numeric_limits<double>::quiet_NaN());
     if (ok) {
       t0 = Clock::now();
-      adam.step();
-      tsec["optimizer"] += seconds_since(t0);
+      adam_.step();
+      tsec_["optimizer"] += seconds_since(t0);
     } else {
-      adam.zero_grad();
-      ++rep.skipped_steps;
+      adam_.zero_grad();
+      ++rep_.skipped_steps;
     }
-    rep.steps = step + 1;
-    if (rep.steps >= 20 && rep.skipped_steps > o.max_skipped_fraction * rep.steps) {
+    rep_.steps = step + 1;
+    if (rep_.steps >= 20 && rep_.skipped_steps > o_.max_skipped_fraction * rep_.steps) {
       std::ostringstream msg;
-      msg << "velocity training aborted: " << rep.skipped_steps << " of " << rep.steps
-          << " steps had a NaN/Inf loss or gradient (fraction " << double(rep.skipped_steps) / rep.steps
-          << " > max_skipped_fraction " << o.max_skipped_fraction << ")";
+      msg << "velocity training aborted: " << rep_.skipped_steps << " of " << rep_.steps
+          << " steps had a NaN/Inf loss or gradient (fraction " << double(rep_.skipped_steps) / rep_.steps
+          << " > max_skipped_fraction " << o_.max_skipped_fraction << ")";
       throw std::runtime_error(msg.str());
     }
-    if (step + 1 == o.steps) {
-      last_terms.clear();
-      for (const auto& [name, value] : terms) last_terms.emplace_back(name, value.item<double>());
-    }
-    if (progress) progress(step + 1, total_value);
+    return total_value;
   }
 
+  const TrainOptions& o_;
+  Tensors t_;
+  VelocityField field_;
+  torch::optim::Adam adam_;
+  torch::Generator gen_;
+  const double dt_;
+  const long B_;
+  std::unique_ptr<PointIndex> target_index_;  // P1, fixed: built once
+  std::map<std::string, double> tsec_;
+  TrainReport rep_;
+  std::vector<std::pair<std::string, double>> last_terms_;
+};
+
+}  // namespace
+
+VelocityField train(const TrainingData& data, const TrainOptions& o, TrainReport* report,
+                    const std::function<void(int, double)>& progress, VelocityField start) {
+  const auto t_start = Clock::now();
+  if (o.threads > 0) torch::set_num_threads(o.threads);
+  check_training_data(data, o);
+  torch::manual_seed(o.seed);
+  VelocityField field = start ? start : VelocityField(o.network);
+  field->train();
+  Trainer trainer(data, o, field);
+  for (int step = 0; step < o.steps; ++step) {
+    const double loss = trainer.step(step);
+    if (progress) progress(step + 1, loss);
+  }
+  TrainReport& rep = trainer.report();
   rep.seconds = seconds_since(t_start);
   rep.final_loss = rep.loss_history.empty() ? 0 : rep.loss_history.back();
-  rep.final_terms = std::move(last_terms);
-  for (const auto& [name, s] : tsec) rep.term_seconds.emplace_back(name, s);
+  rep.final_terms = std::move(trainer.last_terms());
+  for (const auto& [name, s] : trainer.term_seconds()) rep.term_seconds.emplace_back(name, s);
   if (report) *report = std::move(rep);
   field->eval();
   return field;
