@@ -8,12 +8,13 @@ configure_file(include/twosq/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/include/
 # geometry and the shared rules (length units, scale guard).
 add_library(twosq_sdk SHARED
   src/error.cpp src/config_node.cpp src/params.cpp src/types.cpp src/stage.cpp src/io.cpp src/geometry.cpp
-  src/format.cpp src/resources.cpp src/feature_pca.cpp)
+  src/format.cpp src/resources.cpp src/feature_pca.cpp src/yaml.cpp)
 target_include_directories(twosq_sdk PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(twosq_sdk PUBLIC Eigen3::Eigen)
+find_package(yaml-cpp REQUIRED)
+target_link_libraries(twosq_sdk PUBLIC Eigen3::Eigen PRIVATE yaml-cpp)
 target_compile_features(twosq_sdk PUBLIC cxx_std_20)  # the headers use concepts: every user compiles as C++20
 set_target_properties(twosq_sdk PROPERTIES OUTPUT_NAME twosq_sdk EXPORT_NAME sdk VERSION ${PROJECT_VERSION}
                                            SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})

@@ -9,6 +9,7 @@
 #include "twosq/format.hpp"
 #include "twosq/options.hpp"
 #include "twosq/resources.hpp"
+#include "twosq/yaml.hpp"
 
 namespace twosq::core {
 
@@ -31,15 +32,6 @@ std::string suggestion(const std::string& word, const std::vector<std::string>& 
 }
 
 // `noun` names the key ("top-level key", "key"), `where` the map it is in (" in node 'a'", or "").
-void check_keys(const ConfigNode& map, const std::vector<std::string>& allowed, const std::string& noun,
-                const std::string& where) {
-  for (const auto& [key, value] : map.entries)
-    if (std::find(allowed.begin(), allowed.end(), key) == allowed.end())
-      throw ConfigError(value.key_mark, value.path,
-                        "unknown " + noun + " '" + key + "'" + where + " (accepted: " + join(allowed) + ")" +
-                            suggestion(key, allowed));
-}
-
 // Where a key missing from `map` should be reported: at the map's own key when it has one.
 const Mark& missing_key_mark(const ConfigNode& map) { return map.key_mark.known() ? map.key_mark : map.mark; }
 

@@ -6,13 +6,14 @@
 #include <vector>
 
 #include "twosq/config_node.hpp"
+#include "twosq/yaml.hpp"
 
 namespace twosq::core {
 
-/// Parses YAML text. `file` names the source in marks and messages.
-ConfigNode parse_yaml(const std::string& text, const std::string& file);
-/// Parses a YAML file (no inheritance). Errors: missing/unreadable file, malformed YAML (line/column),
-/// duplicate keys.
+/// Parses YAML text (twosq/yaml.hpp).
+using twosq::parse_yaml;
+/// Parses a config file (no inheritance): read_yaml_map of at most 16 MiB. Errors: missing/unreadable file,
+/// malformed YAML (line/column), duplicate keys, not a map.
 ConfigNode parse_yaml_file(const std::filesystem::path& path);
 
 /// Loads a config file, resolving `base: other.yaml` (relative to the file; maps merge key by key, the
