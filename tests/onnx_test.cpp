@@ -114,25 +114,26 @@ TEST_F(Cards, BadCardsAreExactErrors) {
   const std::string model = "model: " + (kModels / "normals.onnx").string() + "\nlicence: x\n";
   const std::string input = "input: {name: image, size: [64, 64], channels: [grey]}\n";
   const std::string outputs = "outputs: [{name: f}]\n";
-  EXPECT_EQ(card_error(model + input + outputs + "colour: red\n"),
-            "5:1: colour: unknown key (accepted: model, name, licence, source, input, outputs)");
+  EXPECT_EQ(
+      card_error(model + input + outputs + "colour: red\n"),
+      "5:1: colour: unknown key 'colour' of the model card (accepted: model, name, licence, source, input, outputs)");
   EXPECT_EQ(card_error("model: " + (kModels / "normals.onnx").string() + "\n" + input + outputs),
-            "1:1: licence: missing (a string is required)");
+            "1:1: missing required parameter 'licence' of the model card (string: what the weights may be used for)");
   EXPECT_EQ(card_error("model: missing.onnx\nlicence: x\n" + input + outputs),
             "1:8: model: model file '" + (dir_ / "missing.onnx").string() + "' not found");
   EXPECT_EQ(card_error(model + "input: {name: image, size: [64], channels: [grey]}\n" + outputs),
-            "3:28: input.size: expected [height, width], integers in [1, 16384], got a list of 1");
+            "3:28: input.size: expected a list of 2 numbers, got 1");
   EXPECT_EQ(card_error(model + "input: {name: image, size: [64, 0], channels: [grey]}\n" + outputs),
-            "3:33: input.size[1]: the width: expected an integer in [1, 16384], got '0'");
+            "3:33: input.size[1]: size element 0 violates the constraint 2 values, 1 <= size <= 16384");
   EXPECT_EQ(card_error(model + "input: {name: image, size: [64, 64], channels: [grey, rgb]}\n" + outputs),
             "3:55: input.channels[1]: unknown channel 'rgb' (accepted: grey, normal_x, normal_y, normal_z, depth, "
-            "mask, zero, red, green, blue)");
+            "mask, zero, red, green, blue); did you mean 'red'?");
   EXPECT_EQ(card_error(model + "input: {name: image, size: [64, 64], channels: [grey], mean: [1, 2]}\n" + outputs),
             "3:62: input.mean: expected a list of 1 numbers (one per input channel), got a list of 2");
   EXPECT_EQ(card_error(model + "input: {name: image, size: [64, 64], channels: [grey], std: [0]}\n" + outputs),
-            "3:62: input.std[0]: expected a number > 0, got '0'");
+            "3:62: input.std[0]: std element 0 violates the constraint std > 0");
   EXPECT_EQ(card_error(model + "input: {name: image, size: [64, 64], channels: [grey], layout: chw}\n" + outputs),
-            "3:64: input.layout: unknown layout 'chw' (accepted: nchw, nhwc)");
+            "3:64: input.layout: 'chw' is not one of: nchw, nhwc; did you mean 'nchw'?");
   EXPECT_EQ(card_error(model + input + "outputs: []\n"),
             "4:10: outputs: expected a list of 1 to 64 maps {name, weight}, got an empty list");
   EXPECT_EQ(card_error(model + input + "outputs: [{name: f}, {name: f}]\n"),
@@ -140,13 +141,32 @@ TEST_F(Cards, BadCardsAreExactErrors) {
   EXPECT_EQ(card_error(model + input + "outputs: [{name: f, weight: 0}]\n"),
             "4:10: outputs: every weight is 0: at least one output must have a weight > 0");
   EXPECT_EQ(card_error(model + input + "outputs: [{name: f, size: 3}]\n"),
-            "4:21: outputs[0].size: unknown key (accepted: name, weight)");
-  EXPECT_EQ(card_error(model + input + outputs + "[colour]: red\n"),
-            "5:1: map keys must be plain scalars, got a list of 1");
+            "4:21: outputs[0].size: unknown parameter 'size' of a card output (accepted: name, weight)");
+  EXPECT_EQ(card_error(model + input + outputs + "[colour]: red\n"), "5:1: map keys must be plain scalars");
   EXPECT_EQ(card_error(model + "input: {name: image, size: [64, 64], channels: [grey], {a: 1}: 2}\n" + outputs),
-            "3:56: input: map keys must be plain scalars, got a map of 1 key");
-  EXPECT_EQ(card_error("model: [a\n"), "2:1: not valid YAML: end of sequence flow not found");
-  EXPECT_EQ(card_error("- a\n"), "1:1: a model card is a map (model, name, licence, source, input, outputs)");
+            "3:56: input: map keys must be plain scalars");
+  EXPECT_EQ(card_error("model: [a\n"), "2:1: malformed YAML: end of sequence flow not found");
+  EXPECT_EQ(card_error("- a\n"), "1:1: expected a map at the top level, got a list");
+  EXPECT_EQ(card_error(model + "input: {name: image, size: [64, 64.5], channels: [grey]}\n" + outputs),
+            "3:33: input.size[1]: expected an integer, got '64.5'");
+  EXPECT_EQ(card_error(model + "input: {name: image, channels: [grey]}\n" + outputs),
+            "3:8: input: missing required parameter 'size' of the card's input (float list: height and width, "
+            "integers)");
+  EXPECT_EQ(card_error(model + outputs),
+            "1:1: input: missing (a map of name, layout, size, channels, scale, mean, "
+            "std, background is required)");
+  // Aliases that expand beyond what a document may hold (a "billion laughs" card) are refused before any of it
+  // is read.
+  std::string bomb = "a: &a [x, x, x, x, x, x, x, x, x, x]\n";
+  for (char c = 'b'; c <= 'h'; ++c)
+    bomb += std::string(1, c) + ": &" + c + " [*" + char(c - 1) + ", *" + char(c - 1) + ", *" + char(c - 1) + ", *" +
+            char(c - 1) + ", *" + char(c - 1) + ", *" + char(c - 1) + ", *" + char(c - 1) + ", *" + char(c - 1) +
+            ", *" + char(c - 1) + ", *" + char(c - 1) + "]\n";
+  const std::string expanded = card_error(bomb);
+  EXPECT_NE(expanded.find(": the document expands to more than 1000000 values (YAML aliases repeat what they refer "
+                          "to); the limit is 1000000"),
+            std::string::npos)
+      << expanded;
 }
 
 TEST_F(Cards, ModelsThatDoNotFitTheirCardAreExactErrors) {

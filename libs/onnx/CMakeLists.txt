@@ -12,5 +12,5 @@ add_library(twosq_onnxruntime SHARED IMPORTED)
 set_target_properties(twosq_onnxruntime PROPERTIES
   IMPORTED_LOCATION "${TWOSQ_ONNXRUNTIME_DIR}/lib/libonnxruntime.so.1" IMPORTED_SONAME "libonnxruntime.so.1"
   INTERFACE_INCLUDE_DIRECTORIES "${TWOSQ_ONNXRUNTIME_DIR}/include")
-twosq_library(onnx EXPORTED SOURCES src/onnx.cpp PUBLIC twosquared::image PRIVATE twosq_onnxruntime yaml-cpp)
+twosq_library(onnx EXPORTED SOURCES src/onnx.cpp PUBLIC twosquared::image PRIVATE twosq_onnxruntime)
 install(FILES "${TWOSQ_ONNXRUNTIME_DIR}/lib/libonnxruntime.so.1" DESTINATION ${CMAKE_INSTALL_LIBDIR})

@@ -3,7 +3,6 @@
 // velocity of the shape latents), shape decoder (latents → decoder state once; then query points → occupancy
 // logits). The latents are sampled with classifier-free guidance, the occupancy grid decoded coarse to fine and
 // iso-surfaced at the level, then cleaned, decimated and coloured from the image.
-#include <yaml-cpp/yaml.h>
 
 #include <algorithm>
 #include <cmath>
@@ -18,8 +17,10 @@
 #include "twosq/image3d/meshing.hpp"
 #include "twosq/io.hpp"
 #include "twosq/onnx/onnx.hpp"
+#include "twosq/options.hpp"
 #include "twosq/plugin.hpp"
 #include "twosq/resources.hpp"
+#include "twosq/yaml.hpp"
 
 namespace fs = std::filesystem;
 
@@ -55,155 +56,156 @@ namespace {
 
 constexpr std::uintmax_t kMaxCardBytes = 1 << 20;
 
-struct CardReader {
-  fs::path file;
-  [[noreturn]] void fail(const YAML::Node& node, const std::string& key, const std::string& problem) const {
-    std::string where = file.string();
-    if (node.IsDefined() && node.Mark().line >= 0)
-      where += ":" + std::to_string(node.Mark().line + 1) + ":" + std::to_string(node.Mark().column + 1);
-    throw InputError(where + ": " + key + ": " + problem);
-  }
-  static std::string text(const YAML::Node& n) {
-    if (!n.IsDefined()) return "nothing";  // a missing key's node: asking its type would throw
-    if (n.IsScalar()) return "'" + n.Scalar() + "'";
-    if (n.IsSequence()) return n.size() == 0 ? "an empty list" : "a list of " + std::to_string(n.size());
-    if (n.IsMap()) return n.size() == 0 ? "an empty map" : "a map of " + std::to_string(n.size()) + " keys";
-    return "nothing";
-  }
-  YAML::Node map(const YAML::Node& parent, const std::string& field, const std::string& key,
-                 const std::vector<std::string>& keys) const {
-    const YAML::Node node = parent[field];
-    std::string list;
-    for (const auto& a : keys) list += (list.empty() ? "" : ", ") + a;
-    if (!node.IsDefined() || node.IsNull()) fail(parent, key, "missing (a map of " + list + " is required)");
-    if (!node.IsMap()) fail(node, key, "expected a map, got " + text(node));
-    for (const auto& entry : node) {
-      const std::string k = entry.first.as<std::string>();
-      if (std::find(keys.begin(), keys.end(), k) == keys.end())
-        fail(entry.first, key + "." + k, "unknown key (accepted: " + list + ")");
-    }
-    return node;
-  }
-  std::string string(const YAML::Node& parent, const std::string& field, const std::string& key) const {
-    const YAML::Node node = parent[field];
-    if (!node.IsDefined() || node.IsNull()) fail(parent, key, "missing (a string is required)");
-    if (!node.IsScalar() || node.Scalar().empty()) fail(node, key, "expected a non-empty string, got " + text(node));
-    return node.Scalar();
-  }
-  fs::path model(const YAML::Node& parent, const std::string& field, const std::string& key) const {
-    const YAML::Node node = parent[field];
-    fs::path p = string(parent, field, key);
-    if (p.is_relative()) p = fs::absolute(file.parent_path() / p).lexically_normal();
-    if (const std::string problem = regular_file_problem(p, "model file"); !problem.empty()) fail(node, key, problem);
-    return p;
-  }
-  double real(const YAML::Node& parent, const std::string& field, const std::string& key, double fallback) const {
-    const YAML::Node node = parent[field];
-    if (!node.IsDefined() || node.IsNull()) return fallback;
-    double v = 0;
-    if (!node.IsScalar() || !YAML::convert<double>::decode(node, v) || !std::isfinite(v) || !(v > 0))
-      fail(node, key, "expected a number > 0, got " + text(node));
-    return v;
-  }
-  std::vector<double> reals(const YAML::Node& parent, const std::string& field, const std::string& key,
-                            std::vector<double> fallback, bool positive) const {
-    const YAML::Node node = parent[field];
-    if (!node.IsDefined() || node.IsNull()) return fallback;
-    if (!node.IsSequence() || node.size() != 3)
-      fail(node, key, "expected a list of 3 numbers (R, G, B), got " + text(node));
-    std::vector<double> out;
-    for (std::size_t i = 0; i < 3; ++i) {
-      double v = 0;
-      if (!node[i].IsScalar() || !YAML::convert<double>::decode(node[i], v) || !std::isfinite(v) ||
-          (positive && !(v > 0)))
-        fail(node[i], key + "[" + std::to_string(i) + "]",
-             std::string("expected a ") + (positive ? "number > 0" : "number") + ", got " + text(node[i]));
-      out.push_back(v);
-    }
-    return out;
-  }
-  std::int64_t integer(const YAML::Node& node, const std::string& key, std::int64_t low, std::int64_t high) const {
-    std::int64_t v = 0;
-    if (!node.IsScalar() || !YAML::convert<std::int64_t>::decode(node, v) || v < low || v > high)
-      fail(node, key,
-           "expected an integer in [" + std::to_string(low) + ", " + std::to_string(high) + "], got " + text(node));
-    return v;
-  }
+struct CardHead {
+  std::string name, licence, source;
+  std::vector<double> latent_shape{3072, 64};
+  double scale_factor = 0.9990943042622529;
 };
+
+struct ConditionerSection {
+  fs::path model;
+  std::string image, output;
+  int size = 512;
+  std::vector<double> mean{0.5, 0.5, 0.5}, std{0.5, 0.5, 0.5};
+};
+
+struct DenoiserSection {
+  fs::path model;
+  std::string latents, timestep, condition, output;
+  Unconditional unconditional = Unconditional::zeros;
+};
+
+struct DecoderSection {
+  fs::path state_model, query_model;
+  std::string latents, state, points, logits;
+};
+
+/// A section's strings must not be empty and its models must be regular files.
+void check_section(const ConfigNode& section, const std::vector<std::pair<std::string, std::string>>& texts,
+                   const std::vector<std::pair<std::string, fs::path>>& models) {
+  for (const auto& [key, value] : texts)
+    if (value.empty()) {
+      const ConfigNode& v = *section.find(key);
+      throw ConfigError(v.mark, v.path, "expected a non-empty string, got ''");
+    }
+  for (const auto& [key, path] : models)
+    if (const std::string problem = regular_file_problem(path, "model file"); !problem.empty()) {
+      const ConfigNode& v = *section.find(key);
+      throw ConfigError(v.mark, v.path, problem);
+    }
+}
+
+void read_conditioner(const ConfigNode& root, ImageTo3dCard& c) {
+  const ConfigNode& node = require_map(root, "conditioner", {"model", "image", "size", "mean", "std", "output"});
+  const auto o = read_options<ConditionerSection>(&node, "the card's conditioner", [](auto& s) {
+    s.path("model", &ConditionerSection::model, "its ONNX file, relative to the card").required();
+    s.string("image", &ConditionerSection::image, "its input: the image [1, 3, size, size]").required();
+    s.integer("size", &ConditionerSection::size, "the image's side").at_least(16).at_most(4096);
+    s.real_list("mean", &ConditionerSection::mean, "R, G, B: the image is fed as (v − mean) / std").size(3);
+    s.real_list("std", &ConditionerSection::std, "R, G, B").size(3).greater_than(0);
+    s.string("output", &ConditionerSection::output, "its output: the condition tokens [1, L, D]").required();
+  });
+  check_section(node, {{"image", o.image}, {"output", o.output}}, {{"model", o.model}});
+  c.conditioner = o.model;
+  c.image_input = o.image;
+  c.condition_output = o.output;
+  c.image_size = o.size;
+  c.mean = o.mean;
+  c.std = o.std;
+}
+
+void read_denoiser(const ConfigNode& root, ImageTo3dCard& c) {
+  const ConfigNode& node =
+      require_map(root, "denoiser", {"model", "latents", "timestep", "condition", "output", "unconditional"});
+  const auto o = read_options<DenoiserSection>(&node, "the card's denoiser", [](auto& s) {
+    s.path("model", &DenoiserSection::model, "its ONNX file, relative to the card").required();
+    s.string("latents", &DenoiserSection::latents, "its input: the latents [1, T, C]").required();
+    s.string("timestep", &DenoiserSection::timestep, "its input: the timestep [1]").required();
+    s.string("condition", &DenoiserSection::condition, "its input: the condition tokens [1, L, D]").required();
+    s.string("output", &DenoiserSection::output, "its output: the velocity [1, T, C]").required();
+    s.choice("unconditional", &DenoiserSection::unconditional, "the condition of the unconditional branch");
+  });
+  check_section(node,
+                {{"latents", o.latents}, {"timestep", o.timestep}, {"condition", o.condition}, {"output", o.output}},
+                {{"model", o.model}});
+  c.denoiser = o.model;
+  c.latents_input = o.latents;
+  c.timestep_input = o.timestep;
+  c.denoiser_condition_input = o.condition;
+  c.velocity_output = o.output;
+  c.unconditional = o.unconditional;
+}
+
+void read_decoder(const ConfigNode& root, ImageTo3dCard& c) {
+  const ConfigNode& node =
+      require_map(root, "decoder", {"state_model", "latents", "state", "query_model", "points", "logits"});
+  const auto o = read_options<DecoderSection>(&node, "the card's decoder", [](auto& s) {
+    s.path("state_model", &DecoderSection::state_model, "latents / scale_factor → state; relative to the card")
+        .required();
+    s.string("latents", &DecoderSection::latents, "the state model's input").required();
+    s.string("state", &DecoderSection::state, "the state model's output and the query model's input").required();
+    s.path("query_model", &DecoderSection::query_model, "state + points → logits; relative to the card").required();
+    s.string("points", &DecoderSection::points, "the query model's input: points [1, N, 3]").required();
+    s.string("logits", &DecoderSection::logits, "the query model's output: [1, N] or [1, N, 1]").required();
+  });
+  check_section(node, {{"latents", o.latents}, {"state", o.state}, {"points", o.points}, {"logits", o.logits}},
+                {{"state_model", o.state_model}, {"query_model", o.query_model}});
+  c.decoder_state = o.state_model;
+  c.state_latents_input = o.latents;
+  c.state_output = c.query_state_input = o.state;
+  c.decoder_query = o.query_model;
+  c.points_input = o.points;
+  c.logits_output = o.logits;
+}
 
 }  // namespace
 
 ImageTo3dCard read_image_to_3d_card(const fs::path& card_file) {
-  const std::string content = read_whole_file(card_file, "model card", kMaxCardBytes);
-  CardReader r{card_file};
-  YAML::Node root;
   try {
-    root = YAML::Load(content);
-  } catch (const YAML::Exception& e) {
-    throw InputError(card_file.string() + ":" + std::to_string(e.mark.line + 1) + ":" +
-                     std::to_string(e.mark.column + 1) + ": not valid YAML: " + e.msg);
-  }
-  if (!root.IsMap()) throw InputError(card_file.string() + ": a model card is a YAML map");
-  if (!root["conditioner"].IsDefined() && root["input"].IsDefined())
-    throw InputError(card_file.string() +
-                     ": this is the card of an image network (model, input, outputs); onnx_image_to_3d needs an "
-                     "image-to-3D card (conditioner, denoiser, decoder; configs/models/README.md)");
-  {
-    const std::vector<std::string> keys{"name",     "licence", "source",       "conditioner",
-                                        "denoiser", "decoder", "latent_shape", "scale_factor"};
-    for (const auto& entry : root) {
-      const std::string k = entry.first.as<std::string>();
-      if (std::find(keys.begin(), keys.end(), k) == keys.end())
-        r.fail(entry.first, k,
-               "unknown key (accepted: name, licence, source, conditioner, denoiser, decoder, latent_shape, "
-               "scale_factor)");
+    const ConfigNode root = read_yaml_map(card_file, "model card", kMaxCardBytes);
+    if (!root.find("conditioner") && root.find("input"))
+      throw InputError(card_file.string() +
+                       ": this is the card of an image network (model, input, outputs); onnx_image_to_3d needs an "
+                       "image-to-3D card (conditioner, denoiser, decoder; configs/models/README.md)");
+    const std::vector<std::string> sections{"conditioner", "denoiser", "decoder"};
+    check_keys(root,
+               {"name", "licence", "source", "conditioner", "denoiser", "decoder", "latent_shape", "scale_factor"},
+               "key", " of the model card");
+    const ConfigNode head_node = without_keys(root, sections);
+    const auto head = read_options<CardHead>(&head_node, "the model card", [](OptionSpecs<CardHead>& s) {
+      s.string("name", &CardHead::name, "for messages and logs").required();
+      s.string("licence", &CardHead::licence, "what the weights may be used for").required();
+      s.string("source", &CardHead::source, "where the weights come from");
+      s.real_list("latent_shape", &CardHead::latent_shape, "[tokens, channels], integers").size(2);
+      s.real("scale_factor", &CardHead::scale_factor, "the latents are divided by it before decoding").greater_than(0);
+    });
+    check_section(root, {{"name", head.name}, {"licence", head.licence}}, {});
+    ImageTo3dCard c;
+    c.card_file = card_file;
+    c.name = head.name;
+    c.licence = head.licence;
+    c.source = head.source;
+    c.scale_factor = head.scale_factor;
+    if (const ConfigNode* shape = root.find("latent_shape")) {
+      const double limits[2] = {double(1 << 20), double(1 << 16)};
+      for (std::size_t i = 0; i < 2; ++i)
+        if (head.latent_shape[i] != std::floor(head.latent_shape[i]) || head.latent_shape[i] < 1 ||
+            head.latent_shape[i] > limits[i])
+          throw ConfigError(
+              shape->items[i].mark, shape->items[i].path,
+              "expected an integer in [1, " + format_number(limits[i], 12) + "], got " + shape->items[i].describe());
+      c.tokens = std::int64_t(head.latent_shape[0]);
+      c.channels = std::int64_t(head.latent_shape[1]);
+      if (c.tokens * c.channels > (std::int64_t(1) << 28))
+        throw ConfigError(shape->mark, shape->path, "more than 2^28 latent values");
     }
+    read_conditioner(root, c);
+    read_denoiser(root, c);
+    read_decoder(root, c);
+    return c;
+  } catch (const ConfigError& e) {
+    throw InputError(e.what());
   }
-  ImageTo3dCard c;
-  c.card_file = card_file;
-  c.name = r.string(root, "name", "name");
-  c.licence = r.string(root, "licence", "licence");
-  if (root["source"].IsDefined()) c.source = r.string(root, "source", "source");
-  const YAML::Node cond =
-      r.map(root, "conditioner", "conditioner", {"model", "image", "size", "mean", "std", "output"});
-  c.conditioner = r.model(cond, "model", "conditioner.model");
-  c.image_input = r.string(cond, "image", "conditioner.image");
-  c.condition_output = r.string(cond, "output", "conditioner.output");
-  if (cond["size"].IsDefined()) c.image_size = int(r.integer(cond["size"], "conditioner.size", 16, 4096));
-  c.mean = r.reals(cond, "mean", "conditioner.mean", c.mean, false);
-  c.std = r.reals(cond, "std", "conditioner.std", c.std, true);
-  const YAML::Node den =
-      r.map(root, "denoiser", "denoiser", {"model", "latents", "timestep", "condition", "output", "unconditional"});
-  c.denoiser = r.model(den, "model", "denoiser.model");
-  c.latents_input = r.string(den, "latents", "denoiser.latents");
-  c.timestep_input = r.string(den, "timestep", "denoiser.timestep");
-  c.denoiser_condition_input = r.string(den, "condition", "denoiser.condition");
-  c.velocity_output = r.string(den, "output", "denoiser.output");
-  if (den["unconditional"].IsDefined()) {
-    const std::string u = r.string(den, "unconditional", "denoiser.unconditional");
-    const auto value = enum_from_string<Unconditional>(u);
-    if (!value)
-      r.fail(den["unconditional"], "denoiser.unconditional",
-             "unknown value '" + u + "' (accepted: zeros, blank_image)");
-    c.unconditional = *value;
-  }
-  const YAML::Node dec =
-      r.map(root, "decoder", "decoder", {"state_model", "latents", "state", "query_model", "points", "logits"});
-  c.decoder_state = r.model(dec, "state_model", "decoder.state_model");
-  c.state_latents_input = r.string(dec, "latents", "decoder.latents");
-  c.state_output = c.query_state_input = r.string(dec, "state", "decoder.state");
-  c.decoder_query = r.model(dec, "query_model", "decoder.query_model");
-  c.points_input = r.string(dec, "points", "decoder.points");
-  c.logits_output = r.string(dec, "logits", "decoder.logits");
-  if (const YAML::Node shape = root["latent_shape"]; shape.IsDefined()) {
-    if (!shape.IsSequence() || shape.size() != 2)
-      r.fail(shape, "latent_shape", "expected [tokens, channels], got " + CardReader::text(shape));
-    c.tokens = r.integer(shape[0], "latent_shape[0]", 1, 1 << 20);
-    c.channels = r.integer(shape[1], "latent_shape[1]", 1, 1 << 16);
-    if (c.tokens * c.channels > (std::int64_t(1) << 28)) r.fail(shape, "latent_shape", "more than 2^28 latent values");
-  }
-  c.scale_factor = r.real(root, "scale_factor", "scale_factor", c.scale_factor);
-  return c;
 }
 
 struct ImageTo3dOptions {

@@ -32,16 +32,16 @@ struct Budget {
     bytes += text_bytes;
     if (nodes > kMaxNodes)
       throw ConfigError(mark, path,
-                        "the config expands to more than " + std::to_string(kMaxNodes) +
+                        "the document expands to more than " + std::to_string(kMaxNodes) +
                             " values (YAML aliases repeat what they refer to); the limit is " +
                             std::to_string(kMaxNodes));
     if (bytes > kMaxTextBytes)
       throw ConfigError(mark, path,
-                        "the config expands to more than " + std::to_string(kMaxTextBytes) +
+                        "the document expands to more than " + std::to_string(kMaxTextBytes) +
                             " bytes of keys and values (YAML aliases repeat what they refer to); the limit is " +
                             std::to_string(kMaxTextBytes));
     if (depth > kMaxDepth)
-      throw ConfigError(mark, path, "the config nests deeper than " + std::to_string(kMaxDepth) + " levels");
+      throw ConfigError(mark, path, "the document nests deeper than " + std::to_string(kMaxDepth) + " levels");
   }
 };
 
@@ -131,6 +131,20 @@ void check_keys(const ConfigNode& map, const std::vector<std::string>& accepted,
       throw ConfigError(value.key_mark, value.path,
                         "unknown " + noun + " '" + key + "'" + where + " (accepted: " + join(accepted) + ")" +
                             did_you_mean(key, accepted));
+}
+
+const ConfigNode& require_map(const ConfigNode& map, const std::string& key, const std::vector<std::string>& keys) {
+  const ConfigNode* node = map.find(key);
+  if (!node || node->is_null())
+    throw ConfigError(node && node->mark.known() ? node->mark : map.mark, join_path(map.path, key),
+                      "missing (a map of " + join(keys) + " is required)");
+  if (!node->is_map()) throw ConfigError(node->mark, node->path, "expected a map, got " + node->describe());
+  return *node;
+}
+
+ConfigNode without_keys(ConfigNode map, const std::vector<std::string>& keys) {
+  for (const auto& key : keys) map.erase(key);
+  return map;
 }
 
 }  // namespace twosq

@@ -37,7 +37,7 @@ TEST_F(Configs, BillionLaughsIsBoundedAndSaysSo) {
   const fs::path config = write("laughs.yaml", yaml);
   const Result r = twosq("validate " + quote(config.string()), "TWOSQ_MEMORY_BUDGET=1G");
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find(": the config expands to more than 1000000 values (YAML aliases repeat what they refer to); "
+  EXPECT_NE(r.err.find(": the document expands to more than 1000000 values (YAML aliases repeat what they refer to); "
                        "the limit is 1000000\n"),
             std::string::npos)
       << r.err;
@@ -47,7 +47,7 @@ TEST_F(Configs, NestingIsBounded) {
   const fs::path config = write("deep.yaml", "a: " + std::string(300, '[') + std::string(300, ']') + "\n");
   const Result r = twosq("validate " + quote(config.string()));
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find(": the config nests deeper than 256 levels\n"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(": the document nests deeper than 256 levels\n"), std::string::npos) << r.err;
 }
 
 TEST_F(Configs, AConfigFileTooLarge) {

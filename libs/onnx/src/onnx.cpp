@@ -1,8 +1,7 @@
-// twosquared::onnx: model cards (yaml-cpp) and checked ONNX Runtime sessions.
+// twosquared::onnx: model cards (read as YAML documents with declared options) and checked ONNX Runtime sessions.
 #include "twosq/onnx/onnx.hpp"
 
 #include <onnxruntime_cxx_api.h>
-#include <yaml-cpp/yaml.h>
 
 #include <algorithm>
 #include <cmath>
@@ -13,6 +12,8 @@
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
 #include "twosq/io.hpp"
+#include "twosq/options.hpp"
+#include "twosq/yaml.hpp"
 
 namespace fs = std::filesystem;
 
@@ -28,175 +29,143 @@ namespace {
 
 constexpr int kMaxSide = 16384;
 constexpr std::size_t kMaxChannels = 64;
+constexpr std::size_t kMaxOutputs = 64;
 constexpr std::uintmax_t kMaxCardBytes = 1 << 20;
 
-/// Errors of one card: "<card>:<line>:<col>: <key>: <problem>".
-struct CardReader {
-  fs::path file;
+/// A list's length for messages ("a list of 2"), else the value as ConfigNode describes it.
+std::string count_text(const ConfigNode& node) {
+  if (node.is_sequence())
+    return node.items.empty() ? "an empty list" : "a list of " + std::to_string(node.items.size());
+  return node.describe();
+}
 
-  [[noreturn]] void fail(const YAML::Node& node, const std::string& key, const std::string& problem) const {
-    std::string where = file.string();
-    if (node.IsDefined() && node.Mark().line >= 0)
-      where += ":" + std::to_string(node.Mark().line + 1) + ":" + std::to_string(node.Mark().column + 1);
-    throw InputError(where + ": " + (key.empty() ? "" : key + ": ") + problem);
-  }
-
-  /// What a value is, for messages: the scalar, or how many items a list or map holds ("[64]" and "[]" are both
-  /// lists, but not of the length asked for).
-  static std::string text(const YAML::Node& node) {
-    if (!node.IsDefined()) return "nothing";
-    if (node.IsScalar()) return "'" + node.Scalar() + "'";
-    if (node.IsSequence()) return node.size() == 0 ? "an empty list" : "a list of " + std::to_string(node.size());
-    if (node.IsMap())
-      return node.size() == 0 ? "an empty map"
-                              : "a map of " + std::to_string(node.size()) + (node.size() == 1 ? " key" : " keys");
-    return "nothing";
-  }
-
-  void only_keys(const YAML::Node& map, const std::string& prefix, const std::vector<std::string>& keys) const {
-    for (const auto& entry : map) {
-      if (!entry.first.IsScalar())
-        fail(entry.first, prefix.empty() ? "" : prefix.substr(0, prefix.size() - 1),
-             "map keys must be plain scalars, got " + text(entry.first));
-      const std::string key = entry.first.Scalar();
-      if (std::find(keys.begin(), keys.end(), key) == keys.end()) {
-        std::string list;
-        for (const auto& k : keys) list += (list.empty() ? "" : ", ") + k;
-        fail(entry.first, prefix + key, "unknown key (accepted: " + list + ")");
-      }
-    }
-  }
-
-  /// map[field] as a string; a missing one is an error at the map.
-  std::string required(const YAML::Node& map, const char* field, const std::string& key) const {
-    const YAML::Node node = map[field];
-    if (!node.IsDefined() || node.IsNull()) fail(map, key, "missing (a string is required)");
-    return string(node, key, true);
-  }
-
-  std::string string(const YAML::Node& node, const std::string& key, bool required) const {
-    if (!node.IsDefined() || node.IsNull()) {
-      if (required) fail(node, key, "missing (a string is required)");
-      return {};
-    }
-    if (!node.IsScalar()) fail(node, key, "expected a string, got " + text(node));
-    return node.Scalar();
-  }
-
-  double real(const YAML::Node& node, const std::string& key, double fallback, double low, double high,
-              bool low_open) const {
-    if (!node.IsDefined() || node.IsNull()) return fallback;
-    double v = 0;
-    if (!node.IsScalar() || !YAML::convert<double>::decode(node, v) || !std::isfinite(v) ||
-        (low_open ? !(v > low) : !(v >= low)) || !(v <= high))
-      fail(node, key,
-           "expected a number " + std::string(low_open ? "> " : ">= ") + format_number(low, 6) +
-               (std::isfinite(high) ? " and <= " + format_number(high, 6) : "") + ", got " + text(node));
-    return v;
-  }
-
-  std::vector<double> reals(const YAML::Node& node, const std::string& key, std::size_t n, double fallback, double low,
-                            bool low_open) const {
-    if (!node.IsDefined() || node.IsNull()) return std::vector<double>(n, fallback);
-    if (!node.IsSequence() || node.size() != n)
-      fail(node, key,
-           "expected a list of " + std::to_string(n) + " numbers (one per input channel), got " + text(node));
-    std::vector<double> out;
-    for (std::size_t i = 0; i < n; ++i)
-      out.push_back(real(node[i], key + "[" + std::to_string(i) + "]", fallback, low, HUGE_VAL, low_open));
-    return out;
-  }
+struct CardHead {
+  fs::path model;
+  std::string name, licence, source;
 };
 
-InputSpec read_input(const CardReader& r, const YAML::Node& node) {
-  if (!node.IsDefined() || !node.IsMap()) r.fail(node, "input", "expected a map (name, layout, size, channels, ...)");
-  r.only_keys(node, "input.", {"name", "layout", "size", "channels", "scale", "mean", "std", "background"});
+struct InputOptions {
+  std::string name;
+  Layout layout = Layout::nchw;
+  std::vector<double> size;
+  double scale = 1.0;
+  std::vector<double> mean, std;
+  double background = 1.0;
+};
+
+InputSpec read_input(const ConfigNode& card) {
+  const std::vector<std::string> keys{"name", "layout", "size", "channels", "scale", "mean", "std", "background"};
+  const ConfigNode& node = require_map(card, "input", keys);
+  check_keys(node, keys, "key", " of the card's input");
+  const ConfigNode options_node = without_keys(node, {"channels"});
+  const auto o = read_options<InputOptions>(&options_node, "the card's input", [](OptionSpecs<InputOptions>& s) {
+    s.string("name", &InputOptions::name, "the model's input tensor (float32)").required();
+    s.choice("layout", &InputOptions::layout, "the input's memory layout");
+    s.real_list("size", &InputOptions::size, "height and width, integers")
+        .required()
+        .size(2)
+        .at_least(1)
+        .at_most(kMaxSide);
+    s.real("scale", &InputOptions::scale, "a channel value v in [0, 1] is fed as (v·scale − mean) / std")
+        .greater_than(0);
+    s.real_list("mean", &InputOptions::mean, "one per channel (default 0)");
+    s.real_list("std", &InputOptions::std, "one per channel (default 1)").greater_than(0);
+    s.real("background", &InputOptions::background, "the grey channel's background").at_least(0).at_most(1);
+  });
   InputSpec in;
-  in.name = r.required(node, "name", "input.name");
-  if (const YAML::Node layout = node["layout"]; layout.IsDefined()) {
-    const auto value = enum_from_string<Layout>(r.string(layout, "input.layout", true));
+  in.name = o.name;
+  in.layout = o.layout;
+  const ConfigNode& size = *node.find("size");
+  for (std::size_t i = 0; i < 2; ++i)
+    if (o.size[i] != std::floor(o.size[i]))
+      throw ConfigError(size.items[i].mark, size.items[i].path, "expected an integer, got " + size.items[i].describe());
+  in.height = int(o.size[0]), in.width = int(o.size[1]);
+  const ConfigNode* channels = node.find("channels");
+  const std::string names = join(enum_names<Channel>());
+  if (!channels || !channels->is_sequence() || channels->items.empty() || channels->items.size() > kMaxChannels)
+    throw ConfigError(channels ? channels->mark : node.mark, join_path(node.path, "channels"),
+                      "expected a list of 1 to " + std::to_string(kMaxChannels) + " channel names (" + names +
+                          "), got " + (channels ? count_text(*channels) : std::string("nothing")));
+  for (const ConfigNode& c : channels->items) {
+    const auto value = c.is_scalar() ? enum_from_string<Channel>(c.scalar) : std::nullopt;
     if (!value)
-      r.fail(layout, "input.layout", "unknown layout " + CardReader::text(layout) + " (accepted: nchw, nhwc)");
-    in.layout = *value;
-  }
-  const YAML::Node size = node["size"];
-  int hw[2] = {0, 0};
-  if (!size.IsSequence() || size.size() != 2)
-    r.fail(
-        size, "input.size",
-        "expected [height, width], integers in [1, " + std::to_string(kMaxSide) + "], got " + CardReader::text(size));
-  for (int i = 0; i < 2; ++i)
-    if (!size[i].IsScalar() || !YAML::convert<int>::decode(size[i], hw[i]) || hw[i] < 1 || hw[i] > kMaxSide)
-      r.fail(size[i], "input.size[" + std::to_string(i) + "]",
-             std::string(i == 0 ? "the height" : "the width") + ": expected an integer in [1, " +
-                 std::to_string(kMaxSide) + "], got " + CardReader::text(size[i]));
-  in.height = hw[0], in.width = hw[1];
-  const YAML::Node channels = node["channels"];
-  if (!channels.IsSequence() || channels.size() == 0 || channels.size() > kMaxChannels)
-    r.fail(channels, "input.channels",
-           "expected a list of 1 to " + std::to_string(kMaxChannels) + " channel names (" +
-               join(enum_names<Channel>(), ", ") + "), got " + CardReader::text(channels));
-  for (std::size_t c = 0; c < channels.size(); ++c) {
-    const std::string key = "input.channels[" + std::to_string(c) + "]";
-    const auto value = enum_from_string<Channel>(r.string(channels[c], key, true));
-    if (!value)
-      r.fail(channels[c], key,
-             "unknown channel " + CardReader::text(channels[c]) + " (accepted: " + join(enum_names<Channel>(), ", ") +
-                 ")");
+      throw ConfigError(c.mark, c.path,
+                        "unknown channel " + c.describe() + " (accepted: " + names + ")" +
+                            (c.is_scalar() ? did_you_mean(c.scalar, enum_names<Channel>()) : ""));
     in.channels.push_back(*value);
   }
-  in.scale = r.real(node["scale"], "input.scale", 1.0, 0.0, HUGE_VAL, true);
-  in.mean = r.reals(node["mean"], "input.mean", in.channels.size(), 0.0, -HUGE_VAL, false);
-  in.std = r.reals(node["std"], "input.std", in.channels.size(), 1.0, 0.0, true);
-  in.background = r.real(node["background"], "input.background", 1.0, 0.0, 1.0, false);
+  const std::size_t n = in.channels.size();
+  auto per_channel = [&](const char* key, const std::vector<double>& values, double fallback) {
+    if (values.empty()) return std::vector<double>(n, fallback);
+    if (values.size() != n) {
+      const ConfigNode& v = *node.find(key);
+      throw ConfigError(
+          v.mark, v.path,
+          "expected a list of " + std::to_string(n) + " numbers (one per input channel), got " + count_text(v));
+    }
+    return values;
+  };
+  in.scale = o.scale;
+  in.mean = per_channel("mean", o.mean, 0.0);
+  in.std = per_channel("std", o.std, 1.0);
+  in.background = o.background;
   return in;
+}
+
+std::vector<OutputSpec> read_outputs(const ConfigNode& card) {
+  const ConfigNode* outputs = card.find("outputs");
+  if (!outputs || !outputs->is_sequence() || outputs->items.empty() || outputs->items.size() > kMaxOutputs)
+    throw ConfigError(outputs ? outputs->mark : card.mark, "outputs",
+                      "expected a list of 1 to " + std::to_string(kMaxOutputs) + " maps {name, weight}, got " +
+                          (outputs ? count_text(*outputs) : std::string("nothing")));
+  std::vector<OutputSpec> specs;
+  std::set<std::string> seen;
+  double total = 0;
+  for (const ConfigNode& o : outputs->items) {
+    if (!o.is_map()) throw ConfigError(o.mark, o.path, "expected a map {name, weight}, got " + o.describe());
+    OutputSpec spec = read_options<OutputSpec>(&o, "a card output", [](OptionSpecs<OutputSpec>& s) {
+      s.string("name", &OutputSpec::name, "a feature map [1, C, h, w] of the model").required();
+      s.real("weight", &OutputSpec::weight, "its weight once L2-normalised per pixel").at_least(0);
+    });
+    if (!seen.insert(spec.name).second) {
+      const ConfigNode& name = *o.find("name");
+      throw ConfigError(name.mark, name.path, "output '" + spec.name + "' is listed twice");
+    }
+    total += spec.weight;
+    specs.push_back(std::move(spec));
+  }
+  if (!(total > 0))
+    throw ConfigError(outputs->mark, "outputs", "every weight is 0: at least one output must have a weight > 0");
+  return specs;
 }
 
 }  // namespace
 
 ModelCard read_model_card(const fs::path& card_file) {
-  const std::string text = read_whole_file(card_file, "model card", kMaxCardBytes);
-  CardReader r{card_file};
-  YAML::Node root;
   try {
-    root = YAML::Load(text);
-  } catch (const YAML::Exception& e) {
-    throw InputError(card_file.string() + ":" + std::to_string(e.mark.line + 1) + ":" +
-                     std::to_string(e.mark.column + 1) + ": not valid YAML: " + e.msg);
+    const ConfigNode root = read_yaml_map(card_file, "model card", kMaxCardBytes);
+    check_keys(root, {"model", "name", "licence", "source", "input", "outputs"}, "key", " of the model card");
+    const ConfigNode head_node = without_keys(root, {"input", "outputs"});
+    const auto head = read_options<CardHead>(&head_node, "the model card", [](OptionSpecs<CardHead>& s) {
+      s.path("model", &CardHead::model, "the ONNX file, relative to the card").required();
+      s.string("name", &CardHead::name, "for messages and logs (default: the model file's name)");
+      s.string("licence", &CardHead::licence, "what the weights may be used for").required();
+      s.string("source", &CardHead::source, "where the weights come from");
+    });
+    ModelCard card;
+    card.card_file = card_file;
+    card.model_file = head.model;
+    if (const std::string problem = regular_file_problem(card.model_file, "model file"); !problem.empty())
+      throw ConfigError(root.find("model")->mark, "model", problem);
+    card.name = head.name.empty() ? card.model_file.filename().string() : head.name;
+    card.licence = head.licence;
+    card.source = head.source;
+    card.input = read_input(root);
+    card.outputs = read_outputs(root);
+    return card;
+  } catch (const ConfigError& e) {
+    throw InputError(e.what());
   }
-  if (!root.IsMap()) r.fail(root, "", "a model card is a map (model, name, licence, source, input, outputs)");
-  r.only_keys(root, "", {"model", "name", "licence", "source", "input", "outputs"});
-  ModelCard card;
-  card.card_file = card_file;
-  const YAML::Node model = root["model"];
-  const std::string model_name = r.required(root, "model", "model");
-  card.model_file =
-      fs::absolute(fs::path(model_name).is_absolute() ? fs::path(model_name) : card_file.parent_path() / model_name);
-  if (const std::string problem = regular_file_problem(card.model_file, "model file"); !problem.empty())
-    r.fail(model, "model", problem);
-  card.name = r.string(root["name"], "name", false);
-  if (card.name.empty()) card.name = card.model_file.filename().string();
-  card.licence = r.required(root, "licence", "licence");
-  card.source = r.string(root["source"], "source", false);
-  card.input = read_input(r, root["input"]);
-  const YAML::Node outputs = root["outputs"];
-  if (!outputs.IsSequence() || outputs.size() == 0 || outputs.size() > 64)
-    r.fail(outputs, "outputs", "expected a list of 1 to 64 maps {name, weight}, got " + CardReader::text(outputs));
-  std::set<std::string> seen;
-  double total = 0;
-  for (std::size_t k = 0; k < outputs.size(); ++k) {
-    const std::string key = "outputs[" + std::to_string(k) + "]";
-    const YAML::Node o = outputs[k];
-    if (!o.IsMap()) r.fail(o, key, "expected a map {name, weight}, got " + CardReader::text(o));
-    r.only_keys(o, key + ".", {"name", "weight"});
-    OutputSpec spec{r.required(o, "name", key + ".name"),
-                    r.real(o["weight"], key + ".weight", 1.0, 0.0, HUGE_VAL, false)};
-    if (!seen.insert(spec.name).second) r.fail(o["name"], key + ".name", "output '" + spec.name + "' is listed twice");
-    total += spec.weight;
-    card.outputs.push_back(spec);
-  }
-  if (!(total > 0)) r.fail(outputs, "outputs", "every weight is 0: at least one output must have a weight > 0");
-  return card;
 }
 
 // ---------------------------------------------------------------------------------------------------------------

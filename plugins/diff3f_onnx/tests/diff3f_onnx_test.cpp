@@ -222,5 +222,5 @@ TWOSQ_CONFORMANCE(
             {params("normals", "elevations: 0"), "elevations = 0 violates the constraint 1 <= elevations <= 64"},
             {params("normals", "unprojection: nearest"), "'nearest' is not one of: barycentric, ball_query"},
             {params("normals", "fov: 180"), "fov = 180 violates the constraint 1 < fov < 170"},
-            {"{model: " + kModels + "/missing.yaml}", kModels + "/missing.yaml: no such model card"},
+            {"{model: " + kModels + "/missing.yaml}", kModels + "/missing.yaml: model card not found"},
             {"{resolution: 32}", "missing required parameter 'model'"}}});

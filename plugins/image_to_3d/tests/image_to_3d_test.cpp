@@ -277,6 +277,18 @@ TEST(OnnxImageTo3d, BadCardsDecodesAndBudgetsAreExactErrors) {
             no_denoiser.string() +
                 ":1:1: denoiser: missing (a map of model, latents, timestep, condition, output, unconditional is "
                 "required)");
+  // A section's values are checked as a node's parameters are, located in the card.
+  const fs::path small = dir / "small.yaml";
+  std::ofstream(small) << "name: half\nlicence: CC0-1.0\nconditioner: {model: " << kModels
+                       << "/i3d_conditioner.onnx, image: image, size: 8, output: condition, colour: red}\n";
+  EXPECT_EQ(card_error(small),
+            small.string() + ":3:" + std::to_string(kModels.size() + 87) +
+                ": conditioner.colour: unknown parameter 'colour' of the card's conditioner (accepted: model, image, "
+                "size, mean, std, output)");
+  std::ofstream(small) << "name: half\nlicence: CC0-1.0\nconditioner: {model: " << kModels
+                       << "/i3d_conditioner.onnx, image: image, size: 8, output: condition}\n";
+  EXPECT_EQ(card_error(small), small.string() + ":3:" + std::to_string(kModels.size() + 65) +
+                                   ": conditioner.size: size = 8 violates the constraint 16 <= size <= 4096");
 }
 
 TEST(SilhouetteInflation, ADiskBecomesASphereOfItsRadius) {

@@ -231,6 +231,16 @@ class BoundOptions {
   std::shared_ptr<detail::OptionState> state_;
 };
 
+/// Reads a map of a document (a section of a model card, say) as options O declared by `declare` and checked as a
+/// node's params are: unknown keys (with did-you-mean), types, ranges, required keys, paths resolved against the
+/// file they were written in. `node` may be null (every default); `owner` names the map in messages ("the model
+/// card"). ConfigError at the offending value otherwise.
+template <class O, class Declare>
+O read_options(const ConfigNode* node, std::string owner, Declare&& declare) {
+  const BoundOptions<O> bound(std::forward<Declare>(declare));
+  return bound.read(Params(bound.specs(), node, node ? node->path : std::string(), std::move(owner)));
+}
+
 /// A stage whose parameters are the options struct O: derive from WithOptions<Generator | Descriptor |
 /// Matcher | Deformer | Exporter, O>, declare the parameters in declare(), read them with options().
 template <class Interface, class O>

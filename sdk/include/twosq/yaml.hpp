@@ -25,4 +25,11 @@ ConfigNode read_yaml_map(const std::filesystem::path& path, const std::string& w
 void check_keys(const ConfigNode& map, const std::vector<std::string>& accepted, const std::string& noun,
                 const std::string& where = "");
 
+/// The map under `key` of `map`. ConfigError at `map` when it is missing ("missing (a map of <keys> is
+/// required)"), at the value when it is not a map.
+const ConfigNode& require_map(const ConfigNode& map, const std::string& key, const std::vector<std::string>& keys);
+
+/// `map` without the entries `keys` (the sections a reader reads apart from a map's options).
+ConfigNode without_keys(ConfigNode map, const std::vector<std::string>& keys);
+
 }  // namespace twosq
