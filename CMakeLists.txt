@@ -29,6 +29,9 @@ include(GNUInstallDirs)
 # FetchContent); the benchmarks do not need the tests.
 option(TWOSQ_BUILD_TESTS "Build the test suite" ${PROJECT_IS_TOP_LEVEL})
 option(TWOSQ_BUILD_BENCH "Build the benchmarks (bench/)" ${PROJECT_IS_TOP_LEVEL})
+# What needs a download scripts/install-deps makes (npm packages): off, the rest builds and tests without it.
+option(TWOSQ_WITH_ONNX "Build twosquared::onnx and the plugins that run networks on it (diff3f_onnx, image_to_3d); needs ONNX Runtime" ON)
+option(TWOSQ_WITH_VIEWER "Build the page of twosq view; needs three.js" ON)
 set(TWOSQ_PLUGINS "all" CACHE STRING "The built-in plugins to build: all, or a ;-list of folders of plugins/")
 # Sanitizer builds (scripts/sanitize, scripts/fuzz): AddressSanitizer + UndefinedBehaviorSanitizer on all of
 # twosquared's code, every finding fatal; the fuzzers need clang (libFuzzer).

@@ -30,10 +30,14 @@ target_link_libraries(twosq_bench_matching_cgal PRIVATE twosquared::sdk twosquar
                       CGAL::Eigen3_support)
 add_executable(twosq_bench_matching matching_bench.cpp $<TARGET_OBJECTS:twosq_bench_matching_cgal>)
 # LINK_ONLY: the exact shortest paths (Epick kernel) need GMP at link time, not CGAL's compile flags.
-target_link_libraries(twosq_bench_matching PRIVATE twosquared::harness twosquared::meshio twosquared::onnx
+target_link_libraries(twosq_bench_matching PRIVATE twosquared::harness twosquared::meshio
                       twosquared::spatial twosquared::geodesics Threads::Threads OpenMeshCore OpenMeshTools
                       $<LINK_ONLY:CGAL::CGAL>)
 add_dependencies(twosq_bench_matching pcl_descriptors nearest_neighbour)
+if(TARGET twosquared::onnx)  # the --diff3f rows' model card
+  target_link_libraries(twosq_bench_matching PRIVATE twosquared::onnx)
+  target_compile_definitions(twosq_bench_matching PRIVATE TWOSQ_WITH_ONNX=1)
+endif()
 # Rows 1-5 need plugins that may not exist yet in a tree (they are skipped at run time when not registered).
 foreach(plugin IN ITEMS spectral_descriptors functional_map diff3f_onnx)
   if(TARGET ${plugin})
@@ -65,11 +69,13 @@ endif()
 
 # twosq_bench_image_to_3d: coarse-to-fine against dense occupancy decoding (analytic decoder, resolutions 256 and
 # 384) and the iso-surface, VTK's FlyingEdges3D against OpenVDB's volumeToMesh (Debian's libopenvdb-dev).
-list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
-find_package(OpenVDB REQUIRED)
-twosq_use_library(image3d)
-add_executable(twosq_bench_image_to_3d image_to_3d_bench.cpp)
-target_link_libraries(twosq_bench_image_to_3d PRIVATE twosquared::image3d twosquared::onnx OpenVDB::openvdb)
+if(TARGET twosquared::onnx)
+  list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+  find_package(OpenVDB REQUIRED)
+  twosq_use_library(image3d)
+  add_executable(twosq_bench_image_to_3d image_to_3d_bench.cpp)
+  target_link_libraries(twosq_bench_image_to_3d PRIVATE twosquared::image3d twosquared::onnx OpenVDB::openvdb)
+endif()
 
 # twosq_bench_fidelity: in-betweens against a real animation's true in-between frames (the flamingo wing-flap):
 # linear_interpolation, ceres_arap (both in-between modes), velocity_mlp (full, w/o L_s), true and estimated matches.

@@ -53,7 +53,9 @@
 #include "matching_bench_cgal.hpp"
 #include "twosq/error.hpp"
 #include "twosq/meshio/mesh_io.hpp"
+#if TWOSQ_WITH_ONNX
 #include "twosq/onnx/onnx.hpp"
+#endif
 #include "twosq/spatial/dense.hpp"
 #include "twosq/testing/harness.hpp"
 
@@ -403,6 +405,10 @@ const std::vector<std::pair<std::string, int>> kIsnetMaps = {{"input.1252", 64},
 /// The bench's model card: the given ISNet card's model and input, with every decoder map as an output (weight 1),
 /// so that one network pass per shape serves every row.
 fs::path write_all_maps_card(const fs::path& card) {
+#if !TWOSQ_WITH_ONNX
+  throw std::runtime_error("--diff3f needs twosquared::onnx, and this build has none (TWOSQ_WITH_ONNX=OFF): " +
+                           card.string() + " is not read");
+#else
   const onnx::ModelCard c = onnx::read_model_card(card);
   const fs::path out = fs::temp_directory_path() / ("twosq_bench_isnet_all_" + std::to_string(::getpid()) + ".yaml");
   std::ofstream f(out);
@@ -420,6 +426,7 @@ fs::path write_all_maps_card(const fs::path& card) {
     << "\n  std: " << list(c.input.std, number) << "\n  background: " << c.input.background << "\noutputs:\n";
   for (const auto& [name, channels] : kIsnetMaps) f << "  - {name: " << name << ", weight: 1}\n";
   return out;
+#endif
 }
 
 /// Each block of columns L2-normalised per row (so blocks of different descriptors weigh the same).

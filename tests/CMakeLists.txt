@@ -34,11 +34,13 @@ target_link_libraries(image_test PRIVATE twosquared::image twosquared::testing s
 gtest_discover_tests(image_test TEST_PREFIX "image.")
 
 # twosquared::onnx: model cards, the model-against-card check, runs of small generated models.
-add_executable(onnx_test onnx_test.cpp)
-target_link_libraries(onnx_test PRIVATE twosquared::onnx GTest::gtest_main)
-target_compile_definitions(onnx_test PRIVATE TWOSQ_TEST_ONNX_MODELS="${TWOSQ_TEST_ONNX_MODELS}")
-add_dependencies(onnx_test twosq_test_onnx_models)
-gtest_discover_tests(onnx_test TEST_PREFIX "onnx.")
+if(TARGET twosquared::onnx)
+  add_executable(onnx_test onnx_test.cpp)
+  target_link_libraries(onnx_test PRIVATE twosquared::onnx GTest::gtest_main)
+  target_compile_definitions(onnx_test PRIVATE TWOSQ_TEST_ONNX_MODELS="${TWOSQ_TEST_ONNX_MODELS}")
+  add_dependencies(onnx_test twosq_test_onnx_models)
+  gtest_discover_tests(onnx_test TEST_PREFIX "onnx.")
+endif()
 
 # The metric stages on fixtures with known answers (and the conformance suite).
 twosq_have_plugins(have_metrics metrics)
@@ -62,6 +64,12 @@ if(NOT TWOSQ_SANITIZE)  # both build twosquared again, as a user does: the norma
   # third-party plugin against the twosquared:: targets.
   add_test(NAME sdk_subdirectory_hello_plugin
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk_subdirectory_test.sh ${PROJECT_SOURCE_DIR})
+  # TWOSQ_WITH_ONNX / TWOSQ_WITH_VIEWER: without the npm downloads, on is a configure error naming the option and
+  # off configures, builds twosq and says what is off.
+  add_test(NAME build_without_onnx_and_viewer
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/build_options_test.sh ${PROJECT_SOURCE_DIR}
+            ${CMAKE_CURRENT_BINARY_DIR}/build_options_test)
+  set_tests_properties(build_without_onnx_and_viewer PROPERTIES TIMEOUT 1200)
   if(CCACHE_PROGRAM)
     set_tests_properties(sdk_install_and_hello_plugin sdk_subdirectory_hello_plugin PROPERTIES
       ENVIRONMENT "CMAKE_CXX_COMPILER_LAUNCHER=${CCACHE_PROGRAM}")
@@ -96,7 +104,8 @@ if(_have)
 endif()
 
 # `twosq view` in headless Chromium (playwright-core from npm drives Debian's chromium; skipped, exit 77, without it).
-if(TARGET gltf_exporter AND TARGET linear_interpolation AND TARGET correspondence_file AND TARGET mesh_file)
+if(TWOSQ_WITH_VIEWER AND TARGET gltf_exporter AND TARGET linear_interpolation AND TARGET correspondence_file AND
+   TARGET mesh_file)
   find_program(TWOSQ_NODE node REQUIRED)
   add_test(NAME core.viewer_in_chromium
            COMMAND ${TWOSQ_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/viewer/viewer_test.cjs $<TARGET_FILE:twosq>

@@ -392,6 +392,7 @@ TEST_F(Cli, ProgressIsABarOnATerminalAndLinesInTheLog) {
 // ---- twosq view (the browser side: tests/viewer/viewer_test.cjs) ---------------------------------------------
 
 TEST_F(Cli, ViewRefusesWhatIsNotARunWithAnAnimation) {
+  if (!TWOSQ_WITH_VIEWER) GTEST_SKIP() << "built without the viewer (TWOSQ_WITH_VIEWER=OFF)";
   EXPECT_EQ(twosq("view").err,
             "twosq view: missing the RUN_DIR argument (usage: twosq view RUN_DIR [--port N]; see twosq view --help)\n");
   const Result file = twosq("view tet.off");
@@ -409,6 +410,7 @@ TEST_F(Cli, ViewRefusesWhatIsNotARunWithAnAnimation) {
 }
 
 TEST_F(Cli, ViewWritesTheBundledPage) {
+  if (!TWOSQ_WITH_VIEWER) GTEST_SKIP() << "built without the viewer (TWOSQ_WITH_VIEWER=OFF)";
   ASSERT_EQ(run_config(kPipeline + std::string("  animation: {stage: exporter, plugin: gltf, inputs: {deformation: "
                                                "deform}, params: {frames: 3}}\n"))
                 .code,

@@ -77,7 +77,8 @@ gtest_discover_tests(twosq_loader_test TEST_PREFIX core.)
 
 add_executable(twosq_cli_test ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cpp)
 target_link_libraries(twosq_cli_test PRIVATE twosquared::testing twosquared::meshio nlohmann_json::nlohmann_json GTest::gtest_main)
-target_compile_definitions(twosq_cli_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>" ${TWOSQ_BAD_PLUGIN_DEFINITIONS})
+target_compile_definitions(twosq_cli_test PRIVATE TWOSQ_EXE="$<TARGET_FILE:twosq>" ${TWOSQ_BAD_PLUGIN_DEFINITIONS}
+                           TWOSQ_WITH_VIEWER=$<BOOL:${TWOSQ_WITH_VIEWER}>)
 add_dependencies(twosq_cli_test twosq ${TWOSQ_BAD_PLUGIN_TARGETS} ${TWOSQ_BUILTIN_PLUGIN_TARGETS})
 gtest_discover_tests(twosq_cli_test TEST_PREFIX core.)
 

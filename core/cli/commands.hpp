@@ -23,7 +23,7 @@ int cmd_grid(const std::vector<std::string>& args);
 /// `twosq view`: writes a run's viewer page and serves it (see view_command.cpp).
 int cmd_view(const std::vector<std::string>& args);
 
-/// The viewer page: HTML with three.js inlined (bundled at build time).
+/// The viewer page: HTML with three.js inlined (bundled at build time); empty in a build without the viewer.
 std::string_view viewer_page();
 
 }  // namespace twosq::cli

@@ -236,6 +236,10 @@ int cmd_view(const std::vector<std::string>& args) {
     throw UsageError("twosq view: " + std::string(e.what()));
   }
   if (vm.count("help")) return std::cout << options, 0;
+  if (viewer_page().empty())
+    throw UsageError(
+        "twosq view: this twosq was built without the viewer (configured with TWOSQ_WITH_VIEWER=OFF); configure "
+        "with -DTWOSQ_WITH_VIEWER=ON, which needs three.js from scripts/install-deps");
   if (!vm.count("run"))
     throw UsageError(
         "twosq view: missing the RUN_DIR argument (usage: twosq view RUN_DIR [--port N]; see twosq view "

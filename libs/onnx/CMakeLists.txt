@@ -6,7 +6,8 @@ set(TWOSQ_ONNXRUNTIME_DIR "${PROJECT_SOURCE_DIR}/third_party/onnxruntime" CACHE 
 if(NOT EXISTS "${TWOSQ_ONNXRUNTIME_DIR}/lib/libonnxruntime.so.1" OR
    NOT EXISTS "${TWOSQ_ONNXRUNTIME_DIR}/include/onnxruntime_cxx_api.h")
   message(FATAL_ERROR "ONNX Runtime not found in TWOSQ_ONNXRUNTIME_DIR=${TWOSQ_ONNXRUNTIME_DIR} "
-                      "(run scripts/install-deps, which unpacks it there)")
+                      "(run scripts/install-deps, which unpacks it there, or configure with -DTWOSQ_WITH_ONNX=OFF "
+                      "to build without twosquared::onnx, diff3f_onnx and image_to_3d)")
 endif()
 add_library(twosq_onnxruntime SHARED IMPORTED)
 set_target_properties(twosq_onnxruntime PROPERTIES

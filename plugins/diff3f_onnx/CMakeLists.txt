@@ -1,5 +1,8 @@
 # diff3f_onnx: Diff3F-style descriptor — multi-view Embree renders through a pretrained 2D network on ONNX Runtime
 # (twosquared::onnx, described by a model card), unprojected to the vertices (ball queries by twosquared::spatial).
+if(NOT TARGET twosquared::onnx)  # TWOSQ_WITH_ONNX=OFF
+  return()
+endif()
 find_package(OpenMP REQUIRED)
 twosq_add_plugin(diff3f_onnx SOURCES diff3f_onnx.cpp
                  LINK twosquared::onnx twosquared::render twosquared::spatial OpenMP::OpenMP_CXX)

@@ -1,6 +1,9 @@
 # image_to_3d: the generators that start from a picture — silhouette_inflation (no weights) and onnx_image_to_3d (a
 # Hunyuan3D-2-shaped model on ONNX Runtime). Both share the image input (image_input.cpp: twosquared::image and a
 # foreground network through twosquared::onnx) and the meshing of twosquared::image3d.
+if(NOT TARGET twosquared::onnx)  # TWOSQ_WITH_ONNX=OFF
+  return()
+endif()
 twosq_use_library(image3d)
 set(_image3d_core image_input.cpp)
 set(_image3d_libs twosquared::image twosquared::onnx twosquared::image3d)
