@@ -566,3 +566,48 @@ TEST_F(Spectral, ConcurrentRequestsShareOneSolve) {
   }
   EXPECT_EQ(computed, 1);
 }
+
+// The wave kernel signature's filters on two eigenpairs with log λ = 0 and 2, σ = 0.25: energies 0.5, 1, 1.5, and
+// φ² = the identity, so each column holds the two filter values at its energy.
+TEST_F(Spectral, WaveKernelFiltersAreGaussiansInLogEnergyScaledToAWeightedMean) {
+  const Eigen::VectorXd lambda = (Eigen::VectorXd(2) << 1.0, std::exp(2.0)).finished();
+  const Eigen::MatrixXd identity = Eigen::MatrixXd::Identity(2, 2);
+  const Eigen::MatrixXd raw = twosq::spectral::wave_kernel_signature(lambda, identity, 3, 0.25, false);
+  ASSERT_EQ(raw.rows(), 2);
+  ASSERT_EQ(raw.cols(), 3);
+  const double two_sigma2 = 2 * 0.25 * 0.25;
+  for (int e = 0; e < 3; ++e) {
+    const double energy = 0.5 + 0.5 * e;
+    EXPECT_NEAR(raw(0, e), std::exp(-energy * energy / two_sigma2), 1e-15);
+    EXPECT_NEAR(raw(1, e), std::exp(-(energy - 2) * (energy - 2) / two_sigma2), 1e-15);
+  }
+  // Scaled: each column sums to 1 (a weighted mean of φ_j²), the middle energy halfway between the two.
+  const Eigen::MatrixXd scaled = twosq::spectral::wave_kernel_signature(lambda, identity, 3, 0.25, true);
+  EXPECT_NEAR(scaled(0, 1), 0.5, 1e-15);
+  EXPECT_NEAR(scaled(1, 1), 0.5, 1e-15);
+  EXPECT_NEAR(scaled(1, 0) / scaled(0, 0), std::exp(-16.0), 1e-20);  // exp((0.5² − 1.5²) / 2σ²)
+  for (int e = 0; e < 3; ++e) EXPECT_NEAR(scaled.col(e).sum(), 1.0, 1e-15);
+  // A far-off energy does not underflow to 0/0 when scaled: σ = 0.01 puts the ends 2σ from each eigenvalue.
+  const Eigen::MatrixXd sharp = twosq::spectral::wave_kernel_signature(lambda, identity, 2, 0.01, true);
+  EXPECT_TRUE(sharp.allFinite());
+  EXPECT_NEAR(sharp(0, 0), 1.0, 1e-15);
+  EXPECT_NEAR(sharp(1, 1), 1.0, 1e-15);
+  EXPECT_THROW(twosq::spectral::wave_kernel_signature(lambda.head(1), identity.leftCols(1), 3, 0.25, true),
+               twosq::InputError);
+  // On a real basis: scaled is φ² times the filters, each normalised to sum 1.
+  const auto b = basis(icosphere(2), options(30));
+  const Eigen::VectorXd nonzero = b->eigenvalues.tail(29);
+  const Eigen::MatrixXd squared = b->eigenvectors.rightCols(29).cwiseAbs2();
+  const double sigma = 0.07 * (std::log(nonzero[28]) - std::log(nonzero[0]));
+  Eigen::MatrixXd filters(29, 20);
+  for (int e = 0; e < 20; ++e) {
+    const double energy =
+        std::log(nonzero[0]) + 2 * sigma + e * (std::log(nonzero[28]) - std::log(nonzero[0]) - 4 * sigma) / 19.0;
+    const Eigen::ArrayXd w = (-(energy - nonzero.array().log()).square() / (2 * sigma * sigma)).exp();
+    filters.col(e) = w.matrix() / w.sum();
+  }
+  EXPECT_LT((twosq::spectral::wave_kernel_signature(nonzero, squared, 20, sigma, true) - squared * filters)
+                .cwiseAbs()
+                .maxCoeff(),
+            1e-12);
+}

@@ -269,17 +269,10 @@ MatrixXd wave_kernel_signatures(const Shape& s, int k, int energies) {
   if (used < 2 || energies < 1)
     throw InputError("functional_map: the wave kernel signature needs two non-zero eigenvalues (" +
                      std::to_string(used) + " among " + std::to_string(k) + ")");
-  const Eigen::ArrayXd log_lambda = s.basis->eigenvalues.segment(zeros, used).array().log();
-  const double range = log_lambda[used - 1] - log_lambda[0];
-  const double sigma = 0.07 * range;  // pyFM's width at its 100 energies, whatever the count sampled
-  const Eigen::VectorXd e =
-      Eigen::VectorXd::LinSpaced(energies, log_lambda[0] + 2 * sigma, log_lambda[used - 1] - 2 * sigma);
-  MatrixXd weights(used, energies);  // per energy, the filter normalised to sum 1
-  for (Index j = 0; j < energies; ++j) {
-    const Eigen::ArrayXd w = (-(e[j] - log_lambda).square() / (2 * sigma * sigma)).exp();
-    weights.col(j) = w.matrix() / std::max(w.sum(), 1e-300);
-  }
-  return s.basis->eigenvectors.middleCols(zeros, used).cwiseAbs2() * weights;
+  const Eigen::VectorXd lambda = s.basis->eigenvalues.segment(zeros, used);
+  const double sigma = 0.07 * (std::log(lambda[used - 1]) - std::log(lambda[0]));  // pyFM's width at 100 energies
+  return spectral::wave_kernel_signature(lambda, s.basis->eigenvectors.middleCols(zeros, used).cwiseAbs2(), energies,
+                                         sigma, true);
 }
 
 MatrixXd oriented_functional_map(const Shape& s1, const Shape& s2, const Map& p21, int low, int k,

@@ -195,18 +195,9 @@ class Wks final : public SpectralDescriptor<WksOptions> {
                        format_number(log_lambda[0], 6) + " to " + format_number(log_lambda[k - 1], 6) +
                        "); raise num_eigenvectors");
     const Index num_energies = options().num_energies;
-    const bool scaled = options().basis.scaled;
     const double sigma = options().variance * range / double(num_energies);
-    const Eigen::VectorXd energies = linspace(log_lambda[0] + 2 * sigma, log_lambda[k - 1] - 2 * sigma, num_energies);
-    // weights(e, j) = exp(−(e − log λ_j)² / 2σ²). For the scaled signature each row is shifted by its largest
-    // exponent first (the ratio is unchanged, and a far-off energy cannot underflow to 0/0).
-    Eigen::MatrixXd weights(num_energies, k);
-    for (Index e = 0; e < num_energies; ++e) {
-      const Eigen::ArrayXd exponent = -(energies[e] - log_lambda).square() / (2 * sigma * sigma);
-      weights.row(e) = (scaled ? exponent - exponent.maxCoeff() : exponent).exp().matrix().transpose();
-    }
-    Eigen::MatrixXd out = squared.rightCols(k) * weights.transpose();
-    if (scaled) out *= weights.rowwise().sum().cwiseInverse().asDiagonal();
+    Eigen::MatrixXd out = spectral::wave_kernel_signature(eigenvalues.tail(k), squared.rightCols(k), num_energies,
+                                                          sigma, options().basis.scaled);
     summary = std::to_string(num_energies) + (num_energies == 1 ? " energy" : " energies") + ", log λ " +
               format_number(log_lambda[0], 3) + " to " + format_number(log_lambda[k - 1], 3) + ", sigma " +
               format_number(sigma, 3);

@@ -464,6 +464,29 @@ HeatTimes heat_time_range(const Eigen::VectorXd& eigenvalues, Index k) {
   return {4 * std::log(10.0) / largest, 4 * std::log(10.0) / first};
 }
 
+Eigen::MatrixXd wave_kernel_signature(const Eigen::VectorXd& eigenvalues, const Eigen::MatrixXd& squared, Index count,
+                                      double sigma, bool scaled) {
+  const Index k = eigenvalues.size();
+  if (k < 2 || squared.cols() != k || count < 1 || !(sigma > 0) || !(eigenvalues.array() > 0).all())
+    throw InputError(
+        "wave_kernel_signature: needs at least 2 positive eigenvalues, one column of squared "
+        "eigenvectors each, count >= 1 and sigma > 0 (got " +
+        std::to_string(k) + " eigenvalues, " + std::to_string(squared.cols()) + " columns, count " +
+        std::to_string(count) + ", sigma " + format_number(sigma, 6) + ")");
+  const Eigen::ArrayXd log_lambda = eigenvalues.array().log();
+  const double first = log_lambda[0] + 2 * sigma, last = log_lambda[k - 1] - 2 * sigma;
+  const Eigen::VectorXd energies = count == 1 ? Eigen::VectorXd(Eigen::VectorXd::Constant(1, first))
+                                              : Eigen::VectorXd(Eigen::VectorXd::LinSpaced(count, first, last));
+  Eigen::MatrixXd weights(count, k);  // weights(e, j) = exp(−(e − log λ_j)² / 2σ²), shifted per row when scaled
+  for (Index e = 0; e < count; ++e) {
+    const Eigen::ArrayXd exponent = -(energies[e] - log_lambda).square() / (2 * sigma * sigma);
+    weights.row(e) = (scaled ? exponent - exponent.maxCoeff() : exponent).exp().matrix().transpose();
+  }
+  Eigen::MatrixXd out = squared * weights.transpose();
+  if (scaled) out *= weights.rowwise().sum().cwiseInverse().asDiagonal();
+  return out;
+}
+
 Laplacian cotangent_laplacian(const Points& vertices, const Triangles& triangles, const LaplacianOptions& options) {
   if (!(options.max_cotangent > 0))
     throw InputError("cotangent Laplacian: max_cotangent = " + format_number(options.max_cotangent, 6) +

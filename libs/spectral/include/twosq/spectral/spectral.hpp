@@ -126,4 +126,12 @@ struct HeatTimes {
 };
 HeatTimes heat_time_range(const Eigen::VectorXd& eigenvalues, Index k);
 
+/// The wave kernel signature over K non-zero eigenpairs: WKS(x, e) = Σ_j φ_j(x)² exp(−(e − log λ_j)² / 2σ²) at
+/// `count` log-energies e evenly spaced from log λ_1 + 2σ to log λ_K − 2σ (log λ_1 + 2σ alone when count is 1).
+/// `eigenvalues`: the K ≥ 2 non-zero ones, ascending; `squared`: their eigenvectors squared (n × K); σ > 0.
+/// `scaled`: each column is divided by the sum of its filter (a weighted mean of the φ_j²), computed with each
+/// filter shifted by its largest exponent so that a far-off energy cannot underflow to 0/0. n × count.
+Eigen::MatrixXd wave_kernel_signature(const Eigen::VectorXd& eigenvalues, const Eigen::MatrixXd& squared, Index count,
+                                      double sigma, bool scaled);
+
 }  // namespace twosq::spectral
