@@ -8,7 +8,7 @@ configure_file(include/twosq/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/include/
 # geometry and the shared rules (length units, scale guard).
 add_library(twosq_sdk SHARED
   src/error.cpp src/config_node.cpp src/params.cpp src/types.cpp src/stage.cpp src/io.cpp src/geometry.cpp
-  src/format.cpp src/resources.cpp src/feature_pca.cpp src/yaml.cpp)
+  src/format.cpp src/resources.cpp src/yaml.cpp)
 target_include_directories(twosq_sdk PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>

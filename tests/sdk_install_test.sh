@@ -15,7 +15,7 @@ if grep -q "warning:" "$work/build.log"; then cat "$work/build.log"; echo "hello
 ctest --test-dir "$work/hello" --output-on-failure
 # The toolbox headers are installed under twosq/<library>/; a former SDK path still compiles, with a warning naming
 # the new one.
-for h in meshio/mesh_io spatial/nearest spectral/spectral onnx/onnx image/image render/render; do
+for h in meshio/mesh_io spatial/nearest spatial/feature_pca spectral/spectral onnx/onnx image/image render/render; do
   test -f "$work/prefix/include/twosq/$h.hpp" || { echo "twosq/$h.hpp not installed"; exit 1; }
 done
 echo '#include <twosq/mesh_io.hpp>' > "$work/old.cpp"

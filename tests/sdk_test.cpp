@@ -11,11 +11,11 @@
 
 #include "test_support.hpp"
 #include "twosq/error.hpp"
-#include "twosq/feature_pca.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
 #include "twosq/spatial/closed_loop.hpp"
 #include "twosq/spatial/dense.hpp"
+#include "twosq/spatial/feature_pca.hpp"
 #include "twosq/spatial/nearest.hpp"
 #include "twosq/spatial/vertex_blend.hpp"
 #include "twosq/testing/errors.hpp"

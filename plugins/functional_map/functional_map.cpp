@@ -12,13 +12,13 @@
 
 #include "fmap_solvers.hpp"
 #include "twosq/error.hpp"
-#include "twosq/feature_pca.hpp"
 #include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/io.hpp"
 #include "twosq/plugin.hpp"
 #include "twosq/resources.hpp"
 #include "twosq/spatial/closed_loop.hpp"
+#include "twosq/spatial/feature_pca.hpp"
 #include "twosq/spectral/spectral.hpp"
 
 namespace twosq::plugins {

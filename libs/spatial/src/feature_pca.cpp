@@ -1,4 +1,4 @@
-#include "twosq/feature_pca.hpp"
+#include "twosq/spatial/feature_pca.hpp"
 
 #include <Eigen/Eigenvalues>
 #include <string>
