@@ -1,6 +1,7 @@
 // Speed and quality of the `velocity_mlp` deformer (TwoSquared §3.3–3.4).
 //
 //   twosq_bench_velocity --speed [--threads T] [--speed-steps-cpu N (50)] [--speed-steps-paper N (2)] [--data DIR]
+//                        (a step count of 0 skips that preset)
 //   twosq_bench_velocity --quality [--steps N] [--inputs rigid,stretch,cat01,camel] [--rows full,...,linear]
 //                        [--threads T] [--data DIR]
 //
@@ -144,6 +145,7 @@ void run_speed(const Options& opt) {
                                        {"paper", 256, 8, 20000, 8192}};  // = velocity_mlp.cpp
   for (const auto& p : presets)
     for (const vf::ChamferSearch search : {vf::ChamferSearch::sampled, vf::ChamferSearch::kdtree}) {
+      if ((p.name == "cpu" ? opt.speed_steps_cpu : opt.speed_steps_paper) == 0) continue;  // preset skipped
       vf::TrainOptions o;
       o.chamfer_search = search;
       o.network.width = p.width;
@@ -305,11 +307,12 @@ void run_quality(const Options& opt) {
 }
 
 int usage() {
-  std::fprintf(stderr,
-               "usage: twosq_bench_velocity --speed [--speed-steps-cpu N] [--speed-steps-paper N]\n"
-               "       twosq_bench_velocity --quality [--steps N] [--inputs rigid,stretch,cat01,camel]\n"
-               "                            [--rows full,no_lo,no_ln,no_ls,init,arap,linear]\n"
-               "       common: [--threads T] [--data SHARED_DATA_DIR]\n");
+  std::fprintf(
+      stderr,
+      "usage: twosq_bench_velocity --speed [--speed-steps-cpu N] [--speed-steps-paper N] (0 skips the preset)\n"
+      "       twosq_bench_velocity --quality [--steps N] [--inputs rigid,stretch,cat01,camel]\n"
+      "                            [--rows full,no_lo,no_ln,no_ls,init,arap,linear]\n"
+      "       common: [--threads T] [--data SHARED_DATA_DIR]\n");
   return 2;
 }
 
@@ -351,7 +354,7 @@ int main(int argc, char** argv) {
   }
   if (!opt.speed && !opt.quality) return usage();
   if (opt.data.empty()) opt.data = bench::data_root();
-  if (opt.steps < 1 || opt.threads < 1 || opt.speed_steps_cpu < 1 || opt.speed_steps_paper < 1) return usage();
+  if (opt.steps < 1 || opt.threads < 1 || opt.speed_steps_cpu < 0 || opt.speed_steps_paper < 0) return usage();
   try {
     if (opt.speed) run_speed(opt);
     if (opt.speed && opt.quality) std::printf("\n");
