@@ -19,8 +19,9 @@ Mark mark_of(const YAML::Mark& m, const std::string& file) {
   return Mark{file, m.line + 1, m.column + 1};
 }
 
-// What one config may hold once YAML aliases are expanded: every alias repeats what it refers to, so ten
-// levels of ten aliases in 500 bytes would expand to 10^10 nodes (a "billion laughs" document).
+// What one document (a config, a grid, a dataset, a model card) may hold once YAML aliases are expanded: every alias
+// repeats what it refers to, so ten levels of ten aliases in 500 bytes would expand to 10^10 nodes (a "billion laughs"
+// document).
 constexpr std::size_t kMaxNodes = 1'000'000;
 constexpr std::size_t kMaxTextBytes = std::size_t(64) << 20;  // keys and scalars, expanded
 constexpr std::size_t kMaxDepth = 256;
