@@ -322,20 +322,24 @@ struct Tensors {
 struct StepWeights {
   double ws, wm, wo, wn, wst, wd;
   bool need_J;
-  StepWeights(const LossWeights& w, bool warm, bool have_target_normals)
+  /// relu: L_v needs no Jacobian (see Trainer::flow).
+  StepWeights(const LossWeights& w, bool warm, bool have_target_normals, bool relu)
       : ws(w.smoothness),
         wm(w.match),
         wo(warm ? 0 : w.chamfer),
         wn((warm || !have_target_normals) ? 0 : w.normal),
         wst(warm ? 0 : w.stretching),
         wd(warm ? 0 : w.distortion),
-        need_J(ws > 0 || wn > 0 || wst > 0 || wd > 0) {}
+        need_J((ws > 0 && !relu) || wn > 0 || wst > 0 || wd > 0) {}
 };
 
 /// A step's batch: B source samples, then B matched points (x, n), with the matches' targets (ym, cm, nym) and
-/// the target samples of L_o (y1).
+/// the target samples of L_o (y1). The first `js` source samples and the first `jm` matched points are the
+/// Jacobian rows (TrainOptions::jacobian_batch_size); after the flow, `nj` holds their transported normals (the
+/// js source rows, then the jm matched rows).
 struct Batch {
-  torch::Tensor x, n, ym, cm, nym, y1;
+  torch::Tensor x, n, ym, cm, nym, y1, nj;
+  long js = 0, jm = 0;
 };
 
 /// The training loop of train(). Timing: forward wall time per term (the Jacobian, Laplacian and network forwards
@@ -357,7 +361,8 @@ class Trainer {
 
   /// One optimisation step; the loss (NaN for a skipped step).
   double step(int step) {
-    const StepWeights w(o_.weights, step < o_.warmup_steps, t_.have_target_normals);
+    const StepWeights w(o_.weights, step < o_.warmup_steps, t_.have_target_normals,
+                        o_.network.activation == Activation::relu);
     Batch b = sample();
     torch::Tensor Lv = torch::zeros({}), Ld = torch::zeros({}), Ls = torch::zeros({});
     flow(w, b, Lv, Ld, Ls);
@@ -378,7 +383,7 @@ class Trainer {
     if (w.wm > 0 && t_.n_matched > 0) Lm = loss::match(b.x.slice(0, B), b.ym, b.cm);
     tsec_["match"] += seconds_since(t0);
     t0 = Clock::now();
-    if (w.wn > 0) Ln = loss::normal(b.n.slice(0, B), b.nym);
+    if (w.wn > 0 && b.jm > 0) Ln = loss::normal(b.nj.slice(0, b.js), b.nym.slice(0, 0, b.jm));
     tsec_["normal"] += seconds_since(t0);
 
     const int T = o_.euler_steps;
@@ -424,32 +429,53 @@ class Trainer {
       b.nym = t_.NY.index_select(0, im);
     }
     b.y1 = t_.P1.index_select(0, i1);
+    const long jacobian_rows = o_.jacobian_batch_size > 0 ? std::min<long>(o_.jacobian_batch_size, B_) : B_;
+    b.js = jacobian_rows;
+    b.jm = t_.n_matched > 0 ? jacobian_rows : 0;
     tsec_["sampling"] += seconds_since(t0);
     return b;
   }
 
-  /// Moves the batch through the field (forward Euler), adding up the terms evaluated along the way.
+  /// Moves the batch through the field (forward Euler), adding up the terms evaluated along the way. The Jacobian
+  /// rows go through the network on their own, so the Jacobian's VJPs and their backward cover those rows only; the
+  /// others are plain forward passes (positions for L_o and L_m, ‖V‖² for L_v).
   void flow(const StepWeights& w, Batch& b, torch::Tensor& Lv, torch::Tensor& Ld, torch::Tensor& Ls) {
+    const long B = B_, rows = b.x.size(0);
+    const bool split = w.need_J && (b.js < B || b.jm < rows - B);
+    // xj: the Jacobian rows (all rows unless split), xr: the others; normals only for the Jacobian rows.
+    torch::Tensor xj = b.x, xr, nj = b.n;
+    if (split) {
+      xj = torch::cat({b.x.slice(0, 0, b.js), b.x.slice(0, B, B + b.jm)}, 0);
+      xr = torch::cat({b.x.slice(0, b.js, B), b.x.slice(0, B + b.jm)}, 0);
+      nj = torch::cat({b.n.slice(0, 0, b.js), b.n.slice(0, B, B + b.jm)}, 0);
+    }
+    // L_v's Laplacian needs the Jacobian: a softplus field's L_v is taken on the Jacobian rows. A ReLU network is
+    // piecewise linear: its Hessian, hence ΔV, is exactly 0 wherever it is defined (and autograd returns 0 there),
+    // so L_v reduces to ‖V‖², taken on every row, and the second-order passes are skipped. This is also what
+    // 4Deform's ReLU velocity net computes with jax.hessian. Softplus fields get the real ΔV.
+    const bool relu = o_.network.activation == Activation::relu;
     const torch::Tensor eye = torch::eye(3, torch::kFloat);
     for (int k = 0; k < o_.euler_steps; ++k) {
-      if (k == 0) b.x = b.x.clone().requires_grad_(true);
+      if (k == 0) xj = xj.clone().requires_grad_(true);
       auto t0 = Clock::now();
-      const torch::Tensor v = field_->forward(b.x, torch::full({1}, k * dt_));
+      const torch::Tensor time = torch::full({1}, k * dt_);
+      const torch::Tensor vj = field_->forward(xj, time);
+      const torch::Tensor vr = split ? field_->forward(xr, time) : torch::Tensor();
       tsec_["network"] += seconds_since(t0);
+      if (w.ws > 0 && relu) {
+        t0 = Clock::now();
+        const torch::Tensor v = split ? torch::cat({vj, vr}, 0) : vj;
+        Lv = Lv + loss::smoothness(v, torch::zeros_like(v), o_.weights.alpha);
+        tsec_["smoothness"] += seconds_since(t0);
+      }
       if (w.need_J) {
         t0 = Clock::now();
-        const torch::Tensor J = jacobian(v, b.x);
+        const torch::Tensor J = jacobian(vj, xj);
         const torch::Tensor F = eye + dt_ * J;
         tsec_["jacobian"] += seconds_since(t0);
-        if (w.ws > 0) {
+        if (w.ws > 0 && !relu) {
           t0 = Clock::now();
-          // A ReLU network is piecewise linear: its Hessian, hence ΔV, is exactly 0 wherever it is defined (and
-          // autograd returns 0 there), so L_v reduces to ‖V‖² and the second-order passes are skipped. This is
-          // also what 4Deform's ReLU velocity net computes with jax.hessian. Softplus fields get the real ΔV.
-          const torch::Tensor lap = o_.network.activation == Activation::relu
-                                        ? torch::zeros_like(v)
-                                        : laplacian(J, b.x, o_.weights.laplacian, &gen_);
-          Lv = Lv + loss::smoothness(v, lap, o_.weights.alpha);
+          Lv = Lv + loss::smoothness(vj, laplacian(J, xj, o_.weights.laplacian, &gen_), o_.weights.alpha);
           tsec_["smoothness"] += seconds_since(t0);
         }
         if (w.wd > 0) {
@@ -459,17 +485,23 @@ class Trainer {
         }
         if (w.wst > 0) {
           t0 = Clock::now();
-          Ls = Ls + loss::stretching(F, b.n);
+          Ls = Ls + loss::stretching(F, nj);
           tsec_["stretching"] += seconds_since(t0);
         }
         if (w.wn > 0) {
           t0 = Clock::now();
-          b.n = transport_normals(F, b.n, &rep_.near_singular);
+          nj = transport_normals(F, nj, &rep_.near_singular);
           tsec_["normal"] += seconds_since(t0);
         }
       }
-      b.x = b.x + dt_ * v;
+      xj = xj + dt_ * vj;
+      if (split) xr = xr + dt_ * vr;
     }
+    // Back to the batch's order: the B source rows, then the matched rows.
+    b.x = split ? torch::cat({xj.slice(0, 0, b.js), xr.slice(0, 0, B - b.js), xj.slice(0, b.js), xr.slice(0, B - b.js)},
+                             0)
+                : xj;
+    b.nj = nj;
   }
 
   /// The Adam step on `total` at this step's learning rate; a NaN/Inf loss or gradient skips the step, and too

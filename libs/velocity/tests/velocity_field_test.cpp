@@ -6,6 +6,7 @@
 #include <cmath>
 #include <iostream>
 #include <limits>
+#include <map>
 #include <random>
 #include <string>
 
@@ -332,6 +333,72 @@ TEST(Training, SameSeedGivesBitIdenticalWeights) {
     any_diff = any_diff || !torch::equal(pa[i], pc[i]);
   }
   EXPECT_TRUE(any_diff);
+}
+
+// jacobian_batch_size: the terms on positions and velocities (L_v of a ReLU field, L_o, L_m) are the whole batch's
+// whatever the Jacobian rows, so they equal the unsplit step's (the rows come back in the batch's order: a mix-up
+// would change L_m); the Jacobian terms are means over the subset, which differ from the whole batch's; a subset
+// at least as large as the batch is the unsplit step itself, bit for bit.
+TEST(Training, JacobianRowsAreASubsetAndTheOtherTermsSeeTheWholeBatch) {
+  RotationFixture fx;
+  auto terms = [&](int jacobian_batch, int steps, std::vector<torch::Tensor>* weights = nullptr) {
+    auto o = small_options(steps);
+    o.jacobian_batch_size = jacobian_batch;
+    tv::TrainReport rep;
+    auto f = tv::train(fx.data, o, &rep);
+    if (weights)
+      for (const auto& p : f->parameters()) weights->push_back(p.detach().clone());
+    std::map<std::string, double> out(rep.final_terms.begin(), rep.final_terms.end());
+    return out;
+  };
+  const auto all = terms(0, 1), subset = terms(32, 1);
+  ASSERT_EQ(all.size(), 6u);
+  for (const char* name : {"smoothness", "chamfer", "match"})
+    EXPECT_NEAR(subset.at(name), all.at(name), 1e-5 * std::abs(all.at(name))) << name;
+  for (const char* name : {"stretching", "normal"}) {
+    EXPECT_TRUE(std::isfinite(subset.at(name))) << name;
+    EXPECT_GT(subset.at(name), 0) << name;
+    EXPECT_NE(subset.at(name), all.at(name)) << name;
+  }
+  std::vector<torch::Tensor> w0, w_batch, w_more;
+  terms(0, 10, &w0);
+  terms(128, 10, &w_batch);  // = small_options' batch_size
+  terms(1000, 10, &w_more);
+  ASSERT_EQ(w0.size(), w_batch.size());
+  for (std::size_t i = 0; i < w0.size(); ++i) {
+    EXPECT_TRUE(torch::equal(w0[i], w_batch[i])) << "parameter " << i;
+    EXPECT_TRUE(torch::equal(w0[i], w_more[i])) << "parameter " << i;
+  }
+}
+
+// Where every row is the same point with the same normal, every row's Jacobian term is the same: the subset's mean
+// then equals the whole batch's (a sum over the subset divided by the batch size, or by the wrong count, would not).
+TEST(Training, JacobianSubsetMeansAreMeansOverTheSubset) {
+  tv::TrainingData d;
+  const int n = 200;
+  d.source_points = tv::RowPoints::Constant(n, 3, 0.1f);
+  d.source_normals = tv::RowPoints::Zero(n, 3);
+  d.source_normals.col(2).setOnes();
+  d.target_points = d.source_points.rowwise() + Eigen::RowVector3f(0.05f, 0, 0);
+  d.target_normals = d.source_normals;
+  d.matched_source = d.source_points;
+  d.matched_target = d.target_points;
+  d.matched_source_normals = d.source_normals;
+  d.matched_target_normals = tv::RowPoints::Zero(n, 3);
+  d.matched_target_normals.col(0).setOnes();  // a 90° turn of the normal: L_n > 0
+  d.confidence = Eigen::VectorXf::Ones(n);
+  auto terms = [&](int jacobian_batch) {
+    auto o = small_options(1);
+    o.jacobian_batch_size = jacobian_batch;
+    tv::TrainReport rep;
+    tv::train(d, o, &rep);
+    return std::map<std::string, double>(rep.final_terms.begin(), rep.final_terms.end());
+  };
+  const auto all = terms(0), subset = terms(16);
+  for (const char* name : {"stretching", "normal", "smoothness", "match"}) {
+    EXPECT_GT(all.at(name), 0) << name;
+    EXPECT_NEAR(subset.at(name), all.at(name), 1e-5 * all.at(name)) << name;
+  }
 }
 
 TEST(Training, NaNCorrespondencesAreSkippedAndAbortPastTheFraction) {

@@ -114,6 +114,10 @@ struct TrainOptions {
   int euler_steps = 5;    ///< T
   int steps = 2000;       ///< optimiser steps
   int batch_size = 1024;  ///< points per step from P0 (and as many matched pairs, and from P1 for L_o)
+  /// Of each step's batch_size P0 points and as many matched points, how many carry the Jacobian: the terms built
+  /// on ∇V (L_s, L_n, L_d, and a softplus field's L_v) are means over those rows, the others over all rows; the
+  /// rest of the batch goes through the network without the Jacobian's passes. 0 (or ≥ batch_size): every row.
+  int jacobian_batch_size = 0;
   double learning_rate = 5e-4;
   int decay_every = 2000;  ///< lr × decay_factor every this many steps
   double decay_factor = 0.5;
