@@ -1,7 +1,7 @@
 // Speed and quality of the `velocity_mlp` deformer (TwoSquared §3.3–3.4).
 //
 //   twosq_bench_velocity --speed [--threads T] [--speed-steps-cpu N (50)] [--speed-steps-paper N (2)] [--data DIR]
-//                        (a step count of 0 skips that preset)
+//                        [--jacobian-batch J,... (0,64)] [--no-whole-deform]   (a step count of 0 skips that preset)
 //   twosq_bench_velocity --quality [--steps N] [--inputs rigid,stretch,cat01,camel] [--rows full,...,linear]
 //                        [--threads T] [--data DIR]
 //
@@ -10,7 +10,9 @@
 // per step (with L_o's nearest points from the dense sampled matrix and from the k-d trees: chamfer_search), the
 // projected time for the preset's step count, the share per loss term (TrainReport::term_seconds),
 // and the achieved GFLOP/s under a stated FLOP model against the sgemm peak (torch::mm 4096×256 · 256×256) measured
-// in the same process at the same thread count. The BLAS line is the plugin's own log line.
+// in the same process at the same thread count, once per --jacobian-batch value (jacobian_batch_size: 0 = every row,
+// as before 1.3.0; 64 = the cpu preset's). Then the plugin's whole deform of the same pair with 1.2.0's defaults and
+// with today's cpu preset: seconds, steps and the end frame's vertex error. The BLAS line is the plugin's own log line.
 //
 // --quality: four inputs — (a) rigid: the cat reference rotated 30° about (1, 1, 0)/√2 through its centroid,
 // (b) stretch: the cat reference scaled ×1.3 along x about its centroid, (c) cat01: cat reference → cat-01 (all
@@ -51,6 +53,8 @@ namespace {
 struct Options {
   bool speed = false, quality = false;
   int steps = 600, threads = 1, speed_steps_cpu = 50, speed_steps_paper = 2;  // paper: ~30 s/step on 2 cores
+  std::vector<int> jacobian_batches = {0, 64};  ///< --speed: jacobian_batch_size values (0: every row)
+  bool whole_deform = true;                     ///< --speed: the plugin's whole deform, before and after
   std::vector<std::string> inputs = {"rigid", "stretch", "cat01", "camel"};
   std::vector<std::string> rows = {"full", "no_lo", "no_ln", "no_ls", "init", "arap", "linear"};
   fs::path data;  ///< empty: bench::data_root()
@@ -77,6 +81,7 @@ std::vector<std::string> split(const std::string& s) {
 struct Preset {
   std::string name;
   int width, depth, steps, batch;  // as velocity_mlp.cpp's kCpu / kPaper
+  double smoothness, distortion;   // L_v's and L_d's weights
 };
 
 /// The plugin's own preparation (training_data.hpp) with identity correspondences, seed 0.
@@ -138,44 +143,81 @@ void run_speed(const Options& opt) {
       "  FLOP model per step: 2·P·N per forward-equivalent × %.0f (T = %d Euler steps × 12: forward 1 +\n"
       "    Jacobian 3 VJPs = 4, backward of that graph w.r.t. inputs and weights ×2 = 8; the Hutchinson\n"
       "    Laplacian adds no GEMMs for ReLU); P = parameters, N = 2·batch (P0 batch + matched batch);\n"
+      "    rows beyond jacobian_batch_size (of each half) count 3 (forward 1, backward 2);\n"
       "    the Chamfer term's batch×batch distances are not counted\n",
       fe, T);
 
-  const std::vector<Preset> presets = {{"cpu", 64, 4, 2000, 512},
-                                       {"paper", 256, 8, 20000, 8192}};  // = velocity_mlp.cpp
+  const std::vector<Preset> presets = {{"cpu", 64, 4, 1400, 512, 0.5, 0.0},
+                                       {"paper", 256, 8, 20000, 8192, 20.0, 30.0}};  // = velocity_mlp.cpp
   for (const auto& p : presets)
-    for (const vf::ChamferSearch search : {vf::ChamferSearch::sampled, vf::ChamferSearch::kdtree}) {
-      if ((p.name == "cpu" ? opt.speed_steps_cpu : opt.speed_steps_paper) == 0) continue;  // preset skipped
-      vf::TrainOptions o;
-      o.chamfer_search = search;
-      o.network.width = p.width;
-      o.network.depth = p.depth;
-      o.batch_size = p.batch;
-      o.euler_steps = T;
-      o.steps = p.name == "cpu" ? opt.speed_steps_cpu : opt.speed_steps_paper;
-      o.threads = opt.threads;
-      vf::TrainReport report;
-      vf::VelocityField field = vf::train(data, o, &report);
-      std::int64_t params = 0;
-      for (const auto& t : field->parameters()) params += t.numel();
-      const double per_step = report.seconds / std::max(1, report.steps);
-      const double flop = 2.0 * double(params) * 2.0 * p.batch * fe;
-      std::printf(
-          "\n  preset %-5s %d×%d, batch %d, chamfer_search %s, %lld parameters: %d steps in %.2f s → %.1f ms/step, "
-          "projected %d steps: %.0f s (%.1f min)\n",
-          p.name.c_str(), p.depth, p.width, p.batch, to_string(search).c_str(), static_cast<long long>(params),
-          report.steps, report.seconds, 1e3 * per_step, p.steps, per_step * p.steps, per_step * p.steps / 60);
-      std::printf("    model %.1f GFLOP/step → %.1f GFLOP/s achieved = %.0f%% of the sgemm peak; skipped %d\n",
-                  flop * 1e-9, flop / per_step * 1e-9, 100 * flop / per_step * 1e-9 / peak, report.skipped_steps);
-      std::printf("    %-12s %10s %7s\n", "term", "ms/step", "share");
-      double accounted = 0;
-      for (const auto& [name, s] : report.term_seconds) {
-        accounted += s;
-        std::printf("    %-12s %10.2f %6.1f%%\n", name.c_str(), 1e3 * s / report.steps, 100 * s / report.seconds);
+    for (const vf::ChamferSearch search : {vf::ChamferSearch::sampled, vf::ChamferSearch::kdtree})
+      for (const int jacobian_batch : opt.jacobian_batches) {
+        if ((p.name == "cpu" ? opt.speed_steps_cpu : opt.speed_steps_paper) == 0) continue;  // preset skipped
+        vf::TrainOptions o;
+        o.jacobian_batch_size = jacobian_batch;
+        o.chamfer_search = search;
+        o.network.width = p.width;
+        o.network.depth = p.depth;
+        o.batch_size = p.batch;
+        o.weights.smoothness = p.smoothness;
+        o.weights.distortion = p.distortion;
+        o.euler_steps = T;
+        o.steps = p.name == "cpu" ? opt.speed_steps_cpu : opt.speed_steps_paper;
+        o.threads = opt.threads;
+        vf::TrainReport report;
+        vf::VelocityField field = vf::train(data, o, &report);
+        std::int64_t params = 0;
+        for (const auto& t : field->parameters()) params += t.numel();
+        const double per_step = report.seconds / std::max(1, report.steps);
+        // Rows without the Jacobian cost 3 forward-equivalents per Euler step (forward, backward ×2).
+        const double jacobian_rows = 2.0 * ((jacobian_batch > 0) ? std::min(jacobian_batch, p.batch) : p.batch);
+        const double flop = 2.0 * double(params) * (jacobian_rows * fe + (2.0 * p.batch - jacobian_rows) * 3.0 * T);
+        std::printf(
+            "\n  preset %-5s %d×%d, batch %d, jacobian_batch_size %d, chamfer_search %s, %lld parameters: %d steps in "
+            "%.2f s → %.1f ms/step, "
+            "projected %d steps: %.0f s (%.1f min)\n",
+            p.name.c_str(), p.depth, p.width, p.batch, jacobian_batch, to_string(search).c_str(),
+            static_cast<long long>(params), report.steps, report.seconds, 1e3 * per_step, p.steps, per_step * p.steps,
+            per_step * p.steps / 60);
+        std::printf("    model %.1f GFLOP/step → %.1f GFLOP/s achieved = %.0f%% of the sgemm peak; skipped %d\n",
+                    flop * 1e-9, flop / per_step * 1e-9, 100 * flop / per_step * 1e-9 / peak, report.skipped_steps);
+        std::printf("    %-12s %10s %7s\n", "term", "ms/step", "share");
+        double accounted = 0;
+        for (const auto& [name, s] : report.term_seconds) {
+          accounted += s;
+          std::printf("    %-12s %10.2f %6.1f%%\n", name.c_str(), 1e3 * s / report.steps, 100 * s / report.seconds);
+        }
+        std::printf("    %-12s %10.2f %6.1f%%\n", "(untimed)", 1e3 * (report.seconds - accounted) / report.steps,
+                    100 * (report.seconds - accounted) / report.seconds);
       }
-      std::printf("    %-12s %10.2f %6.1f%%\n", "(untimed)", 1e3 * (report.seconds - accounted) / report.steps,
-                  100 * (report.seconds - accounted) / report.seconds);
-    }
+}
+
+/// The whole velocity_mlp deform (the plugin: training frame, sampling, training, field) on cat reference → cat-01
+/// with identity matches, with the defaults before this release's speed work and with today's, and the mean vertex
+/// error of the end frame against cat-01 (relative to its diagonal).
+void run_whole_deform(const Options& opt) {
+  const fs::path cats = opt.data / "sumner_cat_lion_poses" / "cat-poses";
+  const Mesh s = load(cats / "cat-reference.obj"), t = load(cats / "cat-01.obj");
+  const auto c = twosq::testing::identity_correspondences(s.num_vertices());
+  const double diag = bounding_box_diagonal(t.vertices);
+  std::printf("\n  whole deform (velocity_mlp, cat reference → cat-01, %lld vertices, identity matches, threads %d):\n",
+              static_cast<long long>(s.num_vertices()), opt.threads);
+  const std::string threads = "threads: " + std::to_string(opt.threads);
+  const std::vector<std::pair<std::string, std::string>> rows = {
+      {"before (1.2.0 defaults)",
+       "{" + threads + ", jacobian_batch_size: 512, steps: 2000, learning_rate: 5e-4, decay_every: 2000}"},
+      {"after (the cpu preset)", "{" + threads + "}"}};
+  for (const auto& [label, params] : rows) {
+    BasicContext context({}, 0, opt.threads);
+    auto d = create<Deformer>("velocity_mlp", params);
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto deformation = d->deform(s, t, c, context);
+    const double seconds = bench::seconds_since(t0);
+    const Points end = deformation->positions(s.vertices, 1.0);
+    const double err = (end - t.vertices).rowwise().norm().mean() / diag;
+    std::printf("    %-24s %-90s %6.1f s, %4.0f steps, end vertex error %.4f of the diagonal\n", label.c_str(),
+                params.c_str(), seconds, context.metrics().at("train_steps"), err);
+  }
 }
 
 // ---------------------------------------------------------------------------------------------- quality
@@ -310,6 +352,7 @@ int usage() {
   std::fprintf(
       stderr,
       "usage: twosq_bench_velocity --speed [--speed-steps-cpu N] [--speed-steps-paper N] (0 skips the preset)\n"
+      "                            [--jacobian-batch J,... (0,64; 0: every row)] [--no-whole-deform]\n"
       "       twosq_bench_velocity --quality [--steps N] [--inputs rigid,stretch,cat01,camel]\n"
       "                            [--rows full,no_lo,no_ln,no_ls,init,arap,linear]\n"
       "       common: [--threads T] [--data SHARED_DATA_DIR]\n");
@@ -339,7 +382,12 @@ int main(int argc, char** argv) {
         opt.speed_steps_cpu = std::stoi(value());
       else if (a == "--speed-steps-paper")
         opt.speed_steps_paper = std::stoi(value());
-      else if (a == "--inputs")
+      else if (a == "--no-whole-deform")
+        opt.whole_deform = false;
+      else if (a == "--jacobian-batch") {
+        opt.jacobian_batches.clear();
+        for (const auto& j : split(value())) opt.jacobian_batches.push_back(std::stoi(j));
+      } else if (a == "--inputs")
         opt.inputs = split(value());
       else if (a == "--rows")
         opt.rows = split(value());
@@ -357,6 +405,7 @@ int main(int argc, char** argv) {
   if (opt.steps < 1 || opt.threads < 1 || opt.speed_steps_cpu < 0 || opt.speed_steps_paper < 0) return usage();
   try {
     if (opt.speed) run_speed(opt);
+    if (opt.speed && opt.whole_deform) run_whole_deform(opt);
     if (opt.speed && opt.quality) std::printf("\n");
     if (opt.quality) run_quality(opt);
   } catch (const std::exception& e) {

@@ -1,7 +1,7 @@
 # The paper's pipeline on the shipped example (bull, front leg bent at the knee):
 #   mesh_file ×2 → shot ×2 → functional_map (similarity initialisation, smooth discrete refinement,
 #   closed-loop check, confidence) → velocity_mlp (six losses, Euler) → ply_sequence
-# velocity_mlp's `preset: cpu` (4×64, L_v 0.5, L_d 0) trains on 2 cores in minutes; `preset: paper` is the paper's
+# velocity_mlp's `preset: cpu` (4×64, L_v 0.5, L_d 0) is sized for a CPU (times: README); `preset: paper` is the paper's
 # 8×256 with 4Deform's weights (L_v 20, L_d 30).
 # Ablations are weight edits, e.g. --set nodes.deform.params.stretching_weight=0 (no L_s).
 run:

@@ -2,7 +2,8 @@
 // paper's six losses and integrated by forward Euler. The returned Deformation evaluates the trained field:
 // any frame count (Δt = 1/T′ on the same continuous field), any points given in S0's frame — e.g. a
 // full-resolution textured mesh while training saw a decimated one — since the field is defined in space,
-// not on vertices. Presets: `cpu` (trains a 5k-vertex pair in minutes on 2 cores) and `paper` (8×256).
+// not on vertices. Presets: `cpu` (4×64, sized for a CPU; the Jacobian terms on 64 rows of each half of the batch)
+// and `paper` (8×256, every row).
 //
 // init: arap_interpolation (beyond the paper, off by default) starts the field from the ARAP interpolation's
 // trajectory of the source vertices (the ceres_arap solver with its defaults: the t = 1 pose in 10 frames, then
@@ -124,21 +125,26 @@ std::vector<vf::RowPoints> arap_trajectory(const Mesh& source, const Mesh& targe
 }
 
 struct PresetSizes {
-  int width, depth, steps, batch;
-  double smoothness, distortion;  // L_v's and L_d's weights
+  int width, depth, steps, batch, jacobian_batch;  // jacobian_batch 0: the whole batch
+  double smoothness, distortion;                   // L_v's and L_d's weights
+  double learning_rate;
+  int decay_every;
 };
-// cpu: 4×64, batch 512: 44–96 ms/step on 2 cores (1 thread), 2000 steps in 1.5–3 min; on the bull example the
-// matched points converge (the field then fits to ~0.1 % of the diagonal). 4×128 at batch 1024 costs 358 ms/step.
-// Its L_v and L_d weights are lower than 4Deform's (measured on the flamingo's flap, frames 2 → 6, true matches, 2000
-// steps; end = mean vertex error of the last frame, mid = of the midpoint against the true frame 4, both relative to
-// the diagonal; linear interpolation's mid: 3.13 %): 4Deform's L_v 20 and L_d 30 end 8.8 % and mid 5.3 %; L_d 0: 2.0 %
-// / 3.0 %; L_d 3: 4.4 % / 3.7 %; L_d 0.1 and L_v 2: 1.0 % / 2.3 %; L_d 0 and L_v 2: 0.77 % / 2.1 %; L_d 0 and L_v 0.5:
-// 0.61 % / 1.5 %; L_d 0 and L_v 0.1: 0.61 % / 1.3 %. L_d (the squared second invariant of the strain rate, quartic in
-// ∇V) holds back any fast non-rigid motion, and L_v (= ‖V‖² for a ReLU field: a kinetic energy) shortens the path
-// against L_m. Width 128, a faster learning-rate decay (every 500 steps) or L_s 0 did not help.
-// paper: 8×256 as 4Deform, batch 8192, 20000 steps (a GPU's budget), 4Deform's weights.
-constexpr PresetSizes kCpu{64, 4, 2000, 512, 0.5, 0.0};
-constexpr PresetSizes kPaper{256, 8, 20000, 8192, 20.0, 30.0};
+// cpu: 4×64, batch 512. A step's cost is its GEMMs' (twosq_bench_velocity --speed): a row carrying the Jacobian costs
+// 12 forward passes of the network (the forward, 3 VJPs, the backward of both), any other row 3, so 64 Jacobian rows of
+// 512 (per half) take a step from 12 to about 4.5 forward-equivalents per row. With the Jacobian on fewer rows the
+// J-terms' gradient is noisier; a higher learning rate halved every 500 steps lands in 1400 steps where the constant
+// 5e-4 took 2000 (fidelity bench: README, velocity_mlp). 4×128 at batch 1024 costs 358 ms/step with every row's
+// Jacobian. Its L_v and L_d weights are lower than 4Deform's (measured on the flamingo's flap, frames 2 → 6, true
+// matches, 2000 steps; end = mean vertex error of the last frame, mid = of the midpoint against the true frame 4, both
+// relative to the diagonal; linear interpolation's mid: 3.13 %): 4Deform's L_v 20 and L_d 30 end 8.8 % and mid 5.3 %;
+// L_d 0: 2.0 % / 3.0 %; L_d 3: 4.4 % / 3.7 %; L_d 0.1 and L_v 2: 1.0 % / 2.3 %; L_d 0 and L_v 2: 0.77 % / 2.1 %; L_d 0
+// and L_v 0.5: 0.61 % / 1.5 %; L_d 0 and L_v 0.1: 0.61 % / 1.3 %. L_d (the squared second invariant of the strain rate,
+// quartic in ∇V) holds back any fast non-rigid motion, and L_v (= ‖V‖² for a ReLU field: a kinetic energy) shortens the
+// path against L_m. Width 128, a faster decay of the 5e-4 learning rate (every 500 of 2000 steps) or L_s 0 did not
+// help. paper: 8×256 as 4Deform, batch 8192, 20000 steps (a GPU's budget), 4Deform's weights.
+constexpr PresetSizes kCpu{64, 4, 1400, 512, 64, 0.5, 0.0, 1e-3, 500};
+constexpr PresetSizes kPaper{256, 8, 20000, 8192, 0, 20.0, 30.0, 5e-4, 2000};
 
 /// The training options with the preset-controlled sizes at 0 ("the preset's").
 vf::TrainOptions preset_controlled() {
@@ -167,9 +173,11 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
   void declare(OptionSpecs<O>& s) const override {
     s.choice(
         "preset", &O::preset,
-        "defaults for width, depth, steps, batch_size, smoothness_weight and distortion_weight: cpu = 4×64, 2000 "
-        "steps, batch 512, L_v 0.5, L_d 0 (sized for a CPU); paper = "
-        "8×256, 20000 steps, batch 8192, L_v 20, L_d 30 (the paper's network and 4Deform's weights, meant for a GPU)");
+        "defaults for width, depth, steps, batch_size, jacobian_batch_size, smoothness_weight, distortion_weight, "
+        "learning_rate and decay_every: cpu = 4×64, 1400 steps, batch 512 of which 64 carry the Jacobian, L_v 0.5, "
+        "L_d 0, learning rate 1e-3 halved every 500 steps (sized for a CPU); paper = 8×256, 20000 steps, batch 8192 "
+        "all carrying the Jacobian, L_v 20, L_d 30, 5e-4 halved every 2000 (the paper's network and 4Deform's "
+        "weights, meant for a GPU)");
     OptionSpecs<T> t = s.group(&O::train);
     OptionSpecs<vf::NetworkOptions> n = t.group(&T::network);
     n.integer("width", &vf::NetworkOptions::width, "hidden width (0: the preset's)").at_least(0).at_most(4096);
@@ -186,11 +194,21 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
               "the budget")
         .at_least(0)
         .at_most(1 << 20);
+    t.integer("jacobian_batch_size", &T::jacobian_batch_size,
+              "of the batch_size source points and as many matched points, how many carry the Jacobian ∇V: L_s, "
+              "L_n and L_d (and a softplus field's L_v) are means over those, the other terms over the whole batch "
+              "(0: the preset's, cpu 64, paper the whole batch; at most batch_size)")
+        .at_least(0)
+        .at_most(1 << 20);
     s.integer("samples", &O::samples, "surface samples per keyframe, added to its vertices (paper: k = 10,000)")
         .at_least(0)
         .at_most(10'000'000);
-    t.real("learning_rate", &T::learning_rate, "Adam learning rate").greater_than(0);
-    t.integer("decay_every", &T::decay_every, "halve the learning rate every this many steps").at_least(1);
+    t.real("learning_rate", &T::learning_rate, "Adam learning rate (unset: the preset's, cpu 1e-3, paper 5e-4)")
+        .greater_than(0);
+    t.integer("decay_every", &T::decay_every,
+              "multiply the learning rate by decay_factor every this many steps (unset: the preset's, cpu 500, paper "
+              "2000)")
+        .at_least(1);
     t.real("decay_factor", &T::decay_factor, "learning-rate factor per decay").greater_than(0).at_most(1);
     t.real("min_learning_rate", &T::min_learning_rate, "learning-rate floor").greater_than(0);
     t.integer("warmup_steps", &T::warmup_steps, "steps with only the matching and smoothness terms").at_least(0);
@@ -252,8 +270,15 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
     or_preset(o.train.network.depth, preset.depth);
     or_preset(o.train.steps, preset.steps);
     or_preset(o.train.batch_size, preset.batch);
+    or_preset(o.train.jacobian_batch_size,
+              preset.jacobian_batch > 0 ? std::min(preset.jacobian_batch, o.train.batch_size) : o.train.batch_size);
+    if (o.train.jacobian_batch_size > o.train.batch_size)
+      throw p.error("jacobian_batch_size", "jacobian_batch_size = " + std::to_string(o.train.jacobian_batch_size) +
+                                               " exceeds batch_size = " + std::to_string(o.train.batch_size));
     if (!p.is_set("smoothness_weight")) o.train.weights.smoothness = preset.smoothness;
     if (!p.is_set("distortion_weight")) o.train.weights.distortion = preset.distortion;
+    if (!p.is_set("learning_rate")) o.train.learning_rate = preset.learning_rate;
+    if (!p.is_set("decay_every")) o.train.decay_every = preset.decay_every;
     if (o.init == Init::none && p.is_set("init_steps"))
       throw p.error("init_steps", "init_steps has no effect unless init: arap_interpolation");
     if (o.train.min_learning_rate > o.train.learning_rate)
@@ -354,7 +379,8 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
   /// 64–256, depth 4–8, T = 5; within 10 %): activations and the autograd graph of the Jacobian and Laplacian
   /// terms through T Euler steps (~52 B per point, unit, layer and step) and, for chamfer_search: sampled, the
   /// Chamfer matrices of the batch against the target points (~8.3 B per pair) and against itself (~21.6 B per
-  /// pair). The k-d tree search holds no matrix: its pairs are O(batch).
+  /// pair). The k-d tree search holds no matrix: its pairs are O(batch). Every row is counted as carrying the
+  /// Jacobian (as all did when this was fitted): with jacobian_batch_size below batch_size it is an upper bound.
   static double step_bytes(const vf::TrainOptions& o, Index target_points) {
     const double b = o.batch_size;
     const double network = 52.0 * b * o.network.width * o.network.depth * o.euler_steps;
@@ -418,7 +444,7 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("velocity_mlp", "1.2.0", [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("velocity_mlp", "1.3.0", [](twosq::Registrar& r) {
   r.add<twosq::plugins::VelocityMlp>("velocity_mlp",
                                      "velocity-field MLP (LibTorch) trained with the paper's six losses, Euler "
                                      "integration, any frame count");

@@ -136,9 +136,9 @@ TEST(VelocityMlp, FewCorrespondencesTrainFiniteAndSaySo) {
 }
 
 // init: arap_interpolation: a field fitted to ARAP's trajectory of a 90° turn and trained for 100 steps turns the shape
-// (measured: midpoint 0.66 %, end 0.27 % of the diagonal off the turned shape), where a freshly initialised field
-// after the same 100 steps is still 16 % short of the end. The midpoint is the shape turned by 45°, not the
-// straight-line blend (which shrinks it by 1 − cos 45° ≈ 29 % in the xy-plane).
+// (measured: midpoint 0.65 %, end 0.31 % of the diagonal off the turned shape), where a freshly initialised field
+// after the same 100 steps is still 2.4 % short of the end (16 % at the 5e-4 learning rate before 1.3.0). The midpoint
+// is the shape turned by 45°, not the straight-line blend (which shrinks it by 1 − cos 45° ≈ 29 % in the xy-plane).
 TEST(VelocityMlp, InitFromTheArapInterpolationFollowsTheTurn) {
   const Mesh s0 = blob(2), s1 = transformed(s0, rotation_z(90), Eigen::Vector3d::Zero());
   const double diagonal = bounding_box_diagonal(s0.vertices);
@@ -165,7 +165,7 @@ TEST(VelocityMlp, InitFromTheArapInterpolationFollowsTheTurn) {
   const double fresh_mid = (fresh->positions(s0.vertices, 0.5) - turned).rowwise().norm().mean() / diagonal;
   const double fresh_end = (fresh->positions(s0.vertices, 1.0) - s1.vertices).rowwise().norm().mean() / diagonal;
   std::cout << "fresh: mid error " << fresh_mid << ", end error " << fresh_end << "\n";
-  EXPECT_GT(fresh_end, 0.1);
+  EXPECT_GT(fresh_end, 5 * end_error);
 }
 
 TEST(VelocityMlp, InitStepsNeedInit) {
@@ -177,6 +177,14 @@ TEST(VelocityMlp, ContradictoryLearningRatesAreAConfigError) {
   EXPECT_EQ(error_text<ConfigError>(
                 [] { create<Deformer>("velocity_mlp", "{learning_rate: 1e-4, min_learning_rate: 1e-3}"); }),
             "<test>:1:42: params.min_learning_rate: min_learning_rate = 0.001 exceeds learning_rate = 0.0001");
+}
+
+TEST(VelocityMlp, JacobianBatchBeyondTheBatchIsAConfigError) {
+  EXPECT_EQ(
+      error_text<ConfigError>([] { create<Deformer>("velocity_mlp", "{batch_size: 128, jacobian_batch_size: 256}"); }),
+      "<test>:1:40: params.jacobian_batch_size: jacobian_batch_size = 256 exceeds batch_size = 128");
+  // Unset, it is the preset's (cpu: 64) or the whole batch when that is smaller.
+  EXPECT_NO_THROW(create<Deformer>("velocity_mlp", "{batch_size: 32}"));
 }
 
 TWOSQ_CONFORMANCE(VelocityMlp, twosq::testing::ConformanceCase{
