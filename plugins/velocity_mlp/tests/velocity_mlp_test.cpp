@@ -37,7 +37,7 @@ Mesh blob(int subdivisions) {
 
 TEST(VelocityMlp, RecoversARigidRotationWithItsLengthsKept) {
   const Mesh s0 = blob(2), s1 = transformed(s0, rotation_z(30), Eigen::Vector3d::Zero());
-  BasicContext context(".", 3, 1);
+  BasicContext context({}, 3, 1);  // no output directory: nothing written
   auto d = create<Deformer>("velocity_mlp", kSmall)
                ->deform(s0, s1, twosq::testing::identity_correspondences(s0.num_vertices()), context);
   const std::vector<Points> frames = d->trajectory(s0.vertices, 6);
@@ -67,7 +67,7 @@ TEST(VelocityMlp, RecoversARigidRotationWithItsLengthsKept) {
 
 TEST(VelocityMlp, AnyFrameCountIntegratesTheSameFieldAndAnyMeshFollows) {
   const Mesh s0 = blob(2), s1 = transformed(s0, rotation_z(30), Eigen::Vector3d::Zero());
-  BasicContext context(".", 3, 1);
+  BasicContext context({}, 3, 1);  // no output directory: nothing written
   auto d = create<Deformer>("velocity_mlp", kSmall)
                ->deform(s0, s1, twosq::testing::identity_correspondences(s0.num_vertices()), context);
   const double diagonal = bounding_box_diagonal(s0.vertices);
@@ -146,7 +146,7 @@ TEST(VelocityMlp, InitFromTheArapInterpolationFollowsTheTurn) {
   const char* params =
       "{width: 64, depth: 3, steps: 100, batch_size: 256, samples: 500, init_steps: 800, "
       "init: arap_interpolation}";
-  BasicContext context(".", 3, 1);
+  BasicContext context({}, 3, 1);  // no output directory: nothing written
   auto d = create<Deformer>("velocity_mlp", params)->deform(s0, s1, c, context);
   const Points mid = d->positions(s0.vertices, 0.5), end = d->positions(s0.vertices, 1.0);
   const Points turned = transformed(s0, rotation_z(45), Eigen::Vector3d::Zero()).vertices;
@@ -159,7 +159,7 @@ TEST(VelocityMlp, InitFromTheArapInterpolationFollowsTheTurn) {
   EXPECT_LT(context.metrics().at("init_relative_misfit"), 0.01);
   EXPECT_GT(context.metrics().at("init_fit_seconds"), 0);
 
-  BasicContext fresh_context(".", 3, 1);
+  BasicContext fresh_context({}, 3, 1);
   auto fresh = create<Deformer>("velocity_mlp", "{width: 64, depth: 3, steps: 100, batch_size: 256, samples: 500}")
                    ->deform(s0, s1, c, fresh_context);
   const double fresh_mid = (fresh->positions(s0.vertices, 0.5) - turned).rowwise().norm().mean() / diagonal;
