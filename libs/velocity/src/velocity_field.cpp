@@ -440,8 +440,8 @@ class Trainer {
   /// rows go through the network on their own, so the Jacobian's VJPs and their backward cover those rows only; the
   /// others are plain forward passes (positions for L_o and L_m, ‖V‖² for L_v).
   void flow(const StepWeights& w, Batch& b, torch::Tensor& Lv, torch::Tensor& Ld, torch::Tensor& Ls) {
-    const long B = B_, rows = b.x.size(0);
-    const bool split = w.need_J && (b.js < B || b.jm < rows - B);
+    const long B = B_;
+    const bool split = w.need_J && b.js < B;  // b.jm is b.js, or 0 without matches
     // xj: the Jacobian rows (all rows unless split), xr: the others; normals only for the Jacobian rows.
     torch::Tensor xj = b.x, xr, nj = b.n;
     if (split) {
@@ -456,7 +456,7 @@ class Trainer {
     const bool relu = o_.network.activation == Activation::relu;
     const torch::Tensor eye = torch::eye(3, torch::kFloat);
     for (int k = 0; k < o_.euler_steps; ++k) {
-      if (k == 0) xj = xj.clone().requires_grad_(true);
+      if (k == 0 && w.need_J) xj = xj.clone().requires_grad_(true);  // the Jacobian is taken w.r.t. it
       auto t0 = Clock::now();
       const torch::Tensor time = torch::full({1}, k * dt_);
       const torch::Tensor vj = field_->forward(xj, time);
