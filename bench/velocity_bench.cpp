@@ -10,9 +10,10 @@
 // per step (with L_o's nearest points from the dense sampled matrix and from the k-d trees: chamfer_search), the
 // projected time for the preset's step count, the share per loss term (TrainReport::term_seconds),
 // and the achieved GFLOP/s under a stated FLOP model against the sgemm peak (torch::mm 4096×256 · 256×256) measured
-// in the same process at the same thread count, once per --jacobian-batch value (jacobian_batch_size: 0 = every row,
-// as before 1.3.0; 64 = the cpu preset's). Then the plugin's whole deform of the same pair with 1.2.0's defaults and
-// with today's cpu preset: seconds, steps and the end frame's vertex error. The BLAS line is the plugin's own log line.
+// in the same process at the same thread count, for the cpu preset once per --jacobian-batch value
+// (jacobian_batch_size: 0 = every row, as before 1.3.0; 64 = the cpu preset's; the paper preset: every row). Then the
+// plugin's whole deform of the same pair with 1.2.0's defaults and with today's cpu preset: seconds, steps and the end
+// frame's vertex error. The BLAS line is the plugin's own log line.
 //
 // --quality: four inputs — (a) rigid: the cat reference rotated 30° about (1, 1, 0)/√2 through its centroid,
 // (b) stretch: the cat reference scaled ×1.3 along x about its centroid, (c) cat01: cat reference → cat-01 (all
@@ -149,10 +150,12 @@ void run_speed(const Options& opt) {
 
   const std::vector<Preset> presets = {{"cpu", 64, 4, 1400, 512, 0.5, 0.0},
                                        {"paper", 256, 8, 20000, 8192, 20.0, 30.0}};  // = velocity_mlp.cpp
-  for (const auto& p : presets)
+  for (const auto& p : presets) {
+    if ((p.name == "cpu" ? opt.speed_steps_cpu : opt.speed_steps_paper) == 0) continue;  // preset skipped
+    // The paper preset keeps every row's Jacobian; --jacobian-batch varies the cpu preset's.
+    const std::vector<int> jacobian_batches = p.name == "cpu" ? opt.jacobian_batches : std::vector<int>{0};
     for (const vf::ChamferSearch search : {vf::ChamferSearch::sampled, vf::ChamferSearch::kdtree})
-      for (const int jacobian_batch : opt.jacobian_batches) {
-        if ((p.name == "cpu" ? opt.speed_steps_cpu : opt.speed_steps_paper) == 0) continue;  // preset skipped
+      for (const int jacobian_batch : jacobian_batches) {
         vf::TrainOptions o;
         o.jacobian_batch_size = jacobian_batch;
         o.chamfer_search = search;
@@ -190,6 +193,7 @@ void run_speed(const Options& opt) {
         std::printf("    %-12s %10.2f %6.1f%%\n", "(untimed)", 1e3 * (report.seconds - accounted) / report.steps,
                     100 * (report.seconds - accounted) / report.seconds);
       }
+  }
 }
 
 /// The whole velocity_mlp deform (the plugin: training frame, sampling, training, field) on cat reference → cat-01
@@ -403,6 +407,8 @@ int main(int argc, char** argv) {
   if (!opt.speed && !opt.quality) return usage();
   if (opt.data.empty()) opt.data = bench::data_root();
   if (opt.steps < 1 || opt.threads < 1 || opt.speed_steps_cpu < 0 || opt.speed_steps_paper < 0) return usage();
+  for (const int j : opt.jacobian_batches)
+    if (j < 0) return usage();
   try {
     if (opt.speed) run_speed(opt);
     if (opt.speed && opt.whole_deform) run_whole_deform(opt);
