@@ -1,7 +1,8 @@
 // Fidelity of the in-betweens: deformers against a real animation's true in-between frames.
 //
 //   twosq_bench_fidelity [--gaps 4,6] [--matches true,estimated] [--methods a,b,...] [--every K]
-//                        [--steps N] [--velocity-params "k: v, ..."] [--no-camel] [--threads T] [--data DIR]
+//                        [--steps N] [--velocity-params "k: v, ..."] [--no-camel] [--threads T] [--seed S (0)]
+//                        [--data DIR]
 //
 // The flamingo wing-flap (flamingo_fly_morph/: 14 frames, one connectivity) is deformed from frame k to frame
 // k + m for every k (m: each of --gaps), and every frame in between (k + j at t = j / m) is compared with the
@@ -40,6 +41,7 @@ struct Options {
   std::vector<std::string> matches = {"true", "estimated"};
   std::vector<std::string> methods = {"linear", "arap", "arap_path", "velocity", "velocity_no_ls"};
   int every = 1, steps = 2000, threads = 1;
+  std::uint64_t seed = 0;  ///< the runs' seed (velocity_mlp: the network's initialisation and the batches)
   std::string velocity_params;
   bool camel = true;  ///< more velocity_mlp parameters, "a: 1, b: 2"
   fs::path data;      ///< empty: bench::data_root()
@@ -83,7 +85,7 @@ int usage(const std::string& message) {
       stderr,
       "usage: twosq_bench_fidelity [--gaps 4,6] [--matches true,estimated] [--methods "
       "linear,arap,arap_path,velocity,velocity_no_ls,velocity_init] [--every K (1)] [--steps N (2000)] [--no-camel] "
-      "[--velocity-params \"k: v, ...\"] [--threads T] [--data SHARED_DATA_DIR]\n");
+      "[--velocity-params \"k: v, ...\"] [--threads T] [--seed S (0)] [--data SHARED_DATA_DIR]\n");
   return 2;
 }
 
@@ -115,6 +117,8 @@ int main(int argc, char** argv) {
         o.steps = std::stoi(value());
       } else if (arg == "--threads") {
         o.threads = std::stoi(value());
+      } else if (arg == "--seed") {
+        o.seed = std::stoull(value());
       } else if (arg == "--data") {
         o.data = value();
       } else {
@@ -150,7 +154,7 @@ int main(int argc, char** argv) {
     if (kind == "true") return twosq::testing::identity_correspondences(frames[std::size_t(a)].num_vertices());
     const std::string key = std::to_string(a) + "," + std::to_string(b);
     if (auto it = estimated.find(key); it != estimated.end()) return it->second;
-    BasicContext context({}, 0, o.threads);
+    BasicContext context({}, o.seed, o.threads);
     auto shot = create<Descriptor>("shot");
     const Features fa = shot->describe(frames[std::size_t(a)], context),
                    fb = shot->describe(frames[std::size_t(b)], context);
@@ -185,7 +189,7 @@ int main(int argc, char** argv) {
               e += (s1.vertices.row(c.target[r]) - s1.vertices.row(c.source[r])).norm() / diag;
             mean_match_error += e / double(c.size()), ++matched_pairs;
           }
-          BasicContext context({}, 0, o.threads);
+          BasicContext context({}, o.seed, o.threads);
           const auto t0 = std::chrono::steady_clock::now();
           const auto deformation = create<Deformer>(method->deformer, method->params)->deform(s0, s1, c, context);
           std::vector<Points> sequence;
@@ -239,7 +243,7 @@ int main(int argc, char** argv) {
     std::printf("  %-15s %5s  %9s  %7s  %8s  %7s\n", "row", "pairs", "mid CD", "mid HD", "area sig", "s/pair");
     std::vector<Correspondences> matches;
     for (std::size_t i = 0; i + 2 < gallop.size(); ++i) {
-      BasicContext context({}, 0, o.threads);
+      BasicContext context({}, o.seed, o.threads);
       auto shot = create<Descriptor>("shot");
       const Features fa = shot->describe(gallop[i], context), fb = shot->describe(gallop[i + 2], context);
       matches.push_back(create<Matcher>("functional_map")->match(gallop[i], gallop[i + 2], &fa, &fb, context));
@@ -252,7 +256,7 @@ int main(int argc, char** argv) {
       int pairs = 0;
       for (std::size_t i = 0; i < matches.size(); ++i) {
         if (i % std::size_t(o.every) != 0) continue;
-        BasicContext context({}, 0, o.threads);
+        BasicContext context({}, o.seed, o.threads);
         const auto t0 = std::chrono::steady_clock::now();
         const auto deformation =
             create<Deformer>(method->deformer, method->params)->deform(gallop[i], gallop[i + 2], matches[i], context);

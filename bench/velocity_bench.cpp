@@ -1,7 +1,8 @@
 // Speed and quality of the `velocity_mlp` deformer (TwoSquared §3.3–3.4).
 //
 //   twosq_bench_velocity --speed [--threads T] [--speed-steps-cpu N (50)] [--speed-steps-paper N (2)] [--data DIR]
-//                        [--jacobian-batch J,... (0,64)] [--no-whole-deform]   (a step count of 0 skips that preset)
+//                        [--jacobian-batch J,... (0,64)] [--frequencies F,... (0,3)] [--no-whole-deform]
+//                        (a step count of 0 skips that preset)
 //   twosq_bench_velocity --quality [--steps N] [--inputs rigid,stretch,cat01,camel] [--rows full,...,linear]
 //                        [--threads T] [--data DIR]
 //
@@ -10,10 +11,11 @@
 // per step (with L_o's nearest points from the dense sampled matrix and from the k-d trees: chamfer_search), the
 // projected time for the preset's step count, the share per loss term (TrainReport::term_seconds),
 // and the achieved GFLOP/s under a stated FLOP model against the sgemm peak (torch::mm 4096×256 · 256×256) measured
-// in the same process at the same thread count, for the cpu preset once per --jacobian-batch value
-// (jacobian_batch_size: 0 = every row, as before 1.3.0; 64 = the cpu preset's; the paper preset: every row). Then the
-// plugin's whole deform of the same pair with 1.2.0's defaults and with today's cpu preset: seconds, steps and the end
-// frame's vertex error. The BLAS line is the plugin's own log line.
+// in the same process at the same thread count, for the cpu preset once per --jacobian-batch value and --frequencies
+// value (jacobian_batch_size: 0 = every row, as before 1.3.0; 64 = the cpu preset's; frequencies: 0 = the plain input,
+// the presets', 3 = three Fourier-feature bands; the paper preset: every row, the plain input). Then the plugin's whole
+// deform of the same pair with 1.2.0's defaults, today's cpu preset and the preset with 3 Fourier bands: seconds,
+// steps and the end frame's vertex error. The BLAS line is the plugin's own log line.
 //
 // --quality: four inputs — (a) rigid: the cat reference rotated 30° about (1, 1, 0)/√2 through its centroid,
 // (b) stretch: the cat reference scaled ×1.3 along x about its centroid, (c) cat01: cat reference → cat-01 (all
@@ -55,6 +57,7 @@ struct Options {
   bool speed = false, quality = false;
   int steps = 600, threads = 1, speed_steps_cpu = 50, speed_steps_paper = 2;  // paper: ~30 s/step on 2 cores
   std::vector<int> jacobian_batches = {0, 64};  ///< --speed: jacobian_batch_size values (0: every row)
+  std::vector<int> frequencies = {0, 3};        ///< --speed: Fourier-feature bands of the cpu preset's input
   bool whole_deform = true;                     ///< --speed: the plugin's whole deform, before and after
   std::vector<std::string> inputs = {"rigid", "stretch", "cat01", "camel"};
   std::vector<std::string> rows = {"full", "no_lo", "no_ln", "no_ls", "init", "arap", "linear"};
@@ -154,45 +157,47 @@ void run_speed(const Options& opt) {
     if ((p.name == "cpu" ? opt.speed_steps_cpu : opt.speed_steps_paper) == 0) continue;  // preset skipped
     // The paper preset keeps every row's Jacobian; --jacobian-batch varies the cpu preset's.
     const std::vector<int> jacobian_batches = p.name == "cpu" ? opt.jacobian_batches : std::vector<int>{0};
+    const std::vector<int> bands = p.name == "cpu" ? opt.frequencies : std::vector<int>{0};
     for (const vf::ChamferSearch search : {vf::ChamferSearch::sampled, vf::ChamferSearch::kdtree})
-      for (const int jacobian_batch : jacobian_batches) {
-        vf::TrainOptions o;
-        o.jacobian_batch_size = jacobian_batch;
-        o.chamfer_search = search;
-        o.network.width = p.width;
-        o.network.depth = p.depth;
-        o.batch_size = p.batch;
-        o.weights.smoothness = p.smoothness;
-        o.weights.distortion = p.distortion;
-        o.euler_steps = T;
-        o.steps = p.name == "cpu" ? opt.speed_steps_cpu : opt.speed_steps_paper;
-        o.threads = opt.threads;
-        vf::TrainReport report;
-        vf::VelocityField field = vf::train(data, o, &report);
-        std::int64_t params = 0;
-        for (const auto& t : field->parameters()) params += t.numel();
-        const double per_step = report.seconds / std::max(1, report.steps);
-        // Rows without the Jacobian cost 3 forward-equivalents per Euler step (forward, backward ×2).
-        const double jacobian_rows = 2.0 * ((jacobian_batch > 0) ? std::min(jacobian_batch, p.batch) : p.batch);
-        const double flop = 2.0 * double(params) * (jacobian_rows * fe + (2.0 * p.batch - jacobian_rows) * 3.0 * T);
-        std::printf(
-            "\n  preset %-5s %d×%d, batch %d, jacobian_batch_size %d, chamfer_search %s, %lld parameters: %d steps in "
-            "%.2f s → %.1f ms/step, "
-            "projected %d steps: %.0f s (%.1f min)\n",
-            p.name.c_str(), p.depth, p.width, p.batch, jacobian_batch, to_string(search).c_str(),
-            static_cast<long long>(params), report.steps, report.seconds, 1e3 * per_step, p.steps, per_step * p.steps,
-            per_step * p.steps / 60);
-        std::printf("    model %.1f GFLOP/step → %.1f GFLOP/s achieved = %.0f%% of the sgemm peak; skipped %d\n",
-                    flop * 1e-9, flop / per_step * 1e-9, 100 * flop / per_step * 1e-9 / peak, report.skipped_steps);
-        std::printf("    %-12s %10s %7s\n", "term", "ms/step", "share");
-        double accounted = 0;
-        for (const auto& [name, s] : report.term_seconds) {
-          accounted += s;
-          std::printf("    %-12s %10.2f %6.1f%%\n", name.c_str(), 1e3 * s / report.steps, 100 * s / report.seconds);
+      for (const int jacobian_batch : jacobian_batches)
+        for (const int frequencies : bands) {
+          vf::TrainOptions o;
+          o.network.frequencies = frequencies;
+          o.jacobian_batch_size = jacobian_batch;
+          o.chamfer_search = search;
+          o.network.width = p.width;
+          o.network.depth = p.depth;
+          o.batch_size = p.batch;
+          o.weights.smoothness = p.smoothness;
+          o.weights.distortion = p.distortion;
+          o.euler_steps = T;
+          o.steps = p.name == "cpu" ? opt.speed_steps_cpu : opt.speed_steps_paper;
+          o.threads = opt.threads;
+          vf::TrainReport report;
+          vf::VelocityField field = vf::train(data, o, &report);
+          std::int64_t params = 0;
+          for (const auto& t : field->parameters()) params += t.numel();
+          const double per_step = report.seconds / std::max(1, report.steps);
+          // Rows without the Jacobian cost 3 forward-equivalents per Euler step (forward, backward ×2).
+          const double jacobian_rows = 2.0 * ((jacobian_batch > 0) ? std::min(jacobian_batch, p.batch) : p.batch);
+          const double flop = 2.0 * double(params) * (jacobian_rows * fe + (2.0 * p.batch - jacobian_rows) * 3.0 * T);
+          std::printf(
+              "\n  preset %-5s %d×%d, %d Fourier bands, batch %d, jacobian_batch_size %d, chamfer_search %s, %lld "
+              "parameters: %d steps in %.2f s → %.1f ms/step, projected %d steps: %.0f s (%.1f min)\n",
+              p.name.c_str(), p.depth, p.width, frequencies, p.batch, jacobian_batch, to_string(search).c_str(),
+              static_cast<long long>(params), report.steps, report.seconds, 1e3 * per_step, p.steps, per_step * p.steps,
+              per_step * p.steps / 60);
+          std::printf("    model %.1f GFLOP/step → %.1f GFLOP/s achieved = %.0f%% of the sgemm peak; skipped %d\n",
+                      flop * 1e-9, flop / per_step * 1e-9, 100 * flop / per_step * 1e-9 / peak, report.skipped_steps);
+          std::printf("    %-12s %10s %7s\n", "term", "ms/step", "share");
+          double accounted = 0;
+          for (const auto& [name, s] : report.term_seconds) {
+            accounted += s;
+            std::printf("    %-12s %10.2f %6.1f%%\n", name.c_str(), 1e3 * s / report.steps, 100 * s / report.seconds);
+          }
+          std::printf("    %-12s %10.2f %6.1f%%\n", "(untimed)", 1e3 * (report.seconds - accounted) / report.steps,
+                      100 * (report.seconds - accounted) / report.seconds);
         }
-        std::printf("    %-12s %10.2f %6.1f%%\n", "(untimed)", 1e3 * (report.seconds - accounted) / report.steps,
-                    100 * (report.seconds - accounted) / report.seconds);
-      }
   }
 }
 
@@ -210,7 +215,8 @@ void run_whole_deform(const Options& opt) {
   const std::vector<std::pair<std::string, std::string>> rows = {
       {"before (1.2.0 defaults)",
        "{" + threads + ", jacobian_batch_size: 512, steps: 2000, learning_rate: 5e-4, decay_every: 2000}"},
-      {"after (the cpu preset)", "{" + threads + "}"}};
+      {"after (the cpu preset)", "{" + threads + "}"},
+      {"preset + 3 bands", "{" + threads + ", frequencies: 3}"}};
   for (const auto& [label, params] : rows) {
     BasicContext context({}, 0, opt.threads);
     auto d = create<Deformer>("velocity_mlp", params);
@@ -356,7 +362,8 @@ int usage() {
   std::fprintf(
       stderr,
       "usage: twosq_bench_velocity --speed [--speed-steps-cpu N] [--speed-steps-paper N] (0 skips the preset)\n"
-      "                            [--jacobian-batch J,... (0,64; 0: every row)] [--no-whole-deform]\n"
+      "                            [--jacobian-batch J,... (0,64; 0: every row)] [--frequencies F,... (0,3)]\n"
+      "                            [--no-whole-deform]\n"
       "       twosq_bench_velocity --quality [--steps N] [--inputs rigid,stretch,cat01,camel]\n"
       "                            [--rows full,no_lo,no_ln,no_ls,init,arap,linear]\n"
       "       common: [--threads T] [--data SHARED_DATA_DIR]\n");
@@ -391,6 +398,9 @@ int main(int argc, char** argv) {
       else if (a == "--jacobian-batch") {
         opt.jacobian_batches.clear();
         for (const auto& j : split(value())) opt.jacobian_batches.push_back(std::stoi(j));
+      } else if (a == "--frequencies") {
+        opt.frequencies.clear();
+        for (const auto& f : split(value())) opt.frequencies.push_back(std::stoi(f));
       } else if (a == "--inputs")
         opt.inputs = split(value());
       else if (a == "--rows")
@@ -409,6 +419,8 @@ int main(int argc, char** argv) {
   if (opt.steps < 1 || opt.threads < 1 || opt.speed_steps_cpu < 0 || opt.speed_steps_paper < 0) return usage();
   for (const int j : opt.jacobian_batches)
     if (j < 0) return usage();
+  for (const int f : opt.frequencies)
+    if (f < 0 || f > 10) return usage();
   try {
     if (opt.speed) run_speed(opt);
     if (opt.speed && opt.whole_deform) run_whole_deform(opt);

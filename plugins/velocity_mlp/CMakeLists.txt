@@ -7,7 +7,8 @@ twosq_add_plugin(velocity_mlp SOURCES velocity_mlp.cpp LINK twosquared::velocity
 
 if(TWOSQ_BUILD_TESTS)
   add_executable(velocity_mlp_test tests/velocity_mlp_test.cpp)
-  target_link_libraries(velocity_mlp_test PRIVATE twosquared::testing GTest::gtest_main)
+  # twosquared::velocity: the tests write field.pt files of their own (old layouts, tampered shapes).
+  target_link_libraries(velocity_mlp_test PRIVATE twosquared::testing twosquared::velocity GTest::gtest_main)
   add_dependencies(velocity_mlp_test velocity_mlp)
   include(GoogleTest)
   gtest_discover_tests(velocity_mlp_test DISCOVERY_TIMEOUT 120 TEST_PREFIX "velocity_mlp.")

@@ -183,6 +183,12 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
     n.integer("width", &vf::NetworkOptions::width, "hidden width (0: the preset's)").at_least(0).at_most(4096);
     n.integer("depth", &vf::NetworkOptions::depth, "hidden layers (0: the preset's)").at_least(0).at_most(64);
     n.choice("activation", &vf::NetworkOptions::activation, "hidden activation (softplus: softplus(100x)/100)");
+    n.integer("frequencies", &vf::NetworkOptions::frequencies,
+              "Fourier features: sin(2ᵏπx), cos(2ᵏπx) of each coordinate of the training frame (extent 1) for "
+              "k < frequencies appended to the input (x, t) of the first and the skip layer (beyond the paper); 0: "
+              "the plain input (the paper)")
+        .at_least(0)
+        .at_most(10);
     n.boolean("skip", &vf::NetworkOptions::skip,
               "concatenate the input (x, t) into the middle hidden layer (divided by √2)");
     t.integer("euler_steps", &T::euler_steps, "T: forward Euler steps over [0, 1] in training (Δt = 1/T)")
@@ -295,8 +301,9 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
     if (!opts.field.empty()) {
       auto [field, frame, euler_steps] = load_field(opts.field);
       context.log("velocity_mlp: loaded the trained field " + opts.field.string() + " (" +
-                  std::to_string(field->options().depth) + "×" + std::to_string(field->options().width) +
-                  ", T = " + std::to_string(euler_steps) + "); no training");
+                  std::to_string(field->options().depth) + "×" + std::to_string(field->options().width) + ", " +
+                  std::to_string(field->options().frequencies) + " Fourier bands, T = " + std::to_string(euler_steps) +
+                  "); no training");
       return std::make_shared<VelocityDeformation>(field, frame, euler_steps, o.threads);
     }
     o.seed = context.seed();
@@ -357,8 +364,9 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
     } catch (const std::runtime_error& e) {
       throw RunError(std::string("velocity_mlp: ") + e.what());
     }
-    context.log("velocity_mlp: " + std::to_string(o.network.depth) + "×" + std::to_string(o.network.width) + " (" +
-                to_string(opts.preset) + " preset), " + std::to_string(report.steps) + " steps in " +
+    context.log("velocity_mlp: " + std::to_string(o.network.depth) + "×" + std::to_string(o.network.width) +
+                (o.network.frequencies > 0 ? ", " + std::to_string(o.network.frequencies) + " Fourier bands" : "") +
+                " (" + to_string(opts.preset) + " preset), " + std::to_string(report.steps) + " steps in " +
                 format_number(report.seconds, 3) + " s (" +
                 format_number(1e3 * report.seconds / std::max(1, report.steps), 3) + " ms/step), " +
                 std::to_string(report.skipped_steps) + " skipped, final loss " + format_number(report.final_loss, 4));
@@ -405,7 +413,7 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
     const auto& n = field->options();
     archive.write("twosq_network",
                   torch::tensor({int64_t(n.width), int64_t(n.depth), int64_t(n.activation == vf::Activation::softplus),
-                                 int64_t(n.skip), int64_t(euler_steps)}));
+                                 int64_t(n.skip), int64_t(euler_steps), int64_t(n.frequencies)}));
     archive.write("twosq_softplus_beta", torch::tensor({n.softplus_beta}, torch::kFloat64));
     archive.write("twosq_frame",
                   torch::tensor({frame.centre.x(), frame.centre.y(), frame.centre.z(), frame.scale}, torch::kFloat64));
@@ -420,11 +428,26 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
       archive.read("twosq_network", network);
       archive.read("twosq_softplus_beta", beta);
       archive.read("twosq_frame", frame_t);
+      // Fields saved before Fourier features have five entries: the plain input.
+      if (network.dim() != 1 || (network.numel() != 5 && network.numel() != 6) || beta.numel() != 1 ||
+          frame_t.numel() != 4)
+        throw InputError("velocity_mlp: " + path.string() +
+                         ": the network shape, softplus β or normalisation has the wrong number of entries");
+      network = network.to(torch::kLong);
+      const auto entry = [&](int i, std::int64_t lo, std::int64_t hi, const char* what) {
+        const std::int64_t v = i < network.numel() ? network[i].item<std::int64_t>() : 0;
+        if (v < lo || v > hi)
+          throw InputError("velocity_mlp: " + path.string() + ": " + what + " = " + std::to_string(v) +
+                           " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+        return int(v);
+      };
       vf::NetworkOptions n;
-      n.width = int(network[0].item<int64_t>());
-      n.depth = int(network[1].item<int64_t>());
-      n.activation = network[2].item<int64_t>() ? vf::Activation::softplus : vf::Activation::relu;
-      n.skip = network[3].item<int64_t>() != 0;
+      n.width = entry(0, 1, 4096, "width");
+      n.depth = entry(1, 1, 64, "depth");
+      n.activation = entry(2, 0, 1, "activation") ? vf::Activation::softplus : vf::Activation::relu;
+      n.skip = entry(3, 0, 1, "skip") != 0;
+      const int euler_steps = entry(4, 1, 1000, "euler_steps");
+      n.frequencies = entry(5, 0, 10, "frequencies");
       n.softplus_beta = beta[0].item<double>();
       vf::VelocityField field(n);
       field->load(archive);
@@ -432,7 +455,11 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
       frame.centre =
           Eigen::RowVector3d(frame_t[0].item<double>(), frame_t[1].item<double>(), frame_t[2].item<double>());
       frame.scale = frame_t[3].item<double>();
-      return {field, frame, int(network[4].item<int64_t>())};
+      if (!(std::isfinite(n.softplus_beta) && n.softplus_beta > 0) || !frame.centre.allFinite() ||
+          !(std::isfinite(frame.scale) && frame.scale > 0))
+        throw InputError("velocity_mlp: " + path.string() +
+                         ": the softplus β and the normalisation's scale must be finite and > 0, its centre finite");
+      return {field, frame, euler_steps};
     } catch (const c10::Error& e) {
       throw InputError("velocity_mlp: " + path.string() + " is not a field saved by velocity_mlp (save_field): " +
                        std::string(e.what_without_backtrace()));
@@ -444,7 +471,7 @@ class VelocityMlp final : public WithOptions<Deformer, VelocityMlpOptions> {
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("velocity_mlp", "1.3.0", [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("velocity_mlp", "1.4.0", [](twosq::Registrar& r) {
   r.add<twosq::plugins::VelocityMlp>("velocity_mlp",
                                      "velocity-field MLP (LibTorch) trained with the paper's six losses, Euler "
                                      "integration, any frame count");

@@ -60,9 +60,22 @@ torch::Tensor grad_or_zero(const torch::Tensor& out, const torch::Tensor& x) {
 VelocityFieldImpl::VelocityFieldImpl(const NetworkOptions& options) : options_(options) {
   if (options_.width < 1 || options_.depth < 1)
     throw std::invalid_argument("velocity field: width and depth must be >= 1");
+  if (options_.frequencies < 0 || options_.frequencies > 10)
+    throw std::invalid_argument("velocity field: frequencies must be in [0, 10]");
   skip_at_ = (options_.skip && options_.depth >= 2) ? options_.depth / 2 : -1;
+  const int input_width = 4 + 6 * options_.frequencies;
+  if (options_.frequencies > 0) {
+    // Column 6k + d: sin(2ᵏπ x_d); column 6k + 3 + d: cos(2ᵏπ x_d) = sin(2ᵏπ x_d + π/2).
+    bands_ = torch::zeros({3, 6 * options_.frequencies}, torch::kFloat);
+    phases_ = torch::zeros({6 * options_.frequencies}, torch::kFloat);
+    for (int k = 0; k < options_.frequencies; ++k)
+      for (int d = 0; d < 3; ++d) {
+        bands_[d][6 * k + d] = bands_[d][6 * k + 3 + d] = M_PI * std::ldexp(1.0, k);
+        phases_[6 * k + 3 + d] = M_PI / 2;
+      }
+  }
   for (int i = 0; i < options_.depth; ++i) {
-    const int in = i == 0 ? 4 : (i == skip_at_ ? options_.width + 4 : options_.width);
+    const int in = i == 0 ? input_width : (i == skip_at_ ? options_.width + input_width : options_.width);
     layers_.push_back(register_module("layer" + std::to_string(i), torch::nn::Linear(in, options_.width)));
   }
   auto out = register_module("output", torch::nn::Linear(options_.width, 3));
@@ -80,7 +93,12 @@ torch::Tensor VelocityFieldImpl::forward(const torch::Tensor& x, const torch::Te
   const auto n = x.size(0);
   torch::Tensor tt = t.to(x.dtype());
   if (tt.numel() == 1) tt = tt.reshape({1, 1}).expand({n, 1});
-  const torch::Tensor input = torch::cat({x, tt.reshape({n, 1})}, 1);
+  torch::Tensor input = torch::cat({x, tt.reshape({n, 1})}, 1);
+  if (options_.frequencies > 0) {
+    const auto type = x.scalar_type();  // float in training; the tests also run double
+    const torch::Tensor bands = bands_.to(type), phases = phases_.to(type);
+    input = torch::cat({input, torch::sin(torch::addmm(phases, x, bands))}, 1);
+  }
   torch::Tensor h = input;
   const double inv_sqrt2 = 1.0 / std::sqrt(2.0);
   for (int i = 0; i < options_.depth; ++i) {

@@ -117,6 +117,58 @@ TEST(Jacobian, MatchesCentralFiniteDifferencesOfTheNetwork) {
   }
 }
 
+// The input's layout: x (3), t, then per band k sin(2ᵏπx) (3) and cos(2ᵏπx) (3). A one-layer field whose two hidden
+// units read one column each (a bias keeps the ReLU in its linear part) returns those features exactly.
+TEST(Network, FourierFeaturesAreTheInputsColumnsInOrder) {
+  tv::NetworkOptions opt;
+  opt.width = 2;
+  opt.depth = 1;
+  opt.frequencies = 2;
+  tv::VelocityField f(opt);
+  {
+    torch::NoGradGuard ng;
+    auto params = f->named_parameters();
+    ASSERT_EQ(params["layer0.weight"].sizes(), (std::vector<int64_t>{2, 4 + 6 * 2}));
+    params["layer0.weight"].zero_();
+    params["layer0.weight"][0][4 + 6 * 1 + 0] = 1;      // sin(2π x)
+    params["layer0.weight"][1][4 + 6 * 0 + 3 + 2] = 1;  // cos(π z)
+    params["layer0.bias"].fill_(2);
+    params["output.weight"].zero_();
+    params["output.weight"][0][0] = 1;
+    params["output.weight"][1][1] = 1;
+    params["output.bias"].zero_();
+  }
+  torch::NoGradGuard ng;
+  const torch::Tensor x = torch::rand({20, 3}).sub(0.5);
+  const torch::Tensor v = f->forward(x, torch::full({1}, 0.7));
+  EXPECT_LT((v.select(1, 0) - (torch::sin(2 * M_PI * x.select(1, 0)) + 2)).abs().max().item<double>(), 1e-6);
+  EXPECT_LT((v.select(1, 1) - (torch::cos(M_PI * x.select(1, 2)) + 2)).abs().max().item<double>(), 1e-6);
+  EXPECT_EQ(v.select(1, 2).abs().max().item<float>(), 0.0f);
+  opt.frequencies = 11;
+  EXPECT_THROW(tv::VelocityField{opt}, std::invalid_argument);
+}
+
+TEST(Jacobian, MatchesCentralFiniteDifferencesWithFourierFeatures) {
+  torch::manual_seed(4);
+  tv::NetworkOptions opt = tiny(tv::Activation::softplus);
+  opt.softplus_beta = 10;
+  opt.frequencies = 3;
+  tv::VelocityField f(opt);
+  f->to(torch::kDouble);
+  const torch::Tensor x = torch::rand({6, 3}, torch::kDouble).sub(0.5).requires_grad_(true);
+  const torch::Tensor t = torch::full({1}, 0.6, torch::kDouble);
+  const torch::Tensor J = tv::jacobian(f->forward(x, t), x);
+  torch::NoGradGuard ng;
+  const double h = 1e-5;
+  for (int d = 0; d < 3; ++d) {
+    torch::Tensor e = torch::zeros({1, 3}, torch::kDouble);
+    e[0][d] = h;
+    const torch::Tensor fd = (f->forward(x + e, t) - f->forward(x - e, t)) / (2 * h);
+    // The highest band (4π) scales the third derivative by about (4π)³ ≈ 2000: the difference error stays below 1e-6.
+    EXPECT_LT((fd - J.select(2, d)).abs().max().item<double>(), 1e-6) << "d=" << d;
+  }
+}
+
 TEST(Jacobian, OfALinearFieldIsItsMatrixExactly) {
   const torch::Tensor A = torch::tensor({0.5f, -1.0f, 2.0f, 0.25f, 3.0f, -0.75f, 1.5f, 0.0f, -2.0f}).reshape({3, 3});
   const torch::Tensor x = torch::randn({5, 3}).requires_grad_(true);

@@ -13,6 +13,7 @@
 #include "twosq/geometry.hpp"
 #include "twosq/testing/conformance.hpp"
 #include "twosq/testing/errors.hpp"
+#include "twosq/velocity/velocity_field.hpp"
 
 using namespace twosq;
 using twosq::testing::create;
@@ -107,6 +108,78 @@ TEST(VelocityMlp, ASavedFieldReRendersWithoutRetraining) {
             std::string::npos)
       << e;
   std::filesystem::remove_all(dir);
+}
+
+TEST(VelocityMlp, AFieldWithFourierFeaturesSavesItsBandsAndOldFieldsStillLoad) {
+  const Mesh s0 = blob(1), s1 = transformed(s0, rotation_z(10), Eigen::Vector3d::Zero());
+  const auto matches = twosq::testing::identity_correspondences(s0.num_vertices());
+  const auto dir = std::filesystem::temp_directory_path() / ("twosq_velocity_bands_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  BasicContext context(dir, 3, 1);
+  auto trained =
+      create<Deformer>("velocity_mlp", "{width: 16, depth: 2, frequencies: 3, steps: 20, batch_size: 64, samples: 100}")
+          ->deform(s0, s1, matches, context);
+  BasicContext again;
+  auto loaded =
+      create<Deformer>("velocity_mlp", "{field: " + (dir / "field.pt").string() + "}")->deform(s0, s1, matches, again);
+  EXPECT_EQ(trained->positions(s0.vertices, 1.0), loaded->positions(s0.vertices, 1.0));
+
+  // A field saved before the bands existed: five shape entries (width, depth, softplus, skip, T), no frequencies.
+  namespace vf = twosq::velocity;
+  vf::NetworkOptions n;
+  n.width = 8;
+  n.depth = 2;
+  vf::VelocityField old(n);
+  const auto write = [&](const std::filesystem::path& path, const torch::Tensor& shape, double scale) {
+    torch::serialize::OutputArchive archive;
+    old->save(archive);
+    archive.write("twosq_network", shape);
+    archive.write("twosq_softplus_beta", torch::tensor({100.0}, torch::kFloat64));
+    archive.write("twosq_frame", torch::tensor({0.0, 0.0, 0.0, scale}, torch::kFloat64));
+    archive.save_to(path.string());
+  };
+  write(dir / "old.pt", torch::tensor({int64_t(8), int64_t(2), int64_t(0), int64_t(1), int64_t(5)}), 1.0);
+  auto from_old =
+      create<Deformer>("velocity_mlp", "{field: " + (dir / "old.pt").string() + "}")->deform(s0, s1, matches, again);
+  EXPECT_TRUE(from_old->positions(s0.vertices, 1.0).allFinite());
+
+  // Tampered shapes are refused before anything is allocated, naming the entry and its range.
+  const auto refused = [&](const torch::Tensor& shape, double scale) {
+    write(dir / "bad.pt", shape, scale);
+    auto d = create<Deformer>("velocity_mlp", "{field: " + (dir / "bad.pt").string() + "}");
+    return error_text<InputError>([&] { d->deform(s0, s1, matches, again); });
+  };
+  const std::string bad = "velocity_mlp: " + (dir / "bad.pt").string() + ": ";
+  EXPECT_EQ(refused(torch::tensor({int64_t(1) << 40, int64_t(2), int64_t(0), int64_t(1), int64_t(5)}), 1.0),
+            bad + "width = 1099511627776 is outside [1, 4096]");
+  EXPECT_EQ(refused(torch::tensor({int64_t(8), int64_t(2), int64_t(0), int64_t(1), int64_t(5), int64_t(40)}), 1.0),
+            bad + "frequencies = 40 is outside [0, 10]");
+  EXPECT_EQ(refused(torch::tensor({int64_t(8), int64_t(2), int64_t(0), int64_t(1), int64_t(0)}), 1.0),
+            bad + "euler_steps = 0 is outside [1, 1000]");
+  EXPECT_EQ(refused(torch::tensor({int64_t(8), int64_t(2)}), 1.0),
+            bad + "the network shape, softplus β or normalisation has the wrong number of entries");
+  EXPECT_EQ(refused(torch::tensor({int64_t(8), int64_t(2), int64_t(0), int64_t(1), int64_t(5)}), 0.0),
+            bad + "the softplus β and the normalisation's scale must be finite and > 0, its centre finite");
+  std::filesystem::remove_all(dir);
+}
+
+// Fourier bands only when asked for, in either preset; the log line names them.
+TEST(VelocityMlp, FourierBandsAreOffUnlessSet) {
+  const Mesh s0 = blob(1), s1 = transformed(s0, rotation_z(10), Eigen::Vector3d::Zero());
+  const auto matches = twosq::testing::identity_correspondences(s0.num_vertices());
+  const auto log_of = [&](const std::string& params) {
+    BasicContext context({}, 3, 1);
+    create<Deformer>("velocity_mlp", "{width: 8, depth: 2, steps: 2, batch_size: 32, samples: 50" + params + "}")
+        ->deform(s0, s1, matches, context);
+    std::string all;
+    for (const auto& line : context.lines()) all += line + "\n";
+    return all;
+  };
+  EXPECT_NE(log_of("").find("velocity_mlp: 2×8 (cpu preset)"), std::string::npos) << log_of("");
+  EXPECT_NE(log_of(", frequencies: 3").find("velocity_mlp: 2×8, 3 Fourier bands (cpu preset)"), std::string::npos);
+  EXPECT_NE(log_of(", preset: paper").find("velocity_mlp: 2×8 (paper preset)"), std::string::npos);
+  EXPECT_NE(log_of(", preset: paper, frequencies: 2").find("velocity_mlp: 2×8, 2 Fourier bands (paper preset)"),
+            std::string::npos);
 }
 
 TEST(VelocityMlp, RefusesAPairOfVeryDifferentScales) {

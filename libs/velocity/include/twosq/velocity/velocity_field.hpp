@@ -27,6 +27,10 @@ struct NetworkOptions {
   /// The input (x, y, z, t) is concatenated into the middle hidden layer (index depth/2), divided by √2
   /// (IGR / 4Deform); 0 disables the skip.
   bool skip = true;
+  /// Fourier features of the position: sin(2ᵏπx), cos(2ᵏπx) of each coordinate for k = 0 … frequencies − 1 are
+  /// appended to the input (x, y, z, t), 6 per band (the skip re-injects them too); 0: the plain input. At most 10
+  /// (float32 keeps the phase of the highest band, up to 2⁹π · the extent, to 1e-4).
+  int frequencies = 0;
 };
 
 /// V(x, t): R³ × [0, 1] → R³, a velocity (the Euler step multiplies it by Δt, so any step count integrates
@@ -42,6 +46,8 @@ class VelocityFieldImpl : public torch::nn::Module {
   NetworkOptions options_;
   std::vector<torch::nn::Linear> layers_;  // hidden layers, then the 3-wide output
   int skip_at_ = -1;
+  // Fourier features as one product: sin(x Bᵀ + c), B's rows 2ᵏπ·e_d, c 0 for the sines and π/2 for the cosines.
+  torch::Tensor bands_, phases_;
 };
 TORCH_MODULE(VelocityField);
 
