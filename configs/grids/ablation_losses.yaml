@@ -1,6 +1,8 @@
-# The paper's loss ablation (its Table 2: full, w/o L_o, w/o L_n, w/o L_s) with ceres_arap and straight lines as
-# further rows, on Sumner's cat poses and the camel gallop (the frame between the two is the ground truth), each
-# from shot → functional_map correspondences (shared by all rows through the node cache).
+# The paper's loss ablation (its Table 2: full, w/o L_o, w/o L_n, w/o L_s) with the full model on Fourier features of
+# the position (beyond the paper), ceres_arap and straight lines as further rows, on Sumner's cat poses and the camel
+# gallop, each from shot → functional_map correspondences (shared by all rows through the node cache). The camel's
+# ground truth is the frame between the two and the target; the cat pose has only the target, so its inbetween and
+# vertex figures are the end frame's.
 # Run: twosq grid configs/grids/ablation_losses.yaml --jobs 2      (results in runs/ablation_losses/results.md)
 base: ../graphs/evaluate.yaml
 dataset: ../datasets/shared_data.yaml
@@ -16,14 +18,16 @@ bind:
   target_vts: nodes.matching.params.target_truth
   target_sym_vts: nodes.matching.params.target_symmetric_truth
 zip:
-  - label: [full, w/o L_o, w/o L_n, w/o L_s, ceres_arap, linear_interpolation]
+  - label: [full, w/o L_o, w/o L_n, w/o L_s, full + 3 Fourier bands, ceres_arap, linear_interpolation]
     name: deformer
-    nodes.deform.plugin: [velocity_mlp, velocity_mlp, velocity_mlp, velocity_mlp, ceres_arap, linear_interpolation]
+    nodes.deform.plugin: [velocity_mlp, velocity_mlp, velocity_mlp, velocity_mlp, velocity_mlp, ceres_arap,
+                          linear_interpolation]
     nodes.deform.params:
       - {preset: cpu}
       - {preset: cpu, chamfer_weight: 0}
       - {preset: cpu, normal_weight: 0}
       - {preset: cpu, stretching_weight: 0}
+      - {preset: cpu, frequencies: 3}   # beyond the paper: Fourier features of the position
       - {}
       - {}
 report: [inbetween.chamfer, vertices.vertex_error, area.area_deviation]
