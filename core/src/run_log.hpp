@@ -186,11 +186,13 @@ class RunLog {
 
 class RunContext final : public Context {
  public:
-  RunContext(std::string node, fs::path dir, const RunSettings& settings, RunLog& log)
-      : node_(std::move(node)), dir_(std::move(dir)), settings_(settings), log_(log) {}
+  RunContext(std::string node, fs::path dir, const RunSettings& settings, RunLog& log,
+             const decltype(RunOptions::on_progress)& on_progress)
+      : node_(std::move(node)), dir_(std::move(dir)), settings_(settings), log_(log), on_progress_(on_progress) {}
   void log(const std::string& line) override { log_("  " + line); }
   void progress(std::string_view task, std::int64_t done, std::int64_t total, std::string_view status) override {
     log_.progress(node_, task, done, total, status);
+    if (on_progress_) on_progress_(node_, task, done, total, status);
   }
   void metric(const std::string& name, double value) override { metrics_[name] = value; }
   std::uint64_t seed() const override { return settings_.seed; }
@@ -203,6 +205,7 @@ class RunContext final : public Context {
   fs::path dir_;
   const RunSettings& settings_;
   RunLog& log_;
+  const decltype(RunOptions::on_progress)& on_progress_;
   std::map<std::string, double> metrics_;
 };
 

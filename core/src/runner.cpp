@@ -293,6 +293,8 @@ std::string cache_key(const Node& node, const std::map<std::string, std::string>
 
 }  // namespace
 
+Interrupted::~Interrupted() = default;
+
 RunReport run_graph(Graph& graph, const RunOptions& options) {
   const auto start = Clock::now();
   if (options.heartbeat < std::chrono::milliseconds(100) || options.heartbeat > std::chrono::hours(1))
@@ -326,8 +328,10 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
     Node& node = graph.nodes[i];
     const std::string label = "node '" + node.id + "' (" + to_string(node.kind) + " " + node.plugin + ")";
     const fs::path dir = options.out / node.id;
+    if (options.on_progress)
+      options.on_progress(node.id, "nodes", std::int64_t(i), std::int64_t(graph.nodes.size()), "");
     fs::create_directories(dir);
-    RunContext context(node.id, dir, graph.settings, say);
+    RunContext context(node.id, dir, graph.settings, say, options.on_progress);
     const RunLog::Working working(say, node.id);
     NodeReport nr;
     nr.id = node.id;
@@ -367,6 +371,8 @@ RunReport run_graph(Graph& graph, const RunOptions& options) {
           }
         }
       }
+    } catch (const Interrupted&) {
+      throw;
     } catch (const ConfigError& e) {
       throw ConfigError(e.mark(), e.path(), label + ": " + e.message());
     } catch (const InputError& e) {

@@ -9,9 +9,12 @@
 // entry while the others wait for it).
 #pragma once
 #include <chrono>
+#include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <iosfwd>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "twosq/core/graph.hpp"
@@ -37,6 +40,21 @@ struct RunOptions {
   /// While a node runs, a line (the node, its time so far, its last progress) is logged whenever none was for this
   /// long; in [100 ms, 1 h].
   std::chrono::milliseconds heartbeat{5000};
+  /// Called, from the thread that called run_graph, as each node starts (task "nodes", done = the nodes before it,
+  /// total = all nodes) and at each progress report of its stage (the node's id, the stage's task and figures). It
+  /// may stop the run by throwing Interrupted, which leaves run_graph as it is (what is stored stays, for a resume);
+  /// optional.
+  std::function<void(std::string_view node, std::string_view task, std::int64_t done, std::int64_t total,
+                     std::string_view status)>
+      on_progress = nullptr;
+};
+
+/// Thrown by RunOptions::on_progress (or a stage's Context) to stop a run or a stage at its next progress report: an
+/// interrupt asked for by the caller (Ctrl-C in the Python module), passed on unwrapped.
+class Interrupted : public Error {
+ public:
+  using Error::Error;
+  ~Interrupted() override;
 };
 
 struct NodeReport {
