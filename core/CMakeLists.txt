@@ -1,7 +1,7 @@
 # Core: plugin loading, config parsing, graph validation and running. Not seen by plugins.
 find_package(nlohmann_json 3 REQUIRED)
 
-add_library(twosq_core SHARED src/config.cpp src/registry.cpp src/loader.cpp src/library_identity.cpp src/graph.cpp src/runner.cpp src/run_directory.cpp src/node_cache.cpp src/grid.cpp src/grid_results.cpp src/grid_execution.cpp src/grid_backends.cpp src/stage_kinds.cpp)
+add_library(twosq_core SHARED src/config.cpp src/registry.cpp src/loader.cpp src/library_identity.cpp src/graph.cpp src/runner.cpp src/run_directory.cpp src/node_cache.cpp src/grid.cpp src/grid_results.cpp src/grid_execution.cpp src/grid_backends.cpp src/stage_kinds.cpp src/describe.cpp)
 target_include_directories(twosq_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(twosq_core PUBLIC twosquared::sdk
@@ -9,6 +9,9 @@ target_link_libraries(twosq_core PUBLIC twosquared::sdk
 set_target_properties(twosq_core PROPERTIES EXPORT_NAME core
   VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 add_library(twosquared::core ALIAS twosq_core)
+# twosq_executable(): the bindir relative to the libdir (the build tree mirrors the install layout).
+file(RELATIVE_PATH _twosq_lib_to_bin ${CMAKE_INSTALL_FULL_LIBDIR} ${CMAKE_INSTALL_FULL_BINDIR})
+target_compile_definitions(twosq_core PRIVATE TWOSQ_LIBDIR_TO_BINDIR="${_twosq_lib_to_bin}")
 
 # The viewer page of `twosq view`: three.js (npm three, which scripts/install-deps puts into third_party/node)
 # inlined into cli/viewer/viewer.html at build time, and the page linked into twosq whole (cli/viewer_page.cpp).

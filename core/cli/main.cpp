@@ -11,6 +11,7 @@
 
 #include "commands.hpp"
 #include "twosq/core/config.hpp"
+#include "twosq/core/describe.hpp"
 #include "twosq/core/graph.hpp"
 #include "twosq/core/grid_execution.hpp"
 #include "twosq/core/loader.hpp"
@@ -176,22 +177,6 @@ int cmd_validate(const std::vector<std::string>& args) {
   return 0;
 }
 
-nlohmann::json describe(const core::RegisteredType& t) {
-  nlohmann::json params = nlohmann::json::array();
-  for (const auto& spec : t.params.specs()) {
-    nlohmann::json p = {
-        {"name", spec.name}, {"type", to_string(spec.type)}, {"doc", spec.doc}, {"required", spec.required()}};
-    if (spec.default_value) p["default"] = format_value(*spec.default_value);
-    if (!spec.constraint().empty()) p["constraint"] = spec.constraint();
-    if (!spec.choices.empty()) p["choices"] = spec.choices;
-    if (!spec.renamed_from.empty()) p["renamed_from"] = spec.renamed_from;
-    params.push_back(p);
-  }
-  return {{"name", t.name},     {"kind", to_string(t.kind)},   {"doc", t.doc},
-          {"plugin", t.plugin}, {"version", t.plugin_version}, {"library", t.library.string()},
-          {"params", params}};
-}
-
 int cmd_plugins(const std::vector<std::string>& args) {
   po::options_description options("twosq plugins [NAME] [options]");
   options.add_options()("name", po::value<std::string>(), "show one plugin type")("json", "print JSON");
@@ -213,12 +198,12 @@ int cmd_plugins(const std::vector<std::string>& args) {
   }
   if (vm.count("json")) {
     nlohmann::json out = nlohmann::json::array();
-    for (const auto* t : types) out.push_back(describe(*t));
+    for (const auto* t : types) out.push_back(nlohmann::json::parse(core::describe_json(*t)));
     std::cout << out.dump(2) << "\n";
     return 0;
   }
   for (const auto* t : types) {
-    const auto d = describe(*t);
+    const auto d = nlohmann::json::parse(core::describe_json(*t));
     std::cout << to_string(t->kind) << " " << t->name << " — " << t->doc << "\n"
               << "  from " << t->plugin << " " << t->plugin_version << " (" << t->library.string() << ")\n";
     for (const auto& p : d["params"]) {

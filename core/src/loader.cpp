@@ -440,6 +440,10 @@ std::vector<fs::path> plugin_search_path() {
   return path;
 }
 
+fs::path twosq_executable() {
+  return (boost::dll::this_line_location().parent_path() / TWOSQ_LIBDIR_TO_BINDIR / "twosq").lexically_normal();
+}
+
 std::optional<fs::path> registry_cache_path() {
   // One file per twosquared installation (build tree or prefix), so two of them never overwrite each other's
   // descriptions: named after the location of libtwosq_core (FNV-1a of its path).

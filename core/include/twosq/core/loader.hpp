@@ -24,6 +24,9 @@ namespace twosq::core {
 /// twosq runs from), then each entry of TWOSQ_PLUGIN_PATH (':'-separated).
 std::vector<std::filesystem::path> plugin_search_path();
 
+/// The twosq command of this installation (build tree or install prefix): the bindir beside the libdir that holds
+/// libtwosq_core. May not exist (a build without the CLI target built).
+std::filesystem::path twosq_executable();
 /// The registry cache file: $TWOSQ_REGISTRY_CACHE when set (empty: no cache), else
 /// $XDG_CACHE_HOME/twosquared/registry-abi<N>-<H>.json, else $HOME/.cache/twosquared/registry-abi<N>-<H>.json
 /// (<H>: a hash of where this twosquared's libraries are, one file per build tree or install prefix); nullopt
