@@ -645,7 +645,8 @@ double mass_norm(const MatrixXd& y, const VectorXd& mass) { return std::sqrt(y.r
 }  // namespace
 
 void smooth_discrete(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const std::vector<int>& sizes, int inner,
-                     const SmoothDiscrete& sd, const Search& search, RefinementReport* report) {
+                     const SmoothDiscrete& sd, const Search& search, RefinementReport* report,
+                     const std::function<void(int done, int total)>& step) {
   RefinementReport rep;
   Lap lap;
   const double wc = sd.primal_coupling_weight / sd.smooth_weight, wb = sd.primal_bijectivity_weight / sd.smooth_weight;
@@ -698,6 +699,7 @@ void smooth_discrete(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const
         lap(rep.search_seconds);
         rep.search_flop += 2 * n1 * n2 * double(a.cols());
         ++rep.iterations;
+        if (step) step(int(it) * inner + in + 1, int(outer) * inner);
         continue;
       }
       {
@@ -716,6 +718,7 @@ void smooth_discrete(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const
       if (search.nearest.index == SearchIndex::exact && !(search.local && in > 0))
         rep.search_flop += 4 * n1 * n2 * double(2 * k + 3);  // two global searches
       ++rep.iterations;
+      if (step) step(int(it) * inner + in + 1, int(outer) * inner);
     }
   }
   if (report) *report = rep;

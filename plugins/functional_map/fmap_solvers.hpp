@@ -7,6 +7,7 @@
 #include <Eigen/Dense>
 #include <Eigen/Sparse>
 #include <exception>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -291,7 +292,9 @@ struct SmoothDiscrete {
   double primal_reweight_start = 0.15;     ///< sm_weight_range: geometric schedule of the primal embedding's
   double primal_reweight_end = 1.5;        ///< scale over the outer iterations
 };
+/// `step`, when given, is called after each iteration with the iterations done and their total (progress reports).
 void smooth_discrete(const Shape& s1, const Shape& s2, Map& p12, Map& p21, const std::vector<int>& sizes, int inner,
-                     const SmoothDiscrete& params, const Search& search, RefinementReport* report = nullptr);
+                     const SmoothDiscrete& params, const Search& search, RefinementReport* report = nullptr,
+                     const std::function<void(int done, int total)>& step = nullptr);
 
 }  // namespace twosq::fmap

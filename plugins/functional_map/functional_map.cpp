@@ -424,12 +424,14 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
       const std::vector<int> sizes = fmap::spectral_sizes(o.spectral_start, o.spectral_end, o.spectral_step);
       if (o.refinement == Refinement::zoomout) {
         // ZoomOut refines each direction on its own; the landmarks are pinned after every size.
-        for (int size : sizes) {
-          fmap::zoomout(s1, s2, p12, p21, {size}, o.inner_iterations, search, &times.refinement);
+        for (std::size_t i = 0; i < sizes.size(); ++i) {
+          fmap::zoomout(s1, s2, p12, p21, {sizes[i]}, o.inner_iterations, search, &times.refinement);
           pin(p12, p21);
+          context.progress("refinement sizes", std::int64_t(i + 1), std::int64_t(sizes.size()), "");
         }
       } else {
-        fmap::smooth_discrete(s1, s2, p12, p21, sizes, o.inner_iterations, o.smooth, search, &times.refinement);
+        fmap::smooth_discrete(s1, s2, p12, p21, sizes, o.inner_iterations, o.smooth, search, &times.refinement,
+                              [&](int done, int total) { context.progress("refinement iterations", done, total, ""); });
         pin(p12, p21);
       }
     };
