@@ -32,6 +32,23 @@ option(TWOSQ_BUILD_BENCH "Build the benchmarks (bench/)" ${PROJECT_IS_TOP_LEVEL}
 # What needs a download scripts/install-deps makes (npm packages): off, the rest builds and tests without it.
 option(TWOSQ_WITH_ONNX "Build twosquared::onnx and the plugins that run networks on it (diff3f_onnx, image_to_3d); needs ONNX Runtime" ON)
 option(TWOSQ_WITH_VIEWER "Build the page of twosq view; needs three.js" ON)
+# The Python package (python/): on when Debian's /usr/bin/python3 (or Python3_EXECUTABLE) has numpy and pybind11.
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The Python the twosquared package is built for")
+endif()
+find_package(Python3 3.9 COMPONENTS Interpreter Development.Module NumPy)
+if(Python3_FOUND)
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c "import pybind11; print(pybind11.get_cmake_dir())"
+                  OUTPUT_VARIABLE _pybind11_dir OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+  find_package(pybind11 2.6 CONFIG QUIET HINTS ${_pybind11_dir})
+endif()
+if(Python3_FOUND AND Python3_NumPy_FOUND AND pybind11_FOUND)
+  set(_twosq_python_default ON)
+else()
+  set(_twosq_python_default OFF)
+endif()
+option(TWOSQ_WITH_PYTHON "Build the Python package twosquared (needs pybind11 and numpy for Python3_EXECUTABLE)"
+       ${_twosq_python_default})
 set(TWOSQ_PLUGINS "all" CACHE STRING "The built-in plugins to build: all, or a ;-list of folders of plugins/")
 # Sanitizer builds (scripts/sanitize, scripts/fuzz): AddressSanitizer + UndefinedBehaviorSanitizer on all of
 # twosquared's code, every finding fatal; the fuzzers need clang (libFuzzer).
@@ -92,6 +109,15 @@ if(TWOSQ_BUILD_TESTS)
   add_custom_target(twosq_test_onnx_models DEPENDS ${_models})
 endif()
 add_subdirectory(plugins)
+if(TWOSQ_WITH_PYTHON)
+  if(NOT (Python3_FOUND AND Python3_NumPy_FOUND AND pybind11_FOUND))
+    message(FATAL_ERROR "TWOSQ_WITH_PYTHON needs Python 3 with numpy and pybind11 (Debian: python3-dev python3-numpy "
+                        "pybind11-dev python3-pybind11, which scripts/install-deps installs) or -DTWOSQ_WITH_PYTHON=OFF")
+  endif()
+  add_subdirectory(python)  # import twosquared
+else()
+  message(STATUS "twosquared: the Python package is left out (TWOSQ_WITH_PYTHON=OFF)")
+endif()
 add_subdirectory(examples/images)  # twosq_render_images: the example image pair
 if(TWOSQ_BUILD_TESTS)
   add_subdirectory(tests)

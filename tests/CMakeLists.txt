@@ -58,8 +58,10 @@ gtest_discover_tests(plugins_test)
 
 if(NOT TWOSQ_SANITIZE)  # both build twosquared again, as a user does: the normal build runs them
   # The installed SDK, used by a third party: install, build examples/hello_plugin against it, run it.
+  # With the Python package built, the third argument is its interpreter: the test imports the installed package too.
   add_test(NAME sdk_install_and_hello_plugin
-    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk_install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sdk_install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+            $<$<BOOL:${TWOSQ_WITH_PYTHON}>:${Python3_EXECUTABLE}>)
   # twosquared as a source dependency (FetchContent / add_subdirectory): the same twosq_add_plugin builds a
   # third-party plugin against the twosquared:: targets.
   add_test(NAME sdk_subdirectory_hello_plugin

@@ -2,9 +2,11 @@
 # Installs the SDK into a temporary prefix, builds examples/hello_plugin against the *installed*
 # package (find_package(twosquared)), runs the plugin's own tests, then loads it into the installed
 # twosq through TWOSQ_PLUGIN_PATH and runs a graph that mixes its types with built-in ones.
-# usage: sdk_install_test.sh BUILD_DIR SOURCE_DIR
+# With PYTHON, also imports the installed Python package from the prefix's site directory (no build tree on its
+# path) and runs the same graph through it.
+# usage: sdk_install_test.sh BUILD_DIR SOURCE_DIR [PYTHON]
 set -euo pipefail
-build=$1 source=$2
+build=$1 source=$2 python=${3:-}
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 cmake --install "$build" --prefix "$work/prefix" > "$work/install.log"
@@ -33,4 +35,21 @@ grep -q "subdivisions (int, default 2, 0 <= subdivisions <= 7): loop subdivision
 "$twosq" run "$source/examples/hello_plugin/hello.yaml" --out "$work/run"
 test -f "$work/run/height/features.npy"
 test -f "$work/run/export/frame_0002.ply"
+if [ -n "$python" ]; then
+  site=$("$python" "$source/python/site_dir.py" "$work/prefix")
+  test -f "$site/twosquared/__init__.pyi" -a -f "$site/twosquared/py.typed" || { echo "twosquared not in $site"; exit 1; }
+  PYTHONPATH="$site" TWOSQ_PREFIX="$work/prefix" "$python" - "$source/examples/hello_plugin/hello.yaml" "$work/pyrun" <<'PY'
+import os, sys
+import twosquared as tsq
+prefix = os.environ["TWOSQ_PREFIX"]
+assert tsq._core.__file__.startswith(prefix), tsq._core.__file__
+assert tsq._core.plugin_search_path()[0].startswith(prefix), tsq._core.plugin_search_path()  # the prefix's libtwosq_core
+names = {t["name"] for t in tsq.plugins()}
+assert {"hello_icosphere", "hello_height", "shot", "functional_map"} <= names, names
+run = tsq.run(sys.argv[1], sys.argv[2], progress=False)
+assert run.outputs["height"].shape == (642, 1), run.outputs["height"].shape
+assert run.outputs["export"].shape == (3, 642, 3), run.outputs["export"].shape
+PY
+  echo "sdk_install_test: the installed Python package imports from $site and runs hello.yaml"
+fi
 echo "sdk_install_test: installed SDK builds, tests and runs hello_plugin"
