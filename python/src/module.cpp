@@ -7,6 +7,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -15,6 +16,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "twosq/core/config.hpp"
@@ -91,6 +93,14 @@ class Progress {
   std::chrono::steady_clock::time_point last_{};
 };
 
+/// The worker threads of a stage called from Python: set_threads(n), 0 (the default) for all cores as a graph's
+/// `run.threads: 0`.
+std::atomic<int> g_threads{0};
+int call_threads() {
+  const int n = g_threads.load();
+  return n > 0 ? n : int(std::max(1u, std::thread::hardware_concurrency()));
+}
+
 /// A stage's Context for a call from Python: the log and metrics kept for the result, progress as above.
 class PyContext final : public Context {
  public:
@@ -105,7 +115,7 @@ class PyContext final : public Context {
     metrics_[name] = value;
   }
   std::uint64_t seed() const override { return seed_; }
-  int threads() const override { return max_threads(); }
+  int threads() const override { return call_threads(); }
   const fs::path& output_dir() const override { return output_dir_; }
   void progress(std::string_view task, std::int64_t done, std::int64_t total, std::string_view status) override {
     progress_(task, done, total, status);
@@ -729,8 +739,22 @@ PYBIND11_MODULE(_core, m) {
     for (const auto& p : core::plugin_search_path()) out.push_back(p.string());
     return out;
   });
+  m.def("load_types", [](const std::vector<std::string>& names) {  // loads their libraries now, as a graph's build does
+    for (const auto& name : names) {
+      const core::RegisteredType* type = registry().find(name);
+      if (!type) throw py::value_error("no plugin type '" + name + "'");
+      type->create();
+    }
+  });
   m.def("twosq_executable", [] { return core::twosq_executable().string(); });
   m.def("max_threads", &max_threads);
+  m.def("set_threads", [](int n) {
+    if (n < 0 || n > max_threads())
+      throw py::value_error("threads: " + std::to_string(n) + " is outside [0, " + std::to_string(max_threads()) +
+                            "] (0: all cores; at most 4 × the cores)");
+    g_threads = n;
+  });
+  m.def("threads", &call_threads);
 
   py::class_<Matches>(m, "Matches")
       .def(py::init([](const py::handle& target, const py::handle& confidence, Index target_size) {

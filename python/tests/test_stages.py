@@ -202,3 +202,18 @@ def test_params_take_python_values_and_params_dicts(sphere):
     b = tsq.describe(V, F, "hks", num_times=np.int64(8), progress=False)
     assert a.shape == (len(V), 8)
     np.testing.assert_array_equal(a, b)
+
+
+def test_stage_threads_default_to_all_cores_and_are_bounded():
+    import os
+    assert tsq.threads() == os.cpu_count()
+    top = tsq._core.max_threads()
+    with pytest.raises(ValueError) as e:
+        tsq.set_threads(top + 1)
+    assert str(e.value) == f"threads: {top + 1} is outside [0, {top}] (0: all cores; at most 4 × the cores)"
+    tsq.set_threads(1)
+    try:
+        assert tsq.threads() == 1
+    finally:
+        tsq.set_threads(0)
+    assert tsq.threads() == os.cpu_count()

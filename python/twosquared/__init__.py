@@ -37,7 +37,8 @@ __version__: str = _core.__version__
 
 __all__ = [
     "ConfigError", "Deformation", "Error", "Evaluation", "Grid", "InputError", "Matches", "PluginError", "Run",
-    "RunError", "deform", "describe", "export", "grid", "match", "metric", "plugins", "read_mesh", "run", "write_mesh",
+    "RunError", "deform", "describe", "export", "grid", "match", "metric", "plugins", "read_mesh", "run", "set_threads",
+    "threads", "write_mesh",
 ]
 
 Progress = Union[None, bool, Callable[[str, int, int, str], Any]]
@@ -55,6 +56,17 @@ def plugins(kind: Optional[str] = None) -> List[Dict[str, Any]]:
     if kind is not None and kind not in kinds:
         raise ValueError(f"kind: '{kind}' is not a stage kind (accepted: {', '.join(kinds)})")
     return [t for t in types if kind is None or t["kind"] == kind]
+
+
+def set_threads(n: int) -> None:
+    """The worker threads of each stage called from Python (0, the default: all cores, as a graph's run.threads: 0;
+    at most 4 × the cores). Graphs run with their own run.threads."""
+    _core.set_threads(n)
+
+
+def threads() -> int:
+    """The worker threads a stage called from Python gets (set_threads)."""
+    return _core.threads()
 
 
 def _params(params: Optional[Mapping[str, Any]], kwargs: Dict[str, Any]) -> Dict[str, Any]:
