@@ -49,6 +49,9 @@ assert {"hello_icosphere", "hello_height", "shot", "functional_map"} <= names, n
 run = tsq.run(sys.argv[1], sys.argv[2], progress=False)
 assert run.outputs["height"].shape == (642, 1), run.outputs["height"].shape
 assert run.outputs["export"].shape == (3, 642, 3), run.outputs["export"].shape
+V, F, _ = run.outputs["small"]  # a third-party stage called on arrays
+import numpy as np
+np.testing.assert_allclose(tsq.describe(V, F, "hello_height", axis="z", progress=False), run.outputs["height"], atol=1e-6)
 PY
   echo "sdk_install_test: the installed Python package imports from $site and runs hello.yaml"
 fi

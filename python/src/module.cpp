@@ -270,7 +270,7 @@ ConfigNode to_config(const py::handle& value, const Mark& mark, const std::strin
     const double v = value.cast<double>();
     if (std::isnan(v)) return scalar_node(".nan", mark, path);
     if (std::isinf(v)) return scalar_node(v > 0 ? ".inf" : "-.inf", mark, path);
-    return scalar_node(py::repr(value), mark, path);
+    return scalar_node(py::repr(py::float_(v)), mark, path);  // a numpy float64 as the Python float it is
   }
   if (py::isinstance<py::str>(value)) return scalar_node(value.cast<std::string>(), mark, path);
   if (py::hasattr(value, "__fspath__"))

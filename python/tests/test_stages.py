@@ -217,3 +217,11 @@ def test_stage_threads_default_to_all_cores_and_are_bounded():
     finally:
         tsq.set_threads(0)
     assert tsq.threads() == os.cpu_count()
+
+
+def test_numpy_scalars_are_the_numbers_they_hold(sphere):
+    V, F = sphere
+    a = tsq.describe(V, F, "wks", num_energies=np.int32(32), variance=np.float64(5.5), scaled=np.bool_(True),
+                     progress=False)
+    b = tsq.describe(V, F, "wks", num_energies=32, variance=5.5, scaled=True, progress=False)
+    np.testing.assert_array_equal(a, b)

@@ -290,8 +290,8 @@ class _Outputs(Mapping[str, Any]):
 def run(graph: Union[PathLike, Mapping[str, Any]], out: Optional[PathLike] = None,
         overrides: Union[None, Sequence[str], Mapping[str, Any]] = None, *, resume: bool = False,
         overwrite: bool = False, cache: Optional[PathLike] = None, progress: Progress = None) -> Run:
-    """Runs a graph (a YAML file, or the same tree as a dict) as `twosq run` does, into `out` (a new temporary
-    folder when None). `overrides`: ["key.path=value", …] or {"key.path": value}. resume / overwrite: as the CLI's
+    """Runs a graph (a YAML file, or the same tree as a dict, whose relative paths are relative to the working
+    directory) as `twosq run` does, into `out` (a new temporary folder when None). `overrides`: ["key.path=value", …] or {"key.path": value}. resume / overwrite: as the CLI's
     --resume / --overwrite; cache: a node cache folder."""
     if resume and overwrite:
         raise ValueError("resume and overwrite exclude each other")
