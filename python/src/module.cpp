@@ -602,6 +602,13 @@ py::tuple evaluate(const std::string& plugin, const py::dict& params, const PyDe
   return py::make_tuple(e.summary, owned_vector(std::move(e.times)), per_frame);
 }
 
+/// A folder argument that exists must be a directory (as twosq run's --out).
+void require_directory(const std::string& path, const std::string& name) {
+  if (path.empty()) throw py::value_error(name + ": is empty (it names a folder)");
+  if (std::error_code ec; fs::exists(path, ec) && !fs::is_directory(path, ec))
+    throw py::value_error(name + ": " + path + " is " + file_kind(path) + ", not a directory");
+}
+
 std::vector<std::string> export_deformation(const PyDeformation& deformation, const std::string& out,
                                             const std::string& plugin, const py::dict& params, const py::handle& V,
                                             const py::handle& F, std::uint64_t seed, const py::object& progress) {
@@ -615,6 +622,7 @@ std::vector<std::string> export_deformation(const PyDeformation& deformation, co
   inputs.source = &deformation.source;
   inputs.target = &deformation.target;
   inputs.correspondences = &deformation.correspondences;
+  require_directory(out, "out");
   fs::create_directories(out);
   Progress report(progress);
   PyContext context(report, out, seed);
@@ -641,6 +649,8 @@ py::dict run(const py::handle& graph, const std::string& out, const std::vector<
   core::Graph built = core::build_graph(root, registry());
   for (const std::string& w : built.warnings)
     if (PyErr_WarnEx(PyExc_DeprecationWarning, w.c_str(), 2) != 0) throw py::error_already_set();
+  require_directory(out, "out");
+  if (!cache.empty()) require_directory(cache, "cache");
   Progress report(progress);
   core::RunOptions options;
   options.out = out;

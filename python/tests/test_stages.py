@@ -124,6 +124,9 @@ def test_export_writes_a_gltf_animation(tmp_path, sphere):
     assert [f.name for f in files] == ["animation.glb"] and files[0].stat().st_size > 0
     files = tsq.export(d, tmp_path / "ply", "ply_sequence", frames=3, progress=False)
     frames = sorted(f for f in files if f.suffix == ".ply")
+    with pytest.raises(ValueError) as e:
+        tsq.export(d, frames[0], "ply_sequence", progress=False)
+    assert str(e.value) == f"out: {frames[0]} is a regular file, not a directory"
     assert [f.name for f in frames] == ["frame_0000.ply", "frame_0001.ply", "frame_0002.ply"]
     np.testing.assert_allclose(tsq.read_mesh(frames[-1])[0], V0 * 2, atol=1e-6)
 
