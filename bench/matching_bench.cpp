@@ -2,7 +2,7 @@
 //
 //   twosq_bench_matching [DATA_DIR] [--pairs N] [--quick] [--symmetric] [--methods a,b,...] [--threads T]
 //   twosq_bench_matching --faust [--pairs N] [--methods a,b,...]
-//   twosq_bench_matching --scaling [--methods a,b,...]
+//   twosq_bench_matching --scaling [--sizes 0,20000,80000,100000] [--pair cat0,cat1] [--rows 500] [--plot FILE.png]
 //
 // DATA_DIR defaults to $TWOSQ_DATA/TOSCA_r5k_isometric. A folder with `pairs.txt` (and
 // no `test_pairs.txt`), such as FAUST_r5k_subjects0-4 (--faust names it), is a listed set: every pair of the
@@ -26,9 +26,13 @@
 // Work: a functional_map row reports the floating-point work of its steps (metrics *_flop, 2 per multiply-add; see
 // fmap::RefinementReport), printed next to each step's time as GFLOP/s and as a share of the sgemm peak measured at
 // start (twosq::multiply, 2048×352 · 352×2048, the float GEMM the searches use, best of 5).
-// --scaling: the whole match (shot on both meshes + the matcher) of cat0←cat1 at about 5k (as given), 10k and 20k
-// vertices: both meshes refined by splitting their longest edges (OpenMesh's LongestEdgeT) until the count is
-// reached. Splits keep every original vertex and its id, and the surface, so the ground truth and the areas hold.
+// --scaling: the whole match (shot on both meshes + the matcher) of one pair (cat0←cat1 unless --pair) at the --sizes
+// (vertex counts; 0: as given): both meshes refined by midpoint subdivision (each triangle into four at its edge
+// midpoints) while that stays within the size, then by splitting their longest edges (OpenMesh's LongestEdgeT) up to
+// it. Both keep every original vertex and its id, and the surface, so the ground truth and the areas hold. The error is
+// taken on --rows evenly spaced ground-truth rows (the same rows at every size; geodesics on the refined X). Printed:
+// each step's time, the peak memory, the error, and the exponent of time ∝ n^p fitted over the sizes from 20k up;
+// --plot writes the log-log plot (gnuplot).
 #include <unistd.h>
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
@@ -52,6 +56,7 @@
 #include "bench_common.hpp"
 #include "matching_bench_cgal.hpp"
 #include "twosq/error.hpp"
+#include "twosq/io.hpp"
 #include "twosq/meshio/mesh_io.hpp"
 #if TWOSQ_WITH_ONNX
 #include "twosq/onnx/onnx.hpp"
@@ -395,6 +400,10 @@ struct Options {
   int views = 4;                    ///< --views E: E elevations × E azimuths
   std::string diff3f_extra;         ///< --diff3f-params: more diff3f_onnx parameters ("unprojection: ball_query")
   int resolution = 512;
+  std::vector<Index> scaling_sizes{0, 20000, 80000, 100000};         ///< --sizes (0: as given)
+  std::pair<std::string, std::string> scaling_pair{"cat0", "cat1"};  ///< --pair X,Y
+  std::size_t scaling_rows = 500;                                    ///< --rows
+  std::string plot;                                                  ///< --plot FILE.png
 };
 
 // ISNet's decoder maps in the order of the bench card (diff3f_card_text), with their channel counts.
@@ -884,8 +893,10 @@ int usage(const char* message) {
       "  --fmap-params P  more parameters for every functional_map row, e.g. \"orientation_weight: 2\"\n"
       "  --x A,B    the X shapes (e.g. david0,michael0,victoria0) instead of the selection rule's\n"
       "  --views E  diff3f_onnx: E elevations x E azimuths (default 4)   --resolution R (default 512)\n"
-      "  --scaling  cat0<-cat1 at about 5k, 10k and 20k vertices (longest-edge splits): whole-match time, peak\n"
-      "             memory, accuracy and each step's work\n"
+      "  --scaling  one pair (--pair X,Y, default cat0,cat1) at --sizes vertices (default 0,20000,80000,100000; 0: as\n"
+      "             given; midpoint subdivision, then longest-edge splits): each step's time, peak memory, the error "
+      "on\n"
+      "             --rows ground-truth rows (default 500), the fitted exponent; --plot FILE.png: log-log plot\n"
       "  --methods  rows by id:");
   for (const auto& m : all_methods()) std::fprintf(stderr, " %s%s", m.id.c_str(), m.by_default ? "" : "(*)");
   std::fprintf(stderr, "\n             (*: not run by default)\n");
@@ -894,24 +905,94 @@ int usage(const char* message) {
 
 }  // namespace
 
-/// --scaling: cat0←cat1 at about 5k (as given), 10k and 20k vertices, shot_fmap (or the --methods rows): whole-match
-/// time, peak memory, accuracy, and each step's work.
+/// Midpoint subdivision: every triangle into four at its edges' midpoints; the original vertices keep their ids (and
+/// positions), the midpoints follow in edge order.
+Mesh midpoint_subdivided(const Mesh& mesh) {
+  std::map<std::pair<int, int>, int> midpoint;
+  std::vector<Eigen::RowVector3d> added;
+  const int n = int(mesh.num_vertices());
+  auto mid = [&](int a, int b) {
+    const auto key = std::minmax(a, b);
+    auto [it, fresh] = midpoint.emplace(key, n + int(added.size()));
+    if (fresh) added.push_back(0.5 * (mesh.vertices.row(a) + mesh.vertices.row(b)));
+    return it->second;
+  };
+  Mesh out;
+  out.name = mesh.name;
+  out.triangles.resize(4 * mesh.num_triangles(), 3);
+  for (Index f = 0; f < mesh.num_triangles(); ++f) {
+    const int a = mesh.triangles(f, 0), b = mesh.triangles(f, 1), c = mesh.triangles(f, 2);
+    const int ab = mid(a, b), bc = mid(b, c), ca = mid(c, a);
+    out.triangles.row(4 * f) << a, ab, ca;
+    out.triangles.row(4 * f + 1) << ab, b, bc;
+    out.triangles.row(4 * f + 2) << ca, bc, c;
+    out.triangles.row(4 * f + 3) << ab, bc, ca;
+  }
+  out.vertices.resize(n + Index(added.size()), 3);
+  out.vertices.topRows(n) = mesh.vertices;
+  for (std::size_t i = 0; i < added.size(); ++i) out.vertices.row(n + Index(i)) = added[i];
+  return out;
+}
+
+/// The mesh at about `vertices` vertices: midpoint subdivisions while they stay within it, then longest-edge splits.
+Mesh densified(const Mesh& mesh, Index vertices) {
+  Mesh out = mesh;
+  // One subdivision adds one vertex per edge (about 3 per 2 triangles).
+  while (out.num_vertices() + 3 * out.num_triangles() / 2 <= vertices) out = midpoint_subdivided(out);
+  return out.num_vertices() < vertices * 99 / 100 ? refined(out, vertices) : out;
+}
+
+/// The exponent p of t ∝ n^p, least squares on the logarithms.
+double fitted_exponent(const std::vector<std::pair<double, double>>& points) {
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  for (const auto& [n, t] : points) {
+    const double x = std::log(n), y = std::log(t);
+    sx += x, sy += y, sxx += x * x, sxy += x * y;
+  }
+  const double k = double(points.size());
+  return (k * sxy - sx * sy) / (k * sxx - sx * sx);
+}
+
+/// `s` with only the ground-truth rows `rows` (the same rows of X and Y).
+Shape with_rows(Shape s, const std::vector<std::size_t>& rows) {
+  std::vector<int> vts, sym;
+  for (std::size_t r : rows) {
+    vts.push_back(s.vts[r]);
+    if (!s.sym_vts.empty()) sym.push_back(s.sym_vts[r]);
+  }
+  s.vts = std::move(vts), s.sym_vts = std::move(sym);
+  return s;
+}
+
+/// --scaling: one pair at the --sizes, shot_fmap (or the --methods rows): each step's time, peak memory, accuracy,
+/// the fitted exponent and, with --plot, a log-log plot.
 static int scaling(const Options& opt, std::vector<const Method*> methods) {
   if (opt.methods.empty())  // the default recipe only
     methods.erase(std::remove_if(methods.begin(), methods.end(), [](const Method* m) { return m->id != "shot_fmap"; }),
                   methods.end());
   Runner runner(methods, opt.threads);
-  std::printf("\n== scaling: cat0<-cat1 refined by longest-edge splits (shot on both meshes + matcher)\n");
+  const std::string &xname = opt.scaling_pair.first, &yname = opt.scaling_pair.second;
+  std::printf(
+      "\n== scaling: %s<-%s refined by midpoint subdivision and longest-edge splits (shot on both meshes +\n"
+      "   matcher), error on %zu ground-truth rows\n",
+      xname.c_str(), yname.c_str(), opt.scaling_rows);
   struct Row {
     std::string method;
     Index vertices;
     double shot, match, peak, added, error;
+    std::map<std::string, double> metrics;
   };
   std::vector<Row> rows;
-  for (const Index wanted : {Index(0), Index(10000), Index(20000)}) {
-    Shape x = load_shape(opt.data, "cat0"), y = load_shape(opt.data, "cat1");
+  for (const Index wanted : opt.scaling_sizes) {
+    Shape x = load_shape(opt.data, xname), y = load_shape(opt.data, yname);
+    if (x.vts.size() != y.vts.size())
+      throw InputError(xname + " and " + yname + " have ground truths of different lengths");
+    std::vector<std::size_t> picked;
+    const std::size_t total = x.vts.size(), count = std::min(opt.scaling_rows, total);
+    for (std::size_t i = 0; i < count; ++i) picked.push_back(i * total / count);
+    x = with_rows(std::move(x), picked), y = with_rows(std::move(y), picked);
     if (wanted) {
-      x.mesh = refined(x.mesh, wanted), y.mesh = refined(y.mesh, wanted);
+      x.mesh = densified(x.mesh, wanted), y.mesh = densified(y.mesh, wanted);
       x.name += "@" + std::to_string(wanted / 1000) + "k", y.name += "@" + std::to_string(wanted / 1000) + "k";
     }
     std::printf("\n  %s: %lld vertices, %s: %lld vertices\n", x.name.c_str(), (long long)x.mesh.num_vertices(),
@@ -925,18 +1006,63 @@ static int scaling(const Options& opt, std::vector<const Method*> methods) {
       }
       print_speed(*m, r);
       rows.push_back({m->id, x.mesh.num_vertices(), r.describe_x + r.describe_y, r.match, r.peak_mb,
-                      r.peak_mb - r.base_mb, r.accuracy.mean_error});
+                      r.peak_mb - r.base_mb, r.accuracy.mean_error, r.metrics});
     }
     runner.forget_except({});
   }
-  std::printf("\n  %-15s %9s %9s %9s %9s %10s %10s %9s\n", "method", "vertices", "shot s", "match s", "whole s",
-              "peak MiB", "added MiB", "error");
+  const auto figure = [](const Row& r, const char* name) {
+    const auto it = r.metrics.find(name);
+    return it == r.metrics.end() ? NAN : it->second;
+  };
+  std::printf("\n  %-15s %9s %8s %8s %8s %8s %8s %8s %9s %9s %8s\n", "method", "vertices", "shot s", "basis s",
+              "init s", "refine s", "match s", "whole s", "peak MiB", "added MiB", "error");
   for (const Row& r : rows)
-    std::printf("  %-15s %9lld %9.3f %9.3f %9.3f %10.0f %10.0f %9.5f\n", r.method.c_str(), (long long)r.vertices,
-                r.shot, r.match, r.shot + r.match, r.peak, r.added, r.error);
+    std::printf("  %-15s %9lld %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %9.0f %9.0f %8.5f\n", r.method.c_str(),
+                (long long)r.vertices, r.shot, figure(r, "basis_seconds"), figure(r, "initialization_seconds"),
+                figure(r, "refinement_seconds"), r.match, r.shot + r.match, r.peak, r.added, r.error);
   std::printf(
       "  (peak: the process's resident peak during the pair; added: above its resident memory when the pair\n"
       "   started, which holds the meshes and the geodesic rows of the evaluation)\n");
+  std::map<std::string, std::vector<const Row*>> by_method;
+  for (const Row& r : rows) by_method[r.method].push_back(&r);
+  for (const auto& [method, list] : by_method) {
+    std::vector<std::pair<double, double>> whole, match;
+    for (const Row* r : list)
+      if (r->vertices >= 20000)
+        whole.emplace_back(double(r->vertices), r->shot + r->match), match.emplace_back(double(r->vertices), r->match);
+    if (whole.size() >= 2)
+      std::printf("  %s: time ∝ n^%.2f (whole), n^%.2f (matcher), fitted over the %zu sizes from 20k up\n",
+                  method.c_str(), fitted_exponent(whole), fitted_exponent(match), whole.size());
+  }
+  if (!opt.plot.empty()) {
+    const fs::path data = fs::path(opt.plot).replace_extension(".dat"),
+                   script = fs::path(opt.plot).replace_extension(".gp");
+    std::string table = "# method vertices shot_s match_s whole_s peak_mib error\n", plots;
+    for (const auto& [method, list] : by_method) {
+      table += "\n\n# " + method + "\n";
+      for (const Row* r : list)
+        table += method + " " + std::to_string(r->vertices) + " " + std::to_string(r->shot) + " " +
+                 std::to_string(r->match) + " " + std::to_string(r->shot + r->match) + " " + std::to_string(r->peak) +
+                 " " + std::to_string(r->error) + "\n";
+    }
+    write_file_atomically(data, table);
+    std::string gp = "set terminal pngcairo size 800,560\nset output '" + opt.plot +
+                     "'\nset logscale xy\nset grid\nset key top left\nset xlabel 'vertices per mesh'\n"
+                     "set ylabel 'seconds'\nset title '" +
+                     xname + "<-" + yname + ": time per pair'\nplot ";
+    std::size_t block = 0;
+    for (const auto& [method, list] : by_method) {
+      const std::string index = " index " + std::to_string(block++);
+      gp += std::string(block > 1 ? ", " : "") + "'" + data.string() + "'" + index +
+            " using 2:5 with linespoints title '" + method + " whole', '" + data.string() + "'" + index +
+            " using 2:4 with linespoints title '" + method + " matcher', '" + data.string() + "'" + index +
+            " using 2:3 with linespoints title '" + method + " shot'";
+    }
+    write_file_atomically(script, gp + "\n");
+    const int status = std::system(("gnuplot '" + script.string() + "'").c_str());
+    std::printf("  plot: %s (%s; data %s)\n", opt.plot.c_str(), status == 0 ? "gnuplot" : "gnuplot failed",
+                data.c_str());
+  }
   return 0;
 }
 
@@ -953,6 +1079,24 @@ int main(int argc, char** argv) {
       opt.symmetric = true;
     } else if (arg == "--scaling") {
       opt.scaling = true;
+    } else if (arg == "--sizes" && i + 1 < argc) {
+      opt.scaling_sizes.clear();
+      for (const std::string& v : split(argv[++i], ',')) {
+        const long long n = std::atoll(v.c_str());
+        if (n < 0 || n > 2000000 || (n == 0 && v != "0"))
+          return usage(("--sizes: '" + v + "' is not in 0 … 2000000").c_str());
+        opt.scaling_sizes.push_back(Index(n));
+      }
+    } else if (arg == "--pair" && i + 1 < argc) {
+      const std::vector<std::string> names = split(argv[++i], ',');
+      if (names.size() != 2) return usage("--pair takes two shape names, X,Y");
+      opt.scaling_pair = {names[0], names[1]};
+    } else if (arg == "--rows" && i + 1 < argc) {
+      const long long n = std::atoll(argv[++i]);
+      if (n < 1 || n > 100000) return usage("--rows takes 1 … 100000");
+      opt.scaling_rows = std::size_t(n);
+    } else if (arg == "--plot" && i + 1 < argc) {
+      opt.plot = argv[++i];
     } else if (arg == "--faust") {
       subset = "FAUST_r5k_subjects0-4";
     } else if (arg == "--self-check") {  // hidden: the harness on ground truth
