@@ -1046,7 +1046,7 @@ static int scaling(const Options& opt, std::vector<const Method*> methods) {
                  " " + std::to_string(r->error) + "\n";
     }
     write_file_atomically(data, table);
-    std::string gp = "set terminal pngcairo size 800,560\nset output '" + opt.plot +
+    std::string gp = "set terminal pngcairo size 800,560 noenhanced\nset output '" + opt.plot +
                      "'\nset logscale xy\nset grid\nset key top left\nset xlabel 'vertices per mesh'\n"
                      "set ylabel 'seconds'\nset title '" +
                      xname + "<-" + yname + ": time per pair'\nplot ";
