@@ -4,8 +4,9 @@
 // GET and HEAD of / (the page) and /animation.glb, 404 to anything else, and only requests whose Host header names
 // 127.0.0.1 or localhost at its port (403 otherwise: a rebound DNS name gets nothing); each connection on its own
 // thread (at most 128 at once: a browser's idle preconnections must not hold up the page), one request each, which
-// must arrive within 5 s; the .glb is read anew for every request (a rerun shows at the next reload), opened without
-// following a link at the node folder or the file, and only if it is a regular file.
+// must arrive within 30 s (a loaded browser keeps preconnected sockets idle that long); the .glb is read anew for every
+// request (a rerun shows at the next reload), opened without following a link at the node folder or the file, and only
+// if it is a regular file.
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netinet/in.h>
@@ -40,7 +41,7 @@ namespace {
 constexpr std::uintmax_t kMaxGlbBytes = std::uintmax_t(4) << 30;  // what the page could load in a browser
 /// Connections served at once (a browser opens a few idle ones ahead), and the seconds a request may take to arrive.
 constexpr int kMaxConnections = 128;
-constexpr int kRequestSeconds = 5;
+constexpr int kRequestSeconds = 30;
 
 /// Refuses what the run does not hold itself: a node folder or an animation.glb that is a symbolic link.
 void require_unlinked(const fs::path& folder) {
