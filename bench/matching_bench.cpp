@@ -978,7 +978,7 @@ static int scaling(const Options& opt, std::vector<const Method*> methods) {
       xname.c_str(), yname.c_str(), opt.scaling_rows);
   struct Row {
     std::string method;
-    Index vertices;
+    Index wanted, vertices;  ///< the size asked for (0: as given) and the one reached
     double shot, match, peak, added, error;
     std::map<std::string, double> metrics;
   };
@@ -1005,7 +1005,7 @@ static int scaling(const Options& opt, std::vector<const Method*> methods) {
         continue;
       }
       print_speed(*m, r);
-      rows.push_back({m->id, x.mesh.num_vertices(), r.describe_x + r.describe_y, r.match, r.peak_mb,
+      rows.push_back({m->id, wanted, x.mesh.num_vertices(), r.describe_x + r.describe_y, r.match, r.peak_mb,
                       r.peak_mb - r.base_mb, r.accuracy.mean_error, r.metrics});
     }
     runner.forget_except({});
@@ -1028,10 +1028,10 @@ static int scaling(const Options& opt, std::vector<const Method*> methods) {
   for (const auto& [method, list] : by_method) {
     std::vector<std::pair<double, double>> whole, match;
     for (const Row* r : list)
-      if (r->vertices >= 20000)
+      if (r->wanted >= 20000)
         whole.emplace_back(double(r->vertices), r->shot + r->match), match.emplace_back(double(r->vertices), r->match);
     if (whole.size() >= 2)
-      std::printf("  %s: time ∝ n^%.2f (whole), n^%.2f (matcher), fitted over the %zu sizes from 20k up\n",
+      std::printf("  %s: time ∝ n^%.2f (whole), n^%.2f (matcher), fitted over the %zu sizes asked for from 20k up\n",
                   method.c_str(), fitted_exponent(whole), fitted_exponent(match), whole.size());
   }
   if (!opt.plot.empty()) {
