@@ -485,7 +485,7 @@ py::tuple mesh_tuple(Mesh mesh) {
 
 // ---- The calls -------------------------------------------------------------------------------------------
 
-py::array describe(const py::handle& V, const py::handle& F, const std::string& plugin, const py::dict& params,
+py::tuple describe(const py::handle& V, const py::handle& F, const std::string& plugin, const py::dict& params,
                    std::uint64_t seed, const py::object& progress) {
   const auto stage = make_stage(StageKind::descriptor, plugin, params, call_text("describe", plugin));
   const Mesh mesh = to_mesh(V, F, "V", "F");
@@ -496,7 +496,7 @@ py::array describe(const py::handle& V, const py::handle& F, const std::string& 
     py::gil_scoped_release release;
     features = static_cast<Descriptor&>(*stage).describe(mesh, context);
   }
-  return owned(std::move(features.values));
+  return py::make_tuple(owned(std::move(features.values)), context.lines());
 }
 
 Matches match(const py::handle& V0, const py::handle& F0, const py::handle& V1, const py::handle& F1,
@@ -599,7 +599,7 @@ py::tuple evaluate(const std::string& plugin, const py::dict& params, const PyDe
   }
   py::dict per_frame;
   for (auto& [name, series] : e.per_frame) per_frame[py::str(name)] = owned_vector(std::move(series));
-  return py::make_tuple(e.summary, owned_vector(std::move(e.times)), per_frame);
+  return py::make_tuple(e.summary, owned_vector(std::move(e.times)), per_frame, context.lines());
 }
 
 /// A folder argument that exists must be a directory (as twosq run's --out).
@@ -609,9 +609,9 @@ void require_directory(const std::string& path, const std::string& name) {
     throw py::value_error(name + ": " + path + " is " + file_kind(path) + ", not a directory");
 }
 
-std::vector<std::string> export_deformation(const PyDeformation& deformation, const std::string& out,
-                                            const std::string& plugin, const py::dict& params, const py::handle& V,
-                                            const py::handle& F, std::uint64_t seed, const py::object& progress) {
+py::tuple export_deformation(const PyDeformation& deformation, const std::string& out, const std::string& plugin,
+                             const py::dict& params, const py::handle& V, const py::handle& F, std::uint64_t seed,
+                             const py::object& progress) {
   const auto stage = make_stage(StageKind::exporter, plugin, params, call_text("export", plugin));
   std::optional<Mesh> mesh;
   if (!V.is_none() || !F.is_none()) mesh = to_mesh(V, F, "V", "F");
@@ -633,7 +633,7 @@ std::vector<std::string> export_deformation(const PyDeformation& deformation, co
   }
   std::vector<std::string> names;
   for (const auto& f : files) names.push_back(f.string());
-  return names;
+  return py::make_tuple(names, context.lines());
 }
 
 /// run_graph on a YAML file or a dict; returns the run's report as a dict.

@@ -228,3 +228,15 @@ def test_numpy_scalars_are_the_numbers_they_hold(sphere):
                      progress=False)
     b = tsq.describe(V, F, "wks", num_energies=32, variance=5.5, scaled=True, progress=False)
     np.testing.assert_array_equal(a, b)
+
+
+def test_stage_log_lines_go_to_the_twosquared_logger(bull, caplog):
+    V0, F0, V1, F1 = bull
+    import logging
+    with caplog.at_level(logging.INFO, logger="twosquared"):
+        f0 = tsq.describe(V0, F0, "shot", progress=False)
+        m = tsq.match(V0, F0, V1, F1, f0, tsq.describe(V1, F1, "shot", progress=False), progress=False)
+    messages = [r.getMessage() for r in caplog.records if r.name == "twosquared"]
+    assert any(line.startswith("shot: radius ") for line in messages), messages
+    assert any(line.startswith("functional_map: ") and "source vertices matched" in line for line in messages)
+    assert set(m.log) <= set(messages)

@@ -14,7 +14,7 @@ a wrong shape, dtype, a NaN or a face index out of range raises ValueError namin
 are ConfigError / InputError (ValueError) and RunError / PluginError (RuntimeError) with the CLI's text. Long calls
 release the GIL; Ctrl-C stops a stage at its next progress report (a training step, a frame) and raises
 KeyboardInterrupt. Progress goes to `progress=` (a callable (task, done, total, status), or False for none), by
-default to a tqdm bar when tqdm is installed.
+default to a tqdm bar when tqdm is installed; the stages' log lines to the logger "twosquared" (INFO).
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import logging
 import os
 import pathlib
 import subprocess
@@ -42,6 +43,8 @@ __all__ = [
 ]
 
 Progress = Union[None, bool, Callable[[str, int, int, str], Any]]
+#: Where the stages' log lines go (INFO), e.g. "functional_map: 4939 of 4999 source vertices matched (…)".
+logger = logging.getLogger("twosquared")
 PathLike = Union[str, "os.PathLike[str]"]
 
 
@@ -127,12 +130,19 @@ def _call(function: Callable[..., Any], progress: Progress, *args: Any) -> Any:
         close()
 
 
+def _logged(lines: Sequence[str]) -> None:
+    for line in lines:
+        logger.info(line)
+
+
 # ---- Stages ---------------------------------------------------------------------------------------------------
 
 def describe(V: Any, F: Any, plugin: str = "shot", *, params: Optional[Mapping[str, Any]] = None, seed: int = 0,
              progress: Progress = None, **kwargs: Any) -> np.ndarray:
     """Per-vertex features of the mesh (V, F): an (n, d) float32 array."""
-    return _call(_core.describe, progress, V, F, plugin, _params(params, kwargs), seed)
+    features, lines = _call(_core.describe, progress, V, F, plugin, _params(params, kwargs), seed)
+    _logged(lines)
+    return features
 
 
 def match(V0: Any, F0: Any, V1: Any, F1: Any, features0: Any = None, features1: Any = None,
@@ -141,7 +151,9 @@ def match(V0: Any, F0: Any, V1: Any, F1: Any, features0: Any = None, features1: 
     """Matches from mesh 0 to mesh 1: `.target` (n0,) int64, the matched vertex of mesh 1 or -1 for none,
     `.confidence` (n0,) float32; `.pairs` and `.pair_confidence` as the matcher returned them. Matchers that need
     features (functional_map, nearest_neighbour) take one (n, d) array per mesh (describe())."""
-    return _call(_core.match, progress, V0, F0, V1, F1, features0, features1, plugin, _params(params, kwargs), seed)
+    matches = _call(_core.match, progress, V0, F0, V1, F1, features0, features1, plugin, _params(params, kwargs), seed)
+    _logged(matches.log)
+    return matches
 
 
 def _matches(matches: Any, n1: int) -> Matches:
@@ -157,8 +169,10 @@ def deform(V0: Any, F0: Any, V1: Any, F1: Any, matches: Any, plugin: str = "cere
     target vertices with -1 for none): `.at(t)` -> (n0, 3), `.frames(k)` -> (k, n0, 3), `.positions(points, t)` for
     any points given on mesh 0. `out`: a folder for what the deformer keeps (velocity_mlp's field.pt)."""
     n1 = int(np.shape(V1)[0]) if np.ndim(V1) == 2 else -1
-    return _call(_core.deform, progress, V0, F0, V1, F1, _matches(matches, n1), plugin, _params(params, kwargs), seed,
-                 _out_dir(out))
+    deformation = _call(_core.deform, progress, V0, F0, V1, F1, _matches(matches, n1), plugin, _params(params, kwargs),
+                        seed, _out_dir(out))
+    _logged(deformation.log)
+    return deformation
 
 
 def _out_dir(out: Optional[PathLike]) -> str:
@@ -185,8 +199,9 @@ def metric(plugin: str, *, deformation: Optional[Deformation] = None, V0: Any = 
     m = None
     if matches is not None:
         m = _matches(matches, int(np.shape(V1)[0]) if V1 is not None else -1)
-    summary, times, per_frame = _call(_core.metric, progress, plugin, _params(params, kwargs), deformation, V0, F0, V1,
-                                      F1, m, seed)
+    summary, times, per_frame, lines = _call(_core.metric, progress, plugin, _params(params, kwargs), deformation, V0,
+                                             F0, V1, F1, m, seed)
+    _logged(lines)
     return Evaluation(dict(summary), times, dict(per_frame))
 
 
@@ -195,7 +210,9 @@ def export(deformation: Deformation, out: PathLike, plugin: str = "gltf", *, V: 
            **kwargs: Any) -> List[pathlib.Path]:
     """Writes the deformation's frames with an exporter (gltf: animation.glb; ply_sequence, obj_sequence, preview)
     into the folder `out`; moves (V, F) instead of the deformation's source mesh when given. Returns the files."""
-    files = _call(_core.export, progress, deformation, os.fspath(out), plugin, _params(params, kwargs), V, F, seed)
+    files, lines = _call(_core.export, progress, deformation, os.fspath(out), plugin, _params(params, kwargs), V, F,
+                         seed)
+    _logged(lines)
     return [pathlib.Path(f) for f in files]
 
 

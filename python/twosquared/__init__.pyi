@@ -1,4 +1,5 @@
 # Type stubs of the twosquared package (the API in __init__.py).
+import logging
 import os
 import pathlib
 from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple, Union
@@ -15,6 +16,7 @@ from ._core import PluginError as PluginError
 from ._core import RunError as RunError
 
 __version__: str
+logger: logging.Logger
 
 Progress = Union[None, bool, Callable[[str, int, int, str], Any]]
 PathLike = Union[str, os.PathLike[str]]
