@@ -13,6 +13,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "test_support.hpp"
 #include "twosq/core/config.hpp"
@@ -67,7 +68,9 @@ class Runner : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
 
   /// Runs mesh_file → waits (with `params`) under `heartbeat`; returns log.txt, with the terminal's lines in `shown`.
-  std::string run(const std::string& params, std::chrono::milliseconds heartbeat, std::string* shown = nullptr) {
+  std::string run(const std::string& params, std::chrono::milliseconds heartbeat, std::string* shown = nullptr,
+                  decltype(core::RunOptions::on_progress) on_progress = nullptr,
+                  core::ExistingRun existing = core::ExistingRun::overwrite) {
     const fs::path config = dir_ / "graph.yaml";
     std::ofstream(config) << "nodes:\n"
                              "  load:\n    stage: generator\n    plugin: mesh_file\n    params:\n      path: "
@@ -82,8 +85,9 @@ class Runner : public ::testing::Test {
     options.out = dir_ / "run";
     options.progress = &progress;
     options.heartbeat = heartbeat;
-    options.existing = core::ExistingRun::overwrite;
-    core::run_graph(graph, options);
+    options.existing = existing;
+    options.on_progress = std::move(on_progress);
+    last_report_ = core::run_graph(graph, options);
     if (shown) *shown = progress.str();
     return twosq::test::read_text(dir_ / "run" / "log.txt");
   }
@@ -95,6 +99,7 @@ class Runner : public ::testing::Test {
   }
 
   fs::path dir_;
+  core::RunReport last_report_;
 };
 
 TEST_F(Runner, ANodeSilentForLongerThanTheHeartbeatLogsALinePerHeartbeat) {
@@ -119,6 +124,35 @@ TEST_F(Runner, TheHeartbeatCarriesTheNodesLastProgress) {
 TEST_F(Runner, AQuickNodeLogsNoHeartbeat) {
   const std::string log = run("milliseconds: 0", std::chrono::milliseconds(5000));
   EXPECT_EQ(count(log, "working"), 0) << log;
+}
+
+TEST_F(Runner, OnProgressSeesEachNodeStartAndItsStagesReports) {
+  std::vector<std::string> seen;
+  run("milliseconds: 0, reported: 3", std::chrono::milliseconds(5000), nullptr,
+      [&](std::string_view node, std::string_view task, std::int64_t done, std::int64_t total,
+          std::string_view status) {
+        seen.push_back(std::string(node) + " " + std::string(task) + " " + std::to_string(done) + "/" +
+                       std::to_string(total) + " " + std::string(status));
+      });
+  EXPECT_EQ(seen, (std::vector<std::string>{"load nodes 0/2 ", "slow nodes 1/2 ", "slow steps 3/10 cost 2.5"}));
+}
+
+TEST_F(Runner, InterruptedLeavesTheRunUnwrappedAndWhatWasStoredResumes) {
+  const auto stop_at_slow = [](std::string_view node, std::string_view task, std::int64_t, std::int64_t,
+                               std::string_view) {
+    if (node == "slow" && task == "steps") throw core::Interrupted("stopped by the test");
+  };
+  try {
+    run("milliseconds: 0, reported: 3", std::chrono::milliseconds(5000), nullptr, stop_at_slow);
+    FAIL() << "no error";
+  } catch (const core::Interrupted& e) {  // not a RunError naming the node
+    EXPECT_STREQ(e.what(), "stopped by the test");
+  }
+  EXPECT_FALSE(fs::exists(dir_ / "run" / "slow" / "features.npy"));
+  run("milliseconds: 0, reported: 3", std::chrono::milliseconds(5000), nullptr, nullptr, core::ExistingRun::resume);
+  ASSERT_EQ(last_report_.nodes.size(), 2u);
+  EXPECT_FALSE(last_report_.nodes[1].resumed);  // the interrupted node is computed on resume
+  EXPECT_TRUE(fs::exists(dir_ / "run" / "slow" / "features.npy"));
 }
 
 TEST_F(Runner, AHeartbeatOutOfRangeIsRefused) {
