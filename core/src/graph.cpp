@@ -21,12 +21,6 @@ const Node& Graph::node(std::string_view id) const {
 
 namespace {
 
-// "a generator", "an exporter": the kind with its article.
-std::string a(std::string_view kind) {
-  const bool vowel = !kind.empty() && std::string_view("aeiou").find(kind.front()) != std::string_view::npos;
-  return (vowel ? "an " : "a ") + std::string(kind);
-}
-
 std::string suggestion(const std::string& word, const std::vector<std::string>& candidates) {
   return did_you_mean(word, candidates);
 }
@@ -164,21 +158,8 @@ Node build_node(std::size_t i, const std::vector<Declaration>& decls, const std:
   node.id = d.id;
   node.kind = kinds[i];
   node.mark = cfg.key_mark;
-  const std::string kind_text(to_string(node.kind));
-  const ConfigNode& plugin = require_scalar(cfg, "plugin", a(kind_text) + " plugin type");
-  const std::vector<std::string> available = registry.names(node.kind);
-  node.type = registry.find(plugin.scalar);
-  if (!node.type) {
-    throw ConfigError(plugin.mark, plugin.path,
-                      "unknown " + kind_text + " plugin '" + plugin.scalar +
-                          "' (available: " + (available.empty() ? std::string("none") : join(available)) + ")" +
-                          suggestion(plugin.scalar, available));
-  }
-  if (node.type->kind != node.kind)
-    throw ConfigError(plugin.mark, plugin.path,
-                      "plugin '" + plugin.scalar + "' is " + a(to_string(node.type->kind)) + ", not " + a(kind_text) +
-                          " (" + kind_text +
-                          " plugins: " + (available.empty() ? std::string("none") : join(available)) + ")");
+  const ConfigNode& plugin = require_scalar(cfg, "plugin", with_article(node.kind) + " plugin type");
+  node.type = &registry.find(node.kind, plugin.scalar, plugin.mark, plugin.path);
   node.plugin = plugin.scalar;
 
   const std::vector<Port>& accepted = kinds::rules(node.kind).ports;
@@ -190,14 +171,14 @@ Node build_node(std::size_t i, const std::vector<Declaration>& decls, const std:
     if (p == accepted.end())
       throw ConfigError(
           ref.second->key_mark, ref.second->path,
-          "unknown input '" + port + "' of " + a(kind_text) +
+          "unknown input '" + port + "' of " + with_article(node.kind) +
               (port_names.empty() ? std::string(" (it takes no inputs)") : " (accepted: " + join(port_names) + ")") +
               suggestion(port, port_names));
     const StageKind from = kinds[index.at(ref.first)];
     if (from != p->from)
       throw ConfigError(ref.second->mark, ref.second->path,
-                        "input '" + port + "' must be " + a(to_string(p->from)) + " node, but '" + ref.first + "' is " +
-                            a(to_string(from)));
+                        "input '" + port + "' must be " + with_article(p->from) + " node, but '" + ref.first + "' is " +
+                            with_article(from));
     node.inputs[port] = ref.first;
   }
 
@@ -215,7 +196,7 @@ Node build_node(std::size_t i, const std::vector<Declaration>& decls, const std:
     if (needs(p) && !node.inputs.count(std::string(p.name))) {
       const ConfigNode* inputs = cfg.find("inputs");
       throw ConfigError(inputs ? missing_key_mark(*inputs) : missing_key_mark(cfg), join_path(cfg.path, "inputs"),
-                        "missing input '" + std::string(p.name) + "' (" + a(to_string(p.from)) +
+                        "missing input '" + std::string(p.name) + "' (" + with_article(p.from) +
                             " node: " + std::string(p.doc) + ") of " + node.plugin);
     }
   // A matcher's features must describe the meshes it matches.

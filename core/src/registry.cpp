@@ -1,6 +1,8 @@
 #include "twosq/core/registry.hpp"
 
+#include "twosq/config_node.hpp"
 #include "twosq/error.hpp"
+#include "twosq/format.hpp"
 
 namespace fs = std::filesystem;
 
@@ -25,6 +27,29 @@ void Registry::add_in_process(StageType type, std::string origin) {
   r.plugin = std::move(origin);
   r.factory = std::move(type.create);
   add(std::move(r));
+}
+
+std::string with_article(StageKind kind) {
+  const std::string_view text = to_string(kind);
+  const bool vowel = std::string_view("aeiou").find(text.front()) != std::string_view::npos;
+  return (vowel ? "an " : "a ") + std::string(text);
+}
+
+const RegisteredType& Registry::find(StageKind kind, const std::string& name, const Mark& mark,
+                                     const std::string& path) const {
+  const std::string kind_text(to_string(kind));
+  const std::vector<std::string> available = names(kind);
+  const std::string list = available.empty() ? std::string("none") : join(available);
+  const RegisteredType* type = find(name);
+  if (!type)
+    throw ConfigError(
+        mark, path,
+        "unknown " + kind_text + " plugin '" + name + "' (available: " + list + ")" + did_you_mean(name, available));
+  if (type->kind != kind)
+    throw ConfigError(mark, path,
+                      "plugin '" + name + "' is " + with_article(type->kind) + ", not " + with_article(kind) + " (" +
+                          kind_text + " plugins: " + list + ")");
+  return *type;
 }
 
 const RegisteredType* Registry::find(std::string_view name) const {

@@ -22,7 +22,6 @@
 #include "twosq/core/config.hpp"
 #include "twosq/core/describe.hpp"
 #include "twosq/core/graph.hpp"
-#include "twosq/core/grid_execution.hpp"
 #include "twosq/core/loader.hpp"
 #include "twosq/core/runner.hpp"
 #include "twosq/error.hpp"
@@ -205,10 +204,10 @@ Matrix real_matrix(const py::handle& value, const std::string& name, Index rows,
   return out;
 }
 
-/// An integer array of `ndim` dimensions (its last of `cols` entries unless -1) as int64 values; `array` keeps it.
+/// An integer array of `ndim` dimensions (its last of `cols` entries unless -1) as int64 values.
 std::vector<std::int64_t> integers(const py::handle& value, const std::string& name, int ndim, Index cols,
-                                   const std::string& shape, py::array& array) {
-  array = as_array(value, name);
+                                   const std::string& shape) {
+  const py::array array = as_array(value, name);
   const char kind = array.dtype().kind();
   if ((kind != 'i' && kind != 'u') || (array.itemsize() != 4 && array.itemsize() != 8))
     throw py::value_error(name + ": expected int32 or int64 values, got " + dtype_text(array));
@@ -224,8 +223,7 @@ Mesh to_mesh(const py::handle& V, const py::handle& F, const std::string& vname,
   Mesh mesh;
   mesh.vertices = real_matrix<Points>(V, vname, -1, 3, "(n, 3)");
   mesh.name = vname;
-  py::array array;
-  const std::vector<std::int64_t> ids = integers(F, fname, 2, 3, "(m, 3)", array);
+  const std::vector<std::int64_t> ids = integers(F, fname, 2, 3, "(m, 3)");
   const Index n = mesh.vertices.rows();
   mesh.triangles.resize(Index(ids.size() / 3), 3);
   for (std::size_t k = 0; k < ids.size(); ++k) {
@@ -317,26 +315,12 @@ const core::Registry& registry() {
   return *loaded;
 }
 
-/// "a matcher", "an exporter".
-std::string a(std::string_view kind) { return std::string(kind.front() == 'e' ? "an " : "a ") + std::string(kind); }
-
 /// A configured stage of `kind` and type `plugin`, its parameters read from `params` as a node's are; errors at
 /// `call` (the Python call, as a file position would be).
 std::shared_ptr<Stage> make_stage(StageKind kind, const std::string& plugin, const py::dict& params,
                                   const std::string& call) {
   const Mark mark{call, 0, 0};
-  const std::string kind_text(to_string(kind));
-  const std::vector<std::string> available = registry().names(kind);
-  const core::RegisteredType* type = registry().find(plugin);
-  const std::string list = available.empty() ? std::string("none") : join(available);
-  if (!type)
-    throw ConfigError(mark, "plugin",
-                      "unknown " + kind_text + " plugin '" + plugin + "' (available: " + list + ")" +
-                          did_you_mean(plugin, available));
-  if (type->kind != kind)
-    throw ConfigError(mark, "plugin",
-                      "plugin '" + plugin + "' is " + a(to_string(type->kind)) + ", not " + a(kind_text) + " (" +
-                          kind_text + " plugins: " + list + ")");
+  const core::RegisteredType* type = &registry().find(kind, plugin, mark, "plugin");
   const ConfigNode node = to_config(params, mark, "");
   std::shared_ptr<Stage> stage = type->create();
   const Params values(stage->parameters(), &node, "", plugin);
@@ -398,8 +382,7 @@ struct Matches {
 };
 
 Matches matches_from_target(const py::handle& target, const py::handle& confidence, Index target_size) {
-  py::array array;
-  const std::vector<std::int64_t> t = integers(target, "target", 1, -1, "(n,)", array);
+  const std::vector<std::int64_t> t = integers(target, "target", 1, -1, "(n,)");
   std::vector<float> c(t.size(), 1.0f);
   if (!confidence.is_none()) {
     const auto m = real_matrix<Eigen::MatrixXd>(
@@ -615,7 +598,6 @@ py::tuple export_deformation(const PyDeformation& deformation, const std::string
   const auto stage = make_stage(StageKind::exporter, plugin, params, call_text("export", plugin));
   std::optional<Mesh> mesh;
   if (!V.is_none() || !F.is_none()) mesh = to_mesh(V, F, "V", "F");
-  if (mesh && mesh->num_vertices() == 0) throw py::value_error("V: no vertices");
   ExportInputs inputs;
   inputs.deformation = deformation.deformation.get();
   inputs.mesh = mesh ? &*mesh : &deformation.source;

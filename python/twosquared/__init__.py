@@ -251,8 +251,14 @@ class Run:
 
     @property
     def files(self) -> Dict[str, List[pathlib.Path]]:
-        return {node: sorted(p for p in (self.dir / node).iterdir() if p.is_file() and not p.name.startswith("."))
-                for node in self.nodes if (self.dir / node).is_dir()}
+        return {node: self._files(node) for node in self.nodes if (self.dir / node).is_dir()}
+
+    def _files(self, node: str) -> List[pathlib.Path]:
+        """The files a node wrote into its folder (its hidden completion marker left out)."""
+        folder = self.dir / node
+        if not folder.is_dir():
+            return []
+        return sorted(p for p in folder.iterdir() if p.is_file() and not p.name.startswith("."))
 
     @property
     def wall_seconds(self) -> Optional[float]:
@@ -297,7 +303,7 @@ class _Outputs(Mapping[str, Any]):
         if kind == "deformer":
             raise KeyError(f"node '{node}' is a deformer: a run keeps no file of it (its frames are an exporter's "
                            f"output; twosquared.deform gives the deformation itself)")
-        files = self._run.files.get(node, [])
+        files = self._run._files(node)
         frames = [p for p in files if p.suffix in (".ply", ".obj") and p.stem.startswith("frame_")]
         if frames and len(frames) == len([p for p in files if p.suffix in (".ply", ".obj")]):
             return np.stack([read_mesh(p)[0] for p in frames])

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "twosq/error.hpp"
 #include "twosq/params.hpp"
 #include "twosq/plugin.hpp"
 
@@ -31,6 +32,9 @@ struct RegisteredType {
   std::function<std::unique_ptr<Stage>()> factory;
 };
 
+/// "a matcher", "an exporter": a stage kind with its article, as messages name it.
+std::string with_article(StageKind kind);
+
 class Registry {
  public:
   /// Adds a type; throws PluginError if the name is taken (naming both libraries).
@@ -40,6 +44,9 @@ class Registry {
   void add_in_process(StageType type, std::string origin);
   /// The type with this name (any kind), or null.
   const RegisteredType* find(std::string_view name) const;
+  /// The type `name` of stage kind `kind`, or a ConfigError at `mark` / `path` naming the types of that kind: an
+  /// unknown name (with a did-you-mean) or a type of another kind. What a graph's `plugin:` and a Python call check.
+  const RegisteredType& find(StageKind kind, const std::string& name, const Mark& mark, const std::string& path) const;
   /// Names of all types of one kind, sorted.
   std::vector<std::string> names(StageKind kind) const;
   /// All types, sorted by kind then name.
