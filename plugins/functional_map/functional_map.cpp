@@ -10,6 +10,7 @@
 #include <cmath>
 #include <optional>
 
+#include "fmap_dense.hpp"
 #include "fmap_solvers.hpp"
 #include "twosq/error.hpp"
 #include "twosq/format.hpp"
@@ -17,6 +18,7 @@
 #include "twosq/io.hpp"
 #include "twosq/plugin.hpp"
 #include "twosq/resources.hpp"
+#include "twosq/simplify/simplify.hpp"
 #include "twosq/spatial/closed_loop.hpp"
 #include "twosq/spatial/feature_pca.hpp"
 #include "twosq/spectral/spectral.hpp"
@@ -39,6 +41,10 @@ FeatureMatrix part_rows(const FeatureMatrix& f, const std::vector<int>& original
 /// The most eigenpairs, spectral sizes and functional-map sizes a config may ask for (the basis of a 100k-vertex
 /// mesh at 1000 eigenpairs is 0.8 GB, and the solver's memory is checked against the budget too).
 constexpr int kMaxEigenpairs = 1000;
+/// simplify_above / simplified_vertices: the largest mesh size a config may name, and the smallest copy (a basis of
+/// the refinement's 60 eigenpairs needs many more vertices than that).
+constexpr Index kMaxVertices = 100000000;
+constexpr Index kMinSimplifiedVertices = 200;
 /// The eigenfunctions of the orientation check's low-pass filter (see fmap::turned_over_region).
 constexpr int kOrientationSmoothing = 20;
 /// The orientation check's score: the share turned over + this × the relative growth of the intrinsic distortion.
@@ -88,12 +94,16 @@ struct FunctionalMapOptions {
   // Closed-loop check and confidence.
   bool closed_loop_check = true;
   ClosedLoopParams closed_loop;
+  // Dense meshes.
+  Index simplify_above = 15000;
+  Index simplified_vertices = 6000;
   int threads = 0;
 };
 
 /// Where a match spent its time.
 struct MatchTimes {
   double basis_seconds = 0, initialization_seconds = 0, refinement_seconds = 0, closed_loop_seconds = 0;
+  double simplify_seconds = 0, lift_seconds = 0;  ///< the dense-mesh path (simplify_above)
   double match_seconds = 0;
   double initialization_flop = 0;  ///< of the similarity's product (2 n1 n2 d; 0 for the functional map's)
   fmap::RefinementReport refinement;
@@ -108,6 +118,7 @@ struct MatchTimes {
     f("refinement_functional_map_flop", refinement.functional_map_flop);
     f("refinement_embedding_flop", refinement.embedding_flop);
     f("refinement_search_flop", refinement.search_flop);
+    f("simplify_seconds", simplify_seconds), f("lift_seconds", lift_seconds);
     f("closed_loop_seconds", closed_loop_seconds), f("match_seconds", match_seconds);
   }
 };
@@ -233,6 +244,20 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
               "keep only matches whose loop source → target → source closes within δ (false: every vertex, "
               "confidence 1)");
     declare_closed_loop(s, &O::closed_loop);
+    // Dense meshes.
+    s.integer("simplify_above", &O::simplify_above,
+              "match meshes with more vertices than this (either of the two) through simplified copies of "
+              "simplified_vertices vertices each — quadric-error collapses onto the meshes' own vertices, which keep "
+              "their features — and carry the copies' maps back to every vertex: a vertex goes to the image of its "
+              "closest point on its copy, blended from the copy triangle's corners' matches where those lie together "
+              "(0: always match the meshes themselves)")
+        .at_least(0)
+        .at_most(kMaxVertices);
+    s.integer("simplified_vertices", &O::simplified_vertices,
+              "simplify_above: the vertices of each simplified copy (a mesh with fewer is matched whole); landmarks "
+              "are kept")
+        .at_least(kMinSimplifiedVertices)
+        .at_most(kMaxVertices);
     declare_threads(s, &O::threads, "threads");
   }
 
@@ -250,6 +275,10 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
       throw p.error("spectral_end", "spectral_end = " + std::to_string(o.spectral_end) +
                                         " is below spectral_start = " + std::to_string(o.spectral_start) +
                                         "; the refinement grows the spectral size from start to end");
+    if (o.simplify_above > 0 && o.simplified_vertices >= o.simplify_above)
+      throw p.error("simplified_vertices", "simplified_vertices = " + std::to_string(o.simplified_vertices) +
+                                               " is not below simplify_above = " + std::to_string(o.simplify_above) +
+                                               "; the copies of a dense mesh have fewer vertices than it");
     o.smooth.primal_reweight_start = o.primal_reweight_range[0];
     o.smooth.primal_reweight_end = o.primal_reweight_range[1];
   }
@@ -334,55 +363,27 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     return {lm_s, lm_t};
   }
 
-  Correspondences do_match(const Mesh& source, const Mesh& target, const Features* fs, const Features* ft,
-                           Context& context) override {
+  /// The point maps between two surface meshes (shape 1: the source): bases, initial maps, refinement and the
+  /// orientation check, landmarks (vertex ids of m1, m2) pinned. Its metrics and log lines are of these meshes.
+  fmap::MapPair match_surfaces(const Mesh& m1, const Mesh& m2, FeatureMatrix f1, FeatureMatrix f2,
+                               const std::vector<int>& lm_s, const std::vector<int>& lm_t, int threads,
+                               const fmap::Search& search, MatchTimes& times, Context& context) const {
     const O& o = options();
-    const auto t_total = Clock::now();
-    MatchTimes times;
-    const int threads = resolve_threads(o.threads, context);
-    // Eigen's own GEMM threading is off while matching: parallelism comes from the explicit loops (searches)
-    // with `threads`; Eigen's OpenMP team on top of those oversubscribes the cores (6x slower measured on the
-    // bull pair with other work on the machine).
-    struct EigenThreads {
-      int saved = Eigen::nbThreads();
-      EigenThreads() { Eigen::setNbThreads(1); }
-      ~EigenThreads() { Eigen::setNbThreads(saved); }
-    } eigen_threads;
-    fmap::Search search;
-    search.nearest = o.search;
-    search.nearest.threads = threads;
-    search.local = o.local_search;
-
-    // Matching happens on the surface parts; isolated vertices (in no non-degenerate triangle) have no
-    // basis and get no correspondence.
-    const spectral::SurfacePart ps = spectral::surface_part(source), pt = spectral::surface_part(target);
-    if (ps.original.empty() || pt.original.empty())
-      throw InputError(std::string("functional_map: the ") + (ps.original.empty() ? "source" : "target") +
-                       " mesh has no triangle of non-zero area");
-    const Index isolated = ps.isolated() + pt.isolated();
-    if (isolated)
-      context.log("functional_map: " + std::to_string(isolated) +
-                  " vertices in no non-degenerate triangle are left out of the matching");
-    context.metric("unmatched_isolated_vertices", double(isolated));
-
-    const auto [lm_s, lm_t] = landmarks(source, target, ps, pt);
     auto pin = [&](fmap::Map& p12, fmap::Map& p21) {
       for (std::size_t i = 0; i < lm_s.size(); ++i) {
         p12[std::size_t(lm_s[i])] = lm_t[i];
         p21[std::size_t(lm_t[i])] = lm_s[i];
       }
     };
-
     const int k = basis_size();
     auto t0 = Clock::now();
     // One basis after the other: side by side they were no faster on 2 cores (0.12–0.18 s for a 5k pair against
     // 0.14–0.19 s), their solvers already sharing the cores.
-    const fmap::Shape s1 = prepare(ps.mesh, "source", k), s2 = prepare(pt.mesh, "target", k);
-    report(s1, ps.mesh, "source", k, context);
-    report(s2, pt.mesh, "target", k, context);
+    const fmap::Shape s1 = prepare(m1, "source", k), s2 = prepare(m2, "target", k);
+    report(s1, m1, "source", k, context);
+    report(s2, m2, "target", k, context);
     times.basis_seconds = since(t0);
 
-    FeatureMatrix f1 = part_rows(fs->values, ps.original), f2 = part_rows(ft->values, pt.original);
     if (o.feature_pca > 0) {
       const double dim = double(f1.cols());
       check_memory(8.0 * 3.0 * dim * dim + 4.0 * double(f1.rows() + f2.rows()) * (dim + o.feature_pca),
@@ -606,15 +607,114 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
       if (!kept.empty()) context.log("functional_map: orientation check kept " + kept);
     }
     times.refinement_seconds = since(t0);
+    return {std::move(p12), std::move(p21)};
+  }
+
+  Correspondences do_match(const Mesh& source, const Mesh& target, const Features* fs, const Features* ft,
+                           Context& context) override {
+    const O& o = options();
+    const auto t_total = Clock::now();
+    MatchTimes times;
+    const int threads = resolve_threads(o.threads, context);
+    // Eigen's own GEMM threading is off while matching: parallelism comes from the explicit loops (searches)
+    // with `threads`; Eigen's OpenMP team on top of those oversubscribes the cores (6x slower measured on the
+    // bull pair with other work on the machine).
+    struct EigenThreads {
+      int saved = Eigen::nbThreads();
+      EigenThreads() { Eigen::setNbThreads(1); }
+      ~EigenThreads() { Eigen::setNbThreads(saved); }
+    } eigen_threads;
+    fmap::Search search;
+    search.nearest = o.search;
+    search.nearest.threads = threads;
+    search.local = o.local_search;
+
+    // Matching happens on the surface parts; isolated vertices (in no non-degenerate triangle) have no
+    // basis and get no correspondence.
+    const spectral::SurfacePart ps = spectral::surface_part(source), pt = spectral::surface_part(target);
+    if (ps.original.empty() || pt.original.empty())
+      throw InputError(std::string("functional_map: the ") + (ps.original.empty() ? "source" : "target") +
+                       " mesh has no triangle of non-zero area");
+    const Index isolated = ps.isolated() + pt.isolated();
+    if (isolated)
+      context.log("functional_map: " + std::to_string(isolated) +
+                  " vertices in no non-degenerate triangle are left out of the matching");
+    context.metric("unmatched_isolated_vertices", double(isolated));
+
+    const auto [lm_s, lm_t] = landmarks(source, target, ps, pt);
+    auto pin = [&](fmap::Map& p12, fmap::Map& p21) {
+      for (std::size_t i = 0; i < lm_s.size(); ++i) {
+        p12[std::size_t(lm_s[i])] = lm_t[i];
+        p21[std::size_t(lm_t[i])] = lm_s[i];
+      }
+    };
+
+    FeatureMatrix f1 = part_rows(fs->values, ps.original), f2 = part_rows(ft->values, pt.original);
+    fmap::Map p12, p21;
+    const Index largest = std::max(ps.mesh.num_vertices(), pt.mesh.num_vertices());
+    if (o.simplify_above == 0 || largest <= o.simplify_above) {
+      fmap::MapPair maps =
+          match_surfaces(ps.mesh, pt.mesh, std::move(f1), std::move(f2), lm_s, lm_t, threads, search, times, context);
+      p12 = std::move(maps.p12), p21 = std::move(maps.p21);
+    } else {
+      // Dense meshes: matched through simplified copies on some of their own vertices, the maps carried back.
+      auto t0 = Clock::now();
+      simplify::Simplified c1, c2;
+      fmap::side_by_side(
+          threads, [&] { c1 = simplify::simplify_to_vertices(ps.mesh, o.simplified_vertices, lm_s); },
+          [&] { c2 = simplify::simplify_to_vertices(pt.mesh, o.simplified_vertices, lm_t); });
+      times.simplify_seconds = since(t0);
+      for (const auto* c : {&c1, &c2})
+        if (c->refused_triangles)
+          context.log("functional_map: " + std::to_string(c->refused_triangles) + " non-manifold triangles of the " +
+                      (c == &c1 ? "source" : "target") + " are left out of its simplified copy");
+      context.log(
+          "functional_map: matching through simplified copies (simplify_above = " + std::to_string(o.simplify_above) +
+          "): source " + std::to_string(ps.mesh.num_vertices()) + " → " + std::to_string(c1.mesh.num_vertices()) +
+          " vertices, target " + std::to_string(pt.mesh.num_vertices()) + " → " +
+          std::to_string(c2.mesh.num_vertices()) + ", " + format_number(times.simplify_seconds, 3) + " s");
+      context.metric("source_simplified_vertices", double(c1.mesh.num_vertices()));
+      context.metric("target_simplified_vertices", double(c2.mesh.num_vertices()));
+      // Landmarks are locked, so every one is a vertex of its copy.
+      auto copy_ids = [](const simplify::Simplified& c, Index n, const std::vector<int>& ids) {
+        std::vector<int> id(std::size_t(n), -1), out;
+        for (std::size_t i = 0; i < c.original.size(); ++i) id[std::size_t(c.original[i])] = int(i);
+        for (const int v : ids) out.push_back(id[std::size_t(v)]);
+        return out;
+      };
+      const fmap::MapPair copies =
+          match_surfaces(c1.mesh, c2.mesh, part_rows(f1, c1.original), part_rows(f2, c2.original),
+                         copy_ids(c1, ps.mesh.num_vertices(), lm_s), copy_ids(c2, pt.mesh.num_vertices(), lm_t),
+                         threads, search, times, context);
+      t0 = Clock::now();
+      std::vector<std::vector<int>> rings1, rings2;
+      simplify::Embedding e1, e2;
+      fmap::side_by_side(
+          threads,
+          [&] {
+            rings1 = simplify::one_rings(ps.mesh);
+            e1 = simplify::embed(ps.mesh, rings1, c1, 1);
+          },
+          [&] {
+            rings2 = simplify::one_rings(pt.mesh);
+            e2 = simplify::embed(pt.mesh, rings2, c2, 1);
+          });
+      p12 = fmap::lift_map(c1.mesh, e1, pt.mesh, c2.mesh, c2.original, rings2, copies.p12, threads);
+      p21 = fmap::lift_map(c2.mesh, e2, ps.mesh, c1.mesh, c1.original, rings1, copies.p21, threads);
+      pin(p12, p21);
+      times.lift_seconds = since(t0);
+    }
 
     // Back to original ids; isolated vertices have no match (−1).
     std::vector<int> forward(std::size_t(source.num_vertices()), -1), backward(std::size_t(target.num_vertices()), -1);
     for (std::size_t i = 0; i < forward.size(); ++i)
-      if (ps.part[i] >= 0) forward[i] = pt.original[std::size_t(p12[std::size_t(ps.part[i])])];
+      if (ps.part[i] >= 0 && p12[std::size_t(ps.part[i])] >= 0)
+        forward[i] = pt.original[std::size_t(p12[std::size_t(ps.part[i])])];
     for (std::size_t j = 0; j < backward.size(); ++j)
-      if (pt.part[j] >= 0) backward[j] = ps.original[std::size_t(p21[std::size_t(pt.part[j])])];
+      if (pt.part[j] >= 0 && p21[std::size_t(pt.part[j])] >= 0)
+        backward[j] = ps.original[std::size_t(p21[std::size_t(pt.part[j])])];
 
-    t0 = Clock::now();
+    auto t0 = Clock::now();
     Correspondences result;
     if (!o.closed_loop_check) {
       std::vector<int> src, dst;

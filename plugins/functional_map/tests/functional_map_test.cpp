@@ -2,6 +2,7 @@
 // dense ground truth (the shipped bull example: S1 is S0 with a leg bent, vertex i ↔ i), the closed-loop
 // check, and bad input.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -11,6 +12,7 @@
 #include <functional>
 #include <random>
 
+#include "fmap_dense.hpp"
 #include "fmap_solvers.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/meshio/mesh_io.hpp"
@@ -605,7 +607,105 @@ TEST(FunctionalMap, TooManyEigenvectorsForTheMeshIsAClearError) {
   EXPECT_NE(e.find("(num_eigenvectors = 60, from fmap_size / spectral_end)"), std::string::npos) << e;
 }
 
+TEST(FmapDense, TheLiftOfTheCopysIdentityIsTheIdentity) {
+  const Mesh dense =
+      twosq::testing::transformed(icosphere(4), Eigen::Vector3d(1.0, 0.7, 0.45).asDiagonal(), Eigen::Vector3d::Zero());
+  const simplify::Simplified copy = simplify::simplify_to_vertices(dense, 400);
+  const auto rings = simplify::one_rings(dense);
+  const simplify::Embedding e = simplify::embed(dense, rings, copy, 2);
+  fmap::Map identity(copy.original.size());
+  for (std::size_t i = 0; i < identity.size(); ++i) identity[i] = int(i);
+  const fmap::Map lifted = fmap::lift_map(copy.mesh, e, dense, copy.mesh, copy.original, rings, identity, 2);
+  ASSERT_EQ(lifted.size(), std::size_t(dense.num_vertices()));
+  for (std::size_t v = 0; v < lifted.size(); ++v) EXPECT_EQ(lifted[v], int(v));
+}
+
+TEST(FmapDense, AVertexWhoseCornersImagesLieApartGoesToItsHeaviestCornersImage) {
+  const Mesh dense =
+      twosq::testing::transformed(icosphere(4), Eigen::Vector3d(1.0, 0.7, 0.45).asDiagonal(), Eigen::Vector3d::Zero());
+  const simplify::Simplified copy = simplify::simplify_to_vertices(dense, 400);
+  const auto rings = simplify::one_rings(dense);
+  const simplify::Embedding e = simplify::embed(dense, rings, copy, 2);
+  // The upper half sent to the antipodes (continuous there), the lower half kept: torn apart along z = 0.
+  auto nearest_copy_vertex = [&](const Eigen::RowVector3d& p) {
+    Index best = 0;
+    (copy.mesh.vertices.rowwise() - p).rowwise().squaredNorm().minCoeff(&best);
+    return int(best);
+  };
+  fmap::Map p12(copy.original.size());
+  for (std::size_t i = 0; i < p12.size(); ++i) {
+    const Eigen::RowVector3d x = copy.mesh.vertices.row(Index(i));
+    p12[i] = x.z() > 0 ? nearest_copy_vertex(-x) : int(i);
+  }
+  const fmap::Map lifted = fmap::lift_map(copy.mesh, e, dense, copy.mesh, copy.original, rings, p12, 2);
+  double longest = 0;  // the copy's longest edge
+  for (Index f = 0; f < copy.mesh.num_triangles(); ++f)
+    for (int a = 0; a < 3; ++a)
+      longest = std::max(longest, (copy.mesh.vertices.row(copy.mesh.triangles(f, a)) -
+                                   copy.mesh.vertices.row(copy.mesh.triangles(f, (a + 1) % 3)))
+                                      .norm());
+  int torn = 0, upper = 0;
+  for (std::size_t v = 0; v < lifted.size(); ++v) {
+    const auto& c = e.corners[v];
+    const auto& w = e.weights[v];
+    bool up = true, down = true;
+    for (int a = 0; a < 3; ++a)
+      if (w[std::size_t(a)] > 0) {
+        const bool z = copy.mesh.vertices(c[std::size_t(a)], 2) > 0;
+        up = up && z, down = down && !z;
+      }
+    if (!up && !down) {  // straddles the tear: its images are a sphere apart
+      const int heaviest = int(std::max_element(w.begin(), w.end()) - w.begin());
+      EXPECT_EQ(lifted[v], copy.original[std::size_t(p12[std::size_t(c[std::size_t(heaviest)])])]) << v;
+      ++torn;
+    } else if (up) {  // blended: near the antipode
+      EXPECT_LT((dense.vertices.row(lifted[v]) + dense.vertices.row(Index(v))).norm(), longest) << v;
+      ++upper;
+    }
+  }
+  EXPECT_GT(torn, 20);
+  EXPECT_GT(upper, 1000);
+}
+
+TEST(FunctionalMap, DenseMeshesAreMatchedThroughSimplifiedCopiesAsWellAsWhole) {
+  // The bull pair (6200 vertices) above simplify_above: matched on copies of 2000 vertices and carried back; the
+  // landmarks are kept in the copies and pinned in the dense maps.
+  const Mesh &s0 = bull("s0"), &s1 = bull("s1");
+  const Features fs = noisy_coordinates(s0, 0.03, 1), ft = coordinates(s1);
+  const std::filesystem::path landmarks =
+      std::filesystem::temp_directory_path() / ("fmap_dense_landmarks_" + std::to_string(::getpid()) + ".csv");
+  { std::ofstream(landmarks) << "source,target\n10,3000\n4000,20\n"; }
+  BasicContext whole_context, dense_context;
+  auto whole = create<Matcher>("functional_map", "{closed_loop_check: false}");
+  auto dense = create<Matcher>("functional_map",
+                               "{closed_loop_check: false, simplify_above: 3000, "
+                               "simplified_vertices: 2000, landmarks: " +
+                                   landmarks.string() + "}");
+  const Correspondences a = whole->match(s0, s1, &fs, &ft, whole_context);
+  const Correspondences b = dense->match(s0, s1, &fs, &ft, dense_context);
+  std::filesystem::remove(landmarks);
+  ASSERT_EQ(b.size(), s0.num_vertices());
+  const double ea = identity_error(a, s1), eb = identity_error(b, s1);
+  EXPECT_LT(eb, 0.01) << "whole " << ea << ", through copies " << eb;
+  EXPECT_LT(eb, 2 * ea + 0.002) << "whole " << ea << ", through copies " << eb;
+  EXPECT_EQ(whole_context.metrics().count("source_simplified_vertices"), 0u);
+  EXPECT_LE(dense_context.metrics().at("source_simplified_vertices"), 2000);
+  EXPECT_GE(dense_context.metrics().at("source_simplified_vertices"), 1900);
+  EXPECT_GT(dense_context.metrics().at("simplify_seconds"), 0);
+  for (Index i = 0; i < b.size(); ++i) {
+    if (b.source[i] == 10) {
+      EXPECT_EQ(b.target[i], 3000);
+    } else if (b.source[i] == 4000) {
+      EXPECT_EQ(b.target[i], 20);
+    }
+  }
+}
+
 TEST(FunctionalMap, ParamsThatContradictEachOtherAreRejected) {
+  EXPECT_EQ(error_text<ConfigError>(
+                [] { create<Matcher>("functional_map", "{simplify_above: 5000, simplified_vertices: 5000}"); }),
+            "<test>:1:45: params.simplified_vertices: simplified_vertices = 5000 is not below simplify_above = 5000; "
+            "the copies of a dense mesh have fewer vertices than it");
   EXPECT_EQ(
       error_text<ConfigError>([] { create<Matcher>("functional_map", "{spectral_start: 30, spectral_end: 20}"); }),
       "<test>:1:36: params.spectral_end: spectral_end = 20 is below spectral_start = 30; the refinement grows the "
