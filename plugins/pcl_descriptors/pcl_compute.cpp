@@ -38,19 +38,31 @@ struct Clouds {
     tree->setInputCloud(points);
   }
 
-  /// Other vertices (itself excluded) within `radius` of each vertex.
-  std::vector<int> count_neighbours(double radius, int threads) const {
-    const auto n = static_cast<std::ptrdiff_t>(points->size());
+  /// Other vertices (itself excluded) within `radius` of each keypoint.
+  std::vector<int> count_neighbours(const pcl::Indices& keypoints, double radius, int threads) const {
+    const auto n = static_cast<std::ptrdiff_t>(keypoints.size());
     std::vector<int> count(std::size_t(n), 0);
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 256)
     for (std::ptrdiff_t i = 0; i < n; ++i) {
       pcl::Indices ids;
       std::vector<float> d2;
-      count[std::size_t(i)] = std::max(0, tree->radiusSearch(int(i), radius, ids, d2) - 1);
+      count[std::size_t(i)] = std::max(0, tree->radiusSearch(keypoints[std::size_t(i)], radius, ids, d2) - 1);
     }
     return count;
   }
 };
+
+/// The keypoints asked for, or every vertex.
+pcl::IndicesPtr keypoint_indices(const std::vector<int>& keypoints, Index n) {
+  pcl::IndicesPtr out(new pcl::Indices);
+  if (keypoints.empty()) {
+    out->resize(std::size_t(n));
+    for (Index i = 0; i < n; ++i) (*out)[std::size_t(i)] = int(i);
+  } else {
+    out->assign(keypoints.begin(), keypoints.end());
+  }
+  return out;
+}
 
 void require(bool ok, const char* what) {
   if (!ok) throw Error(std::string(what) + ": PCL computed no output (see PCL's message above)");
@@ -58,41 +70,47 @@ void require(bool ok, const char* what) {
 
 }  // namespace
 
-RawDescriptors compute_fpfh(const Points& vertices, const Points& normals, double radius, int threads) {
+RawDescriptors compute_fpfh(const Points& vertices, const Points& normals, double radius, int threads,
+                            const std::vector<int>& keypoints) {
   const Clouds clouds(vertices, normals);
+  const pcl::IndicesPtr at = keypoint_indices(keypoints, vertices.rows());
   RawDescriptors out;
-  out.neighbours = clouds.count_neighbours(radius, threads);
+  out.neighbours = clouds.count_neighbours(*at, radius, threads);
 
   pcl::FPFHEstimationOMP<pcl::PointXYZ, pcl::Normal, pcl::FPFHSignature33> fpfh{unsigned(threads)};
   fpfh.setInputCloud(clouds.points);
+  if (!keypoints.empty()) fpfh.setIndices(at);
   fpfh.setInputNormals(clouds.normals);
   fpfh.setSearchMethod(clouds.tree);
   fpfh.setRadiusSearch(radius);
   pcl::PointCloud<pcl::FPFHSignature33> result;
   fpfh.compute(result);
-  require(result.size() == clouds.points->size(), "fpfh");
+  require(result.size() == at->size(), "fpfh");
 
   constexpr int dim = pcl::FPFHSignature33::descriptorSize();
-  out.values.resize(vertices.rows(), dim);
-  for (Index i = 0; i < vertices.rows(); ++i)
+  out.values.resize(Index(at->size()), dim);
+  for (Index i = 0; i < out.values.rows(); ++i)
     out.values.row(i) = Eigen::Map<const Eigen::RowVectorXf>(result[std::size_t(i)].histogram, dim);
   return out;
 }
 
 RawDescriptors compute_shot(const Points& vertices, const Points& normals, double radius, double lrf_radius,
-                            int threads) {
+                            int threads, const std::vector<int>& keypoints) {
   const Clouds clouds(vertices, normals);
+  const pcl::IndicesPtr at = keypoint_indices(keypoints, vertices.rows());
   RawDescriptors out;
-  out.neighbours = clouds.count_neighbours(radius, threads);
-  out.lrf_neighbours = lrf_radius == radius ? out.neighbours : clouds.count_neighbours(lrf_radius, threads);
+  out.neighbours = clouds.count_neighbours(*at, radius, threads);
+  out.lrf_neighbours = lrf_radius == radius ? out.neighbours : clouds.count_neighbours(*at, lrf_radius, threads);
 
   constexpr int dim = pcl::SHOT352::descriptorSize();
-  out.values = FeatureMatrix::Constant(vertices.rows(), dim, std::numeric_limits<float>::quiet_NaN());
+  const Index rows = Index(at->size());
+  out.values = FeatureMatrix::Constant(rows, dim, std::numeric_limits<float>::quiet_NaN());
   pcl::IndicesPtr describable(new pcl::Indices);
-  for (Index i = 0; i < vertices.rows(); ++i)
+  std::vector<Index> row_of;
+  for (Index i = 0; i < rows; ++i)
     if (out.neighbours[std::size_t(i)] + 1 >= kShotMinimumNeighbours &&
         out.lrf_neighbours[std::size_t(i)] >= kShotMinimumNeighbours)
-      describable->push_back(int(i));
+      describable->push_back((*at)[std::size_t(i)]), row_of.push_back(i);
   if (describable->empty()) return out;
 
   pcl::SHOTEstimationOMP<pcl::PointXYZ, pcl::Normal, pcl::SHOT352> shot{unsigned(threads)};
@@ -107,7 +125,7 @@ RawDescriptors compute_shot(const Points& vertices, const Points& normals, doubl
   require(result.size() == describable->size(), "shot");
 
   for (std::size_t k = 0; k < describable->size(); ++k)
-    out.values.row((*describable)[k]) = Eigen::Map<const Eigen::RowVectorXf>(result[k].descriptor, dim);
+    out.values.row(row_of[k]) = Eigen::Map<const Eigen::RowVectorXf>(result[k].descriptor, dim);
   return out;
 }
 

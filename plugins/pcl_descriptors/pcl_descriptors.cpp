@@ -21,6 +21,7 @@
 #include "twosq/format.hpp"
 #include "twosq/geometry.hpp"
 #include "twosq/plugin.hpp"
+#include "twosq/simplify/simplify.hpp"
 
 namespace twosq::plugins::pcl_descriptors {
 
@@ -91,7 +92,13 @@ struct PclOptions {
   bool normalise = true;
   int threads = 0;
   double max_undefined_fraction = 0.5;
+  Index simplify_above = 15000;
+  Index simplified_vertices = 6000;
 };
+
+/// simplify_above / simplified_vertices: the largest mesh size a config may name, and the smallest copy.
+constexpr Index kMaxVertices = 100000000;
+constexpr Index kMinSimplifiedVertices = 200;
 
 template <class O>
 void declare_common(OptionSpecs<O>& specs, PclOptions O::*member, const std::string& radius_doc) {
@@ -105,6 +112,17 @@ void declare_common(OptionSpecs<O>& specs, PclOptions O::*member, const std::str
          "error: the radius is too small for the mesh")
       .at_least(0)
       .at_most(1);
+  s.integer("simplify_above", &PclOptions::simplify_above,
+            "describe a mesh with more vertices than this at the vertices of a simplified copy of "
+            "simplified_vertices vertices — quadric-error collapses onto the mesh's own vertices, radii measured on "
+            "the copy, so that a dense mesh is described at the scale of a coarse one; shot over the whole surface, "
+            "fpfh over the copy — and give every vertex the blend of the rows of its closest point's copy triangle "
+            "(a kept vertex: its own row; 0: always describe the mesh itself)")
+      .at_least(0)
+      .at_most(kMaxVertices);
+  s.integer("simplified_vertices", &PclOptions::simplified_vertices, "simplify_above: the vertices of the copy")
+      .at_least(kMinSimplifiedVertices)
+      .at_most(kMaxVertices);
 }
 
 /// The descriptor over options O (which hold the common PclOptions in `common`): undefined rows,
@@ -123,11 +141,24 @@ class PclDescriptor : public WithOptions<Descriptor, O> {
   const std::string type_;
 
  private:
-  /// Raw PCL rows for `mesh` at the configured radii (unit: the length of one radius unit).
-  virtual RawDescriptors compute(const Points& vertices, const Points& normals, double unit, int threads) const = 0;
+  /// Raw PCL rows at the keypoints (vertex ids; empty: every vertex) at the configured radii (unit: the length of one
+  /// radius unit), every vertex the surface.
+  virtual RawDescriptors compute(const Points& vertices, const Points& normals, double unit, int threads,
+                                 const std::vector<int>& keypoints) const = 0;
+  /// Whether a dense mesh's copy is described over the whole surface (its vertices as keypoints, every vertex the
+  /// surface) or over the copy alone.
+  virtual bool over_the_whole_surface() const = 0;
   /// The end of the too-small-radius error (from "have ..." on), naming the radius to increase.
   virtual std::string too_small_text(const RawDescriptors& raw, const std::vector<char>& defined,
                                      double unit) const = 0;
+
+  void check_options(O& options, const Params& p) const override {
+    const PclOptions& o = options.common;
+    if (o.simplify_above > 0 && o.simplified_vertices >= o.simplify_above)
+      throw p.error("simplified_vertices", "simplified_vertices = " + std::to_string(o.simplified_vertices) +
+                                               " is not below simplify_above = " + std::to_string(o.simplify_above) +
+                                               "; the copy of a dense mesh has fewer vertices than it");
+  }
 
   Features do_describe(const Mesh& mesh, Context& context) final {
     const PclOptions& o = this->options().common;
@@ -142,11 +173,46 @@ class PclDescriptor : public WithOptions<Descriptor, O> {
                        format_number(diagonal, 3) +
                        ", accepted 1e-12 to 1e+12; rescale it (mesh_file: normalise_scale: unit_diagonal)");
     const int threads = resolve_threads(o.threads, context);
+    if (o.simplify_above == 0 || mesh.num_vertices() <= o.simplify_above)
+      return describe(mesh, mesh, unit, threads, {}, context);
+    // A dense mesh: described at the copy's vertices, radii in the copy's units.
+    simplify::Simplified copy = simplify::simplify_to_vertices(mesh, o.simplified_vertices);
+    copy.mesh.name = mesh.name;
+    context.log(type_ + ": " + std::to_string(mesh.num_vertices()) + " vertices (above simplify_above = " +
+                std::to_string(o.simplify_above) + "): described at the " + std::to_string(copy.mesh.num_vertices()) +
+                " vertices of a simplified copy, over the " + (over_the_whole_surface() ? "whole surface" : "copy"));
+    context.metric("simplified_vertices", double(copy.mesh.num_vertices()));
+    const double copy_unit = unit_length(copy.mesh, o.radius_unit, type_);
+    Features coarse;
+    if (over_the_whole_surface()) {
+      coarse = describe(mesh, copy.mesh, copy_unit, threads, copy.original, context);
+    } else {
+      const Points normals = mesh.has_normals() ? mesh.normals : vertex_normals(mesh);
+      copy.mesh.normals.resize(copy.mesh.num_vertices(), 3);  // the surface's own normals at the kept vertices
+      for (std::size_t i = 0; i < copy.original.size(); ++i)
+        copy.mesh.normals.row(Index(i)) = normals.row(copy.original[i]);
+      coarse = describe(copy.mesh, copy.mesh, copy_unit, threads, {}, context);
+    }
+    const simplify::Embedding embedding = simplify::embed(mesh, simplify::one_rings(mesh), copy, threads);
+    FeatureMatrix values = simplify::blend_rows(embedding, coarse.values);
+    if (o.normalise)
+      for (Index i = 0; i < values.rows(); ++i) {
+        const float norm = values.row(i).norm();
+        if (norm > 0) values.row(i) /= norm;
+      }
+    return Features{type_, std::move(values)};
+  }
+
+  /// The rows at `described`'s vertices — the mesh itself, or its simplified copy whose vertex i is mesh vertex
+  /// keypoints[i] — with the whole mesh as the surface; undefined rows are filled over `described`'s edges.
+  Features describe(const Mesh& mesh, const Mesh& described, double unit, int threads,
+                    const std::vector<int>& keypoints, Context& context) const {
+    const PclOptions& o = this->options().common;
     const Points normals = mesh.has_normals() ? mesh.normals : vertex_normals(mesh);
-    RawDescriptors raw = compute(mesh.vertices, normals, unit, threads);
+    RawDescriptors raw = compute(mesh.vertices, normals, unit, threads, keypoints);
     FeatureMatrix& values = raw.values;
 
-    const Index n = mesh.num_vertices();
+    const Index n = described.num_vertices();
     std::vector<char> defined(static_cast<std::size_t>(n));
     Index undefined = 0;
     for (Index i = 0; i < n; ++i) {
@@ -167,7 +233,7 @@ class PclDescriptor : public WithOptions<Descriptor, O> {
                        " neighbours on average; " + std::to_string(undefined) + " of " + std::to_string(n) +
                        " vertices undefined";
     if (undefined > 0) {
-      const FillSummary fill = fill_undefined(mesh, defined, values);
+      const FillSummary fill = fill_undefined(described, defined, values);
       line += " (" + std::to_string(fill.from_neighbours) + " filled from their mesh neighbours, " +
               std::to_string(fill.zeroed) + " set to zero)";
     }
@@ -207,8 +273,12 @@ class Fpfh final : public PclDescriptor<FpfhOptions> {
                    "own radius-r neighbourhood, so it sees up to 2 radii)");
   }
 
-  RawDescriptors compute(const Points& vertices, const Points& normals, double unit, int threads) const override {
-    return compute_fpfh(vertices, normals, options().common.radius * unit, threads);
+  // FPFH reads each neighbour's own neighbourhood: over the whole surface it would cost every dense vertex's.
+  bool over_the_whole_surface() const override { return false; }
+
+  RawDescriptors compute(const Points& vertices, const Points& normals, double unit, int threads,
+                         const std::vector<int>& keypoints) const override {
+    return compute_fpfh(vertices, normals, options().common.radius * unit, threads, keypoints);
   }
 
   std::string too_small_text(const RawDescriptors&, const std::vector<char>&, double unit) const override {
@@ -236,8 +306,12 @@ class Shot final : public PclDescriptor<ShotOptions> {
         .greater_than(0);
   }
 
-  RawDescriptors compute(const Points& vertices, const Points& normals, double unit, int threads) const override {
-    return compute_shot(vertices, normals, options().common.radius * unit, options().lrf_radius * unit, threads);
+  bool over_the_whole_surface() const override { return true; }
+
+  RawDescriptors compute(const Points& vertices, const Points& normals, double unit, int threads,
+                         const std::vector<int>& keypoints) const override {
+    return compute_shot(vertices, normals, options().common.radius * unit, options().lrf_radius * unit, threads,
+                        keypoints);
   }
 
   // Names whichever radius leaves more of the undefined vertices short of neighbours.

@@ -6,6 +6,7 @@
 
 #include "twosq/geometry.hpp"
 #include "twosq/meshio/mesh_io.hpp"
+#include "twosq/simplify/simplify.hpp"
 #include "twosq/testing/conformance.hpp"
 #include "twosq/testing/errors.hpp"
 
@@ -314,7 +315,7 @@ TEST(PclDescriptors, RejectsBadParametersWithExactMessages) {
             "<test>:1:15: params.radius_unit: 'metres' is not one of: mean_edge_length, bbox_diagonal, sqrt_area");
   EXPECT_EQ(error_text<ConfigError>([] { create<Descriptor>("fpfh", "{lrf_radius: 5}"); }),
             "<test>:1:2: params.lrf_radius: unknown parameter 'lrf_radius' of fpfh (accepted: radius, radius_unit, "
-            "normalise, threads, max_undefined_fraction)");
+            "normalise, threads, max_undefined_fraction, simplify_above, simplified_vertices)");
 }
 
 // ---- conformance ------------------------------------------------------------------------------------
@@ -338,3 +339,56 @@ TWOSQ_CONFORMANCE(
                        {"{threads: -2}", "threads = -2 violates the constraint threads >= 0"},
                        {"{max_undefined_fraction: -0.1}",
                         "max_undefined_fraction = -0.1 violates the constraint 0 <= max_undefined_fraction <= 1"}}});
+
+// ---- dense meshes -----------------------------------------------------------------------------------
+
+// Above simplify_above a mesh is described at the vertices of a simplified copy, radii in the copy's mean edge
+// lengths — shot over the whole surface (at a kept vertex: the row of the whole mesh described with that radius),
+// fpfh over the copy (the copy described, with the mesh's normals) — and every other vertex gets the normalised blend
+// of the rows at its closest point's copy corners.
+TEST(PclDescriptors, ADenseMeshIsDescribedAtItsSimplifiedCopysVerticesAndBlended) {
+  const Mesh& mesh = bull();  // 6200 vertices
+  simplify::Simplified copy = simplify::simplify_to_vertices(mesh, 1500);
+  const double relative = mean_edge_length(copy.mesh) / bounding_box_diagonal(mesh.vertices);
+  const Points normals = vertex_normals(mesh);
+  copy.mesh.normals.resize(copy.mesh.num_vertices(), 3);
+  for (std::size_t i = 0; i < copy.original.size(); ++i)
+    copy.mesh.normals.row(Index(i)) = normals.row(copy.original[i]);
+  for (const char* type : {"fpfh", "shot"}) {
+    const bool shot = std::string(type) == "shot";
+    const Described dense = describe(type, "{simplify_above: 5000, simplified_vertices: 1500}", mesh);
+    EXPECT_EQ(dense.context.metrics().at("simplified_vertices"), double(copy.mesh.num_vertices()));
+    ASSERT_EQ(dense.features.values.rows(), mesh.num_vertices());
+    // At the kept vertices (to_string's 6 digits move a neighbour or two across the radius: nearly all rows agree).
+    FeatureMatrix expected(copy.mesh.num_vertices(), dense.features.values.cols());
+    if (shot) {
+      const std::string r = std::to_string(5.0 * relative);
+      const FeatureMatrix whole = values(
+          type, "{simplify_above: 0, radius_unit: bbox_diagonal, radius: " + r + ", lrf_radius: " + r + "}", mesh);
+      for (std::size_t i = 0; i < copy.original.size(); ++i) expected.row(Index(i)) = whole.row(copy.original[i]);
+    } else {
+      expected = values(type, "{}", copy.mesh);
+    }
+    std::vector<float> kept;
+    for (std::size_t i = 0; i < copy.original.size(); ++i)
+      kept.push_back((dense.features.values.row(copy.original[i]) - expected.row(Index(i))).norm());
+    std::sort(kept.begin(), kept.end());
+    EXPECT_LT(quantile(kept, 0.95), 1e-4) << type;
+    // The others: the blend of the rows at the kept corners, normalised.
+    const simplify::Embedding e = simplify::embed(mesh, simplify::one_rings(mesh), copy, 1);
+    FeatureMatrix corner_rows(copy.mesh.num_vertices(), dense.features.values.cols());
+    for (std::size_t i = 0; i < copy.original.size(); ++i)
+      corner_rows.row(Index(i)) = dense.features.values.row(copy.original[i]);
+    FeatureMatrix blended = simplify::blend_rows(e, corner_rows);
+    blended.rowwise().normalize();
+    EXPECT_LT((blended - dense.features.values).cwiseAbs().maxCoeff(), 1e-5) << type;
+  }
+  EXPECT_EQ(values("shot", "{}", mesh), values("shot", "{simplify_above: 6200}", mesh));  // at the bound: whole
+}
+
+TEST(PclDescriptors, ASimplifiedCopyAsLargeAsTheBoundIsRejected) {
+  EXPECT_EQ(
+      error_text<ConfigError>([] { create<Descriptor>("shot", "{simplify_above: 300, simplified_vertices: 300}"); }),
+      "<test>:1:44: params.simplified_vertices: simplified_vertices = 300 is not below simplify_above = 300; the "
+      "copy of a dense mesh has fewer vertices than it");
+}
