@@ -32,7 +32,9 @@
 // it. Both keep every original vertex and its id, and the surface, so the ground truth and the areas hold. The error is
 // taken on --rows evenly spaced ground-truth rows (the same rows at every size; geodesics on the refined X). Printed:
 // each step's time, the peak memory, the error, and the exponent of time ∝ n^p fitted over the sizes from 20k up;
-// --plot writes the log-log plot (gnuplot).
+// --plot writes the log-log plot (gnuplot). Meshes above simplify_above (shot's and functional_map's parameter) are
+// described and matched through simplified copies; --descriptor-params "simplify_above: 0" --fmap-params
+// "simplify_above: 0" measure the meshes themselves.
 #include <unistd.h>
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
@@ -378,7 +380,8 @@ const std::vector<Method>& all_methods() {
   return m;
 }
 
-std::string g_fmap_params;  ///< --fmap-params: appended to every functional_map row's parameters
+std::string g_fmap_params;        ///< --fmap-params: appended to every functional_map row's parameters
+std::string g_descriptor_params;  ///< --descriptor-params: the fpfh / shot descriptors' parameters (YAML entries)
 
 std::string yaml_params(const Method& m, const std::string& dense) {
   std::string entries = m.params;
@@ -521,7 +524,9 @@ class Runner {
         }
       try {
         if (why.empty() && !parts.plain.empty() && !descriptor_.count(parts.plain))
-          descriptor_[parts.plain] = create<Descriptor>(parts.plain);
+          descriptor_[parts.plain] = (parts.plain == "shot" || parts.plain == "fpfh") && !g_descriptor_params.empty()
+                                         ? create<Descriptor>(parts.plain, "{" + g_descriptor_params + "}")
+                                         : create<Descriptor>(parts.plain);
         if (why.empty() && !parts.maps.empty() && !descriptor_.count("diff3f_onnx"))
           descriptor_["diff3f_onnx"] = create<Descriptor>("diff3f_onnx", diff3f_params_);
       } catch (const Error& e) {
@@ -891,6 +896,7 @@ int usage(const char* message) {
       "             one diff3f_onnx pass per shape with every decoder map of the network CARD names\n"
       "  --diff3f-params P  more diff3f_onnx parameters, e.g. \"unprojection: ball_query, tile: false\"\n"
       "  --fmap-params P  more parameters for every functional_map row, e.g. \"orientation_weight: 2\"\n"
+      "  --descriptor-params P  parameters of the fpfh / shot rows' descriptors, e.g. \"simplify_above: 0\"\n"
       "  --x A,B    the X shapes (e.g. david0,michael0,victoria0) instead of the selection rule's\n"
       "  --views E  diff3f_onnx: E elevations x E azimuths (default 4)   --resolution R (default 512)\n"
       "  --scaling  one pair (--pair X,Y, default cat0,cat1) at --sizes vertices (default 0,20000,80000,100000; 0: as\n"
@@ -1014,14 +1020,17 @@ static int scaling(const Options& opt, std::vector<const Method*> methods) {
     const auto it = r.metrics.find(name);
     return it == r.metrics.end() ? NAN : it->second;
   };
-  std::printf("\n  %-15s %9s %8s %8s %8s %8s %8s %8s %9s %9s %8s\n", "method", "vertices", "shot s", "basis s",
-              "init s", "refine s", "match s", "whole s", "peak MiB", "added MiB", "error");
+  std::printf("\n  %-15s %9s %8s %8s %8s %8s %8s %8s %8s %8s %9s %9s %8s\n", "method", "vertices", "shot s", "simpl. s",
+              "basis s", "init s", "refine s", "lift s", "match s", "whole s", "peak MiB", "added MiB", "error");
   for (const Row& r : rows)
-    std::printf("  %-15s %9lld %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %9.0f %9.0f %8.5f\n", r.method.c_str(),
-                (long long)r.vertices, r.shot, figure(r, "basis_seconds"), figure(r, "initialization_seconds"),
-                figure(r, "refinement_seconds"), r.match, r.shot + r.match, r.peak, r.added, r.error);
+    std::printf("  %-15s %9lld %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f %9.0f %9.0f %8.5f\n", r.method.c_str(),
+                (long long)r.vertices, r.shot, figure(r, "simplify_seconds"), figure(r, "basis_seconds"),
+                figure(r, "initialization_seconds"), figure(r, "refinement_seconds"), figure(r, "lift_seconds"),
+                r.match, r.shot + r.match, r.peak, r.added, r.error);
   std::printf(
-      "  (peak: the process's resident peak during the pair; added: above its resident memory when the pair\n"
+      "  (shot: both meshes, their simplified copies included above simplify_above; simpl., basis, init, refine,\n"
+      "   lift: the matcher's steps — simplified copies and carrying their maps back only above simplify_above;\n"
+      "   peak: the process's resident peak during the pair; added: above its resident memory when the pair\n"
       "   started, which holds the meshes and the geodesic rows of the evaluation)\n");
   std::map<std::string, std::vector<const Row*>> by_method;
   for (const Row& r : rows) by_method[r.method].push_back(&r);
@@ -1102,8 +1111,8 @@ int main(int argc, char** argv) {
     } else if (arg == "--self-check") {  // hidden: the harness on ground truth
       opt.self_check = true;
     } else if (arg == "--pairs" || arg == "--threads" || arg == "--methods" || arg == "--x" || arg == "--diff3f" ||
-               arg == "--diff3f-params" || arg == "--fmap-params" || arg == "--views" || arg == "--resolution" ||
-               arg == "--select") {
+               arg == "--diff3f-params" || arg == "--fmap-params" || arg == "--descriptor-params" || arg == "--views" ||
+               arg == "--resolution" || arg == "--select") {
       if (i + 1 >= argc) return usage((arg + " needs a value").c_str());
       const std::string v = argv[++i];
       if (arg == "--methods" || arg == "--x" || arg == "--select") {
@@ -1116,6 +1125,10 @@ int main(int argc, char** argv) {
       }
       if (arg == "--fmap-params") {
         g_fmap_params = v;
+        continue;
+      }
+      if (arg == "--descriptor-params") {
+        g_descriptor_params = v;
         continue;
       }
       if (arg == "--diff3f") {
