@@ -36,6 +36,20 @@ FeatureMatrix part_rows(const FeatureMatrix& f, const std::vector<int>& original
   return out;
 }
 
+/// The simplified copy of a mesh's surface part, in part ids. A part that is the whole mesh (no vertex outside a
+/// non-degenerate triangle) is the mesh renumbered: its copy is made from the mesh itself, as the descriptors' is, so
+/// that the process's kept copy serves both.
+simplify::Simplified simplified_copy(const Mesh& mesh, const spectral::SurfacePart& part, Index size,
+                                     const std::vector<int>& locked) {
+  if (part.isolated() > 0 || part.mesh.num_triangles() != mesh.num_triangles())
+    return simplify::simplify_to_vertices(part.mesh, size, locked);
+  std::vector<int> ids;
+  for (const int v : locked) ids.push_back(part.original[std::size_t(v)]);
+  simplify::Simplified copy = simplify::simplify_to_vertices(mesh, size, ids);
+  for (int& v : copy.original) v = part.part[std::size_t(v)];
+  return copy;
+}
+
 }  // namespace
 
 /// The most eigenpairs, spectral sizes and functional-map sizes a config may ask for (the basis of a 100k-vertex
@@ -661,8 +675,8 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
       auto t0 = Clock::now();
       simplify::Simplified c1, c2;
       fmap::side_by_side(
-          threads, [&] { c1 = simplify::simplify_to_vertices(ps.mesh, o.simplified_vertices, lm_s); },
-          [&] { c2 = simplify::simplify_to_vertices(pt.mesh, o.simplified_vertices, lm_t); });
+          threads, [&] { c1 = simplified_copy(source, ps, o.simplified_vertices, lm_s); },
+          [&] { c2 = simplified_copy(target, pt, o.simplified_vertices, lm_t); });
       times.simplify_seconds = since(t0);
       for (const auto* c : {&c1, &c2})
         if (c->refused_triangles)

@@ -11,6 +11,8 @@
 #include <cmath>
 #include <iostream>
 #include <limits>
+#include <list>
+#include <mutex>
 #include <queue>
 #include <string>
 
@@ -91,9 +93,61 @@ Simplified collect(const OM& om, Index input_vertices, int refused) {
 
 }  // namespace
 
+namespace {
+
+// The last copies made in this process, with everything they were made from: a graph's descriptors and its matcher
+// simplify the same mesh with the same size, and the copy is its input's function alone.
+struct Made {
+  Points vertices;
+  Triangles triangles;
+  Index size = 0;
+  std::vector<int> locked;
+  Order order = Order::quadric;
+  Simplified result;
+};
+constexpr std::size_t kKeptCopies = 4;
+std::mutex made_mutex;
+std::list<Made> made;  // most recent first
+
+const Made* find_made(const Mesh& mesh, Index vertices, const std::vector<int>& locked, Order order) {
+  for (auto it = made.begin(); it != made.end(); ++it)
+    if (it->size == vertices && it->order == order && it->locked == locked &&
+        it->vertices.rows() == mesh.vertices.rows() && it->triangles.rows() == mesh.triangles.rows() &&
+        it->vertices == mesh.vertices && it->triangles == mesh.triangles) {
+      made.splice(made.begin(), made, it);
+      return &made.front();
+    }
+  return nullptr;
+}
+
+Simplified simplify_uncached(const Mesh& mesh, Index vertices, const std::vector<int>& locked, Order order);
+
+}  // namespace
+
 Simplified simplify_to_vertices(const Mesh& mesh, Index vertices, const std::vector<int>& locked, Order order) {
   if (vertices < 4)
     throw InputError("simplify: " + std::to_string(vertices) + " vertices asked for; at least 4 are needed");
+  {
+    std::lock_guard<std::mutex> lock(made_mutex);
+    if (const Made* m = find_made(mesh, vertices, locked, order)) {
+      Simplified out = m->result;
+      out.mesh.name = mesh.name;
+      return out;
+    }
+  }
+  Simplified out = simplify_uncached(mesh, vertices, locked, order);
+  out.mesh.name = mesh.name;
+  std::lock_guard<std::mutex> lock(made_mutex);
+  if (!find_made(mesh, vertices, locked, order)) {
+    made.push_front(Made{mesh.vertices, mesh.triangles, vertices, locked, order, out});
+    if (made.size() > kKeptCopies) made.pop_back();
+  }
+  return out;
+}
+
+namespace {
+
+Simplified simplify_uncached(const Mesh& mesh, Index vertices, const std::vector<int>& locked, Order order) {
   OM om;
   om.reserve(std::size_t(mesh.num_vertices()), 3 * std::size_t(mesh.num_triangles()),
              std::size_t(mesh.num_triangles()));
@@ -156,6 +210,8 @@ Simplified simplify_to_vertices(const Mesh& mesh, Index vertices, const std::vec
   }
   return collect(om, mesh.num_vertices(), refused);
 }
+
+}  // namespace
 
 std::vector<std::vector<int>> one_rings(const Mesh& mesh) {
   std::vector<std::vector<int>> rings(std::size_t(mesh.num_vertices()));

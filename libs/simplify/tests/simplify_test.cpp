@@ -148,3 +148,19 @@ TEST(Simplify, AComponentTheCopyLostHasNoOwner) {
   EXPECT_EQ(rows.bottomRows(n).cwiseAbs().sum(), 0.0f);
   EXPECT_NEAR(rows.topRows(n).sum(), 2.0 * double(n), 1e-3);
 }
+
+TEST(Simplify, AKeptCopyIsServedOnlyForTheSameInput) {
+  Mesh sphere = icosphere(3);
+  const simplify::Simplified a = simplify::simplify_to_vertices(sphere, 100),
+                             again = simplify::simplify_to_vertices(sphere, 100);
+  EXPECT_EQ(again.original, a.original);
+  EXPECT_EQ(again.mesh.triangles, a.mesh.triangles);
+  // One kept vertex moved: the copy is made again from the new positions.
+  sphere.vertices.row(a.original[0]) *= 1.01;
+  const simplify::Simplified moved = simplify::simplify_to_vertices(sphere, 100);
+  for (std::size_t i = 0; i < moved.original.size(); ++i)
+    EXPECT_EQ(moved.mesh.vertices.row(Index(i)), sphere.vertices.row(moved.original[i]));
+  EXPECT_EQ(simplify::simplify_to_vertices(sphere, 100, {5}).original.size() <= 100, true);
+  const simplify::Simplified locked = simplify::simplify_to_vertices(sphere, 100, {5});
+  EXPECT_EQ(std::count(locked.original.begin(), locked.original.end(), 5), 1);
+}

@@ -20,7 +20,8 @@ struct Simplified {
 /// quadric error, none that flips a triangle's normal or — while any other is left — makes a triangle more elongated
 /// than 10:1. `locked` vertices (input ids) are never removed. A mesh at or under `vertices` comes back whole (its
 /// unused vertices dropped). Vertices in no triangle are dropped; where every remaining collapse would flip a
-/// triangle, the result has more vertices than asked for.
+/// triangle, the result has more vertices than asked for. The last few copies are kept in the process and served again
+/// for the same input (vertices, triangles, size, locked vertices and order all equal).
 enum class Order { quadric, edge_length };
 Simplified simplify_to_vertices(const Mesh& mesh, Index vertices, const std::vector<int>& locked = {},
                                 Order order = Order::quadric);
