@@ -340,7 +340,7 @@ TEST_F(NodeCache, ListShowsEachEntryAndClearRemovesThem) {
   std::istringstream in(list.out);
   for (std::string line; std::getline(in, line);) lines.push_back(line);
   ASSERT_EQ(lines.size(), 4u) << list.out;
-  const std::string version = "1.2.0";  // pcl_descriptors' and nearest_neighbour's own versions
+  const std::string version = "1.3.0", nn_version = "1.2.0";  // pcl_descriptors' and nearest_neighbour's own versions
   // Sorted by kind, then key.
   const std::string first = std::min(key0, key1), second = std::max(key0, key1);
   for (const auto& [line, key] : {std::pair{lines[0], first}, std::pair{lines[1], second}}) {
@@ -351,7 +351,7 @@ TEST_F(NodeCache, ListShowsEachEntryAndClearRemovesThem) {
   EXPECT_NE(lines[key0 == first ? 1 : 0].find("  corrupt: features.npy has 10 bytes, entry.json says " + npy_size),
             std::string::npos)
       << list.out;
-  EXPECT_EQ(lines[2].rfind("matcher " + key_m + " nearest_neighbour (nearest_neighbour " + version + ") ", 0), 0u)
+  EXPECT_EQ(lines[2].rfind("matcher " + key_m + " nearest_neighbour (nearest_neighbour " + nn_version + ") ", 0), 0u)
       << lines[2];
   EXPECT_EQ(lines[3].rfind("3 entries (1 corrupt), ", 0), 0u) << lines[3];
   EXPECT_NE(lines[3].find(" in " + cache_.string()), std::string::npos) << lines[3];

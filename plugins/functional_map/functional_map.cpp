@@ -758,7 +758,7 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
 
 }  // namespace twosq::plugins
 
-TWOSQ_PLUGIN("functional_map", "1.3.0", [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("functional_map", "1.4.0", [](twosq::Registrar& r) {
   r.add<twosq::plugins::FunctionalMap>("functional_map",
                                        "functional maps with ZoomOut / smooth discrete refinement, both directions, "
                                        "closed-loop check and confidence");

@@ -341,7 +341,7 @@ const char* const kUndefinedDoc =
 
 }  // namespace twosq::plugins::pcl_descriptors
 
-TWOSQ_PLUGIN("pcl_descriptors", "1.2.0", [](twosq::Registrar& r) {
+TWOSQ_PLUGIN("pcl_descriptors", "1.3.0", [](twosq::Registrar& r) {
   using namespace twosq::plugins::pcl_descriptors;
   r.add<Fpfh>("fpfh", std::string("Fast Point Feature Histograms (PCL FPFHEstimationOMP, 33-D; 3×11 angle bins, "
                                   "each block summing to 100 before normalisation). Default radius 3 mean edge "
