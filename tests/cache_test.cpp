@@ -365,7 +365,7 @@ TEST_F(NodeCache, ListShowsEachEntryAndClearRemovesThem) {
   EXPECT_EQ(j.at("entries")[2].at("kind"), "matcher");
   EXPECT_EQ(j.at("entries")[2].at("plugin"), "nearest_neighbour");
   EXPECT_EQ(j.at("entries")[2].at("library"), "nearest_neighbour");
-  EXPECT_EQ(j.at("entries")[2].at("plugin_version"), version);
+  EXPECT_EQ(j.at("entries")[2].at("plugin_version"), nn_version);
   EXPECT_EQ(j.at("entries")[2].at("valid"), true);
   EXPECT_GT(j.at("entries")[2].at("bytes").get<std::uint64_t>(), 0u);
   EXPECT_EQ(j.at("entries")[key0 == first ? 1 : 0].at("valid"), false);
