@@ -340,6 +340,8 @@ const std::vector<Method>& all_methods() {
        "as wks_fmap_smooth, exact global search at the first iteration of each size", false},
       {"fpfh_fmap", "fpfh", "functional_map", "", fmap_dense, "default recipe"},
       {"shot_fmap", "shot", "functional_map", "", fmap_dense, "default recipe"},
+      {"shot_fmap_whole", "shot{simplify_above: 0}", "functional_map", "simplify_above: 0", fmap_dense,
+       "default recipe on every vertex of a dense mesh (no simplified copies)", false},
       {"shot_nocheck", "shot", "functional_map", "orientation_check: false", fmap_dense,
        "default recipe without the orientation check", false},
       {"shot_mirrored", "shot", "functional_map",
@@ -507,8 +509,8 @@ class Runner {
         why = "needs --diff3f CARD (the ISNet model card)";
       else if (!parts.maps.empty() && !has(descriptors, "diff3f_onnx"))
         why = "descriptor type 'diff3f_onnx' is not registered";
-      else if (!parts.plain.empty() && !has(descriptors, parts.plain))
-        why = "descriptor type '" + parts.plain + "' is not registered";
+      else if (!parts.plain.empty() && !has(descriptors, type_of(parts.plain)))
+        why = "descriptor type '" + type_of(parts.plain) + "' is not registered";
       else if (!has(matchers, m->matcher))
         why = "matcher type '" + m->matcher + "' is not registered";
       else
@@ -524,9 +526,7 @@ class Runner {
         }
       try {
         if (why.empty() && !parts.plain.empty() && !descriptor_.count(parts.plain))
-          descriptor_[parts.plain] = (parts.plain == "shot" || parts.plain == "fpfh") && !g_descriptor_params.empty()
-                                         ? create<Descriptor>(parts.plain, "{" + g_descriptor_params + "}")
-                                         : create<Descriptor>(parts.plain);
+          descriptor_[parts.plain] = create<Descriptor>(type_of(parts.plain), descriptor_params(parts.plain));
         if (why.empty() && !parts.maps.empty() && !descriptor_.count("diff3f_onnx"))
           descriptor_["diff3f_onnx"] = create<Descriptor>("diff3f_onnx", diff3f_params_);
       } catch (const Error& e) {
@@ -581,6 +581,17 @@ class Runner {
   struct Parts {
     std::string plain, maps;
   };
+  /// A descriptor row's type and parameters: "shot" or "shot{simplify_above: 0}" (YAML map entries in braces);
+  /// --descriptor-params adds to the fpfh / shot rows'.
+  static std::string type_of(const std::string& plain) { return plain.substr(0, plain.find('{')); }
+  static std::string descriptor_params(const std::string& plain) {
+    const std::size_t brace = plain.find('{');
+    std::string entries = brace == std::string::npos ? "" : plain.substr(brace + 1, plain.size() - brace - 2);
+    const std::string type = type_of(plain);
+    if ((type == "shot" || type == "fpfh") && !g_descriptor_params.empty())
+      entries += (entries.empty() ? "" : ", ") + g_descriptor_params;
+    return "{" + entries + "}";
+  }
   static Parts parts_of(const std::string& type) {
     const std::size_t colon = type.find("diff3f:");
     if (colon == std::string::npos) return {type, ""};

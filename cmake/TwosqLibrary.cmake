@@ -5,8 +5,8 @@
 # headers from its include/ folder. EXPORTED ones are part of the installed SDK (find_package(twosquared) gives
 # them; their headers are installed); the others are installed for the plugins that link them at run time only.
 #   twosq_use_library(<name>)
-# defines libs/<name> on first use: the solver libraries (arap, geodesics, velocity, image3d) are configured only
-# when a plugin or a bench that links them is built. The SDK's toolbox libraries are always defined
+# defines libs/<name> on first use: the solver libraries (arap, geodesics, velocity, image3d, simplify) are
+# configured only when a plugin or a bench that links them is built. The SDK's toolbox libraries are always defined
 # (libs/CMakeLists.txt).
 include_guard(GLOBAL)
 

@@ -690,16 +690,22 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
       context.metric("source_simplified_vertices", double(c1.mesh.num_vertices()));
       context.metric("target_simplified_vertices", double(c2.mesh.num_vertices()));
       // Landmarks are locked, so every one is a vertex of its copy.
-      auto copy_ids = [](const simplify::Simplified& c, Index n, const std::vector<int>& ids) {
-        std::vector<int> id(std::size_t(n), -1), out;
+      auto copy_ids = [&](const simplify::Simplified& c, const spectral::SurfacePart& part,
+                          const std::vector<int>& ids) {
+        std::vector<int> id(std::size_t(part.mesh.num_vertices()), -1), out;
         for (std::size_t i = 0; i < c.original.size(); ++i) id[std::size_t(c.original[i])] = int(i);
-        for (const int v : ids) out.push_back(id[std::size_t(v)]);
+        for (const int v : ids) {
+          if (id[std::size_t(v)] < 0)  // only on triangles OpenMesh refused (non-manifold)
+            throw InputError("functional_map: landmark vertex " + std::to_string(part.original[std::size_t(v)]) +
+                             " is on no triangle of its mesh's simplified copy (only on non-manifold ones); set "
+                             "simplify_above: 0 or move the landmark");
+          out.push_back(id[std::size_t(v)]);
+        }
         return out;
       };
       const fmap::MapPair copies =
           match_surfaces(c1.mesh, c2.mesh, part_rows(f1, c1.original), part_rows(f2, c2.original),
-                         copy_ids(c1, ps.mesh.num_vertices(), lm_s), copy_ids(c2, pt.mesh.num_vertices(), lm_t),
-                         threads, search, times, context);
+                         copy_ids(c1, ps, lm_s), copy_ids(c2, pt, lm_t), threads, search, times, context);
       t0 = Clock::now();
       std::vector<std::vector<int>> rings1, rings2;
       simplify::Embedding e1, e2;

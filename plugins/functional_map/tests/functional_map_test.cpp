@@ -607,12 +607,18 @@ TEST(FunctionalMap, TooManyEigenvectorsForTheMeshIsAClearError) {
   EXPECT_NE(e.find("(num_eigenvectors = 60, from fmap_size / spectral_end)"), std::string::npos) << e;
 }
 
-TEST(FmapDense, TheLiftOfTheCopysIdentityIsTheIdentity) {
-  const Mesh dense =
+// A squashed icosphere (2562 vertices), its 400-vertex copy and the embedding in it.
+struct DenseSphere {
+  Mesh dense =
       twosq::testing::transformed(icosphere(4), Eigen::Vector3d(1.0, 0.7, 0.45).asDiagonal(), Eigen::Vector3d::Zero());
-  const simplify::Simplified copy = simplify::simplify_to_vertices(dense, 400);
-  const auto rings = simplify::one_rings(dense);
-  const simplify::Embedding e = simplify::embed(dense, rings, copy, 2);
+  simplify::Simplified copy = simplify::simplify_to_vertices(dense, 400);
+  std::vector<std::vector<int>> rings = simplify::one_rings(dense);
+  simplify::Embedding e = simplify::embed(dense, rings, copy, 2);
+};
+
+TEST(FmapDense, TheLiftOfTheCopysIdentityIsTheIdentity) {
+  const DenseSphere sphere;
+  const auto& [dense, copy, rings, e] = sphere;
   fmap::Map identity(copy.original.size());
   for (std::size_t i = 0; i < identity.size(); ++i) identity[i] = int(i);
   const fmap::Map lifted = fmap::lift_map(copy.mesh, e, dense, copy.mesh, copy.original, rings, identity, 2);
@@ -621,11 +627,8 @@ TEST(FmapDense, TheLiftOfTheCopysIdentityIsTheIdentity) {
 }
 
 TEST(FmapDense, AVertexWhoseCornersImagesLieApartGoesToItsHeaviestCornersImage) {
-  const Mesh dense =
-      twosq::testing::transformed(icosphere(4), Eigen::Vector3d(1.0, 0.7, 0.45).asDiagonal(), Eigen::Vector3d::Zero());
-  const simplify::Simplified copy = simplify::simplify_to_vertices(dense, 400);
-  const auto rings = simplify::one_rings(dense);
-  const simplify::Embedding e = simplify::embed(dense, rings, copy, 2);
+  const DenseSphere sphere;
+  const auto& [dense, copy, rings, e] = sphere;
   // The upper half sent to the antipodes (continuous there), the lower half kept: torn apart along z = 0.
   auto nearest_copy_vertex = [&](const Eigen::RowVector3d& p) {
     Index best = 0;
