@@ -17,6 +17,7 @@
 #include <string>
 
 #include "twosq/error.hpp"
+#include "twosq/resources.hpp"
 
 namespace twosq::simplify {
 
@@ -148,6 +149,9 @@ Simplified simplify_to_vertices(const Mesh& mesh, Index vertices, const std::vec
 namespace {
 
 Simplified simplify_uncached(const Mesh& mesh, Index vertices, const std::vector<int>& locked, Order order) {
+  // An upper bound of OpenMesh's half-edge mesh with its status, normals, quadrics and the decimater's heap.
+  check_memory(1536.0 * double(mesh.num_vertices()) + 64.0 * double(mesh.num_triangles()), "simplify",
+               "OpenMesh's copy of the mesh");
   OM om;
   om.reserve(std::size_t(mesh.num_vertices()), 3 * std::size_t(mesh.num_triangles()),
              std::size_t(mesh.num_triangles()));
