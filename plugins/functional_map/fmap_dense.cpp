@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 
 #include "twosq/geometry.hpp"
 
@@ -26,7 +25,7 @@ Map lift_map(const Mesh& copy1, const simplify::Embedding& embedding1, const Mes
   const double a1 = surface_area(copy1), a2 = surface_area(copy2);
   const double scale = a1 > 0 && a2 > 0 ? std::sqrt(a2 / a1) : 1.0;
   MatrixXf data = dense2.vertices.cast<float>();
-  MatrixXf queries(Index(n1), 3);
+  MatrixXf queries = MatrixXf::Zero(Index(n1), 3);
   Map start(n1, 0), out(n1, -1);
 #pragma omp parallel for schedule(static) num_threads(std::max(1, threads))
   for (std::size_t i = 0; i < n1; ++i) {
