@@ -740,6 +740,28 @@ TEST(FunctionalMap, BadLandmarksNameTheFileAndTheVertex) {
                 ": target vertex 99999 is not a vertex of a surface triangle (the mesh has 642 vertices)");
 }
 
+TEST(FunctionalMap, ALandmarkTheSimplifiedCopyLostIsAClearError) {
+  // A fin (a triangle on an edge that two others already share) is non-manifold: OpenMesh refuses it, so its tip is on
+  // no triangle of the copy.
+  Mesh a = icosphere(3);
+  a.normals.resize(0, 3);
+  const Index n = a.num_vertices();
+  a.vertices.conservativeResize(n + 1, 3);
+  a.vertices.row(n) << 0, 0, 2;
+  a.triangles.conservativeResize(a.num_triangles() + 1, 3);
+  a.triangles.row(a.num_triangles() - 1) << a.triangles(0, 0), a.triangles(0, 1), int(n);
+  const auto file = std::filesystem::temp_directory_path() / ("twosq_fm_fin_" + std::to_string(::getpid()) + ".csv");
+  std::ofstream(file) << "source,target\n" << n << ",0\n";
+  const Features f = coordinates(a);
+  BasicContext context;
+  auto m = create<Matcher>("functional_map", "{landmarks: " + file.string() +
+                                                 ", spectral_end: 30, simplify_above: 400, simplified_vertices: 300}");
+  EXPECT_EQ(error_text<InputError>([&] { m->match(a, a, &f, &f, context); }),
+            "functional_map: landmark vertex 642 is on no triangle of its mesh's simplified copy (only on "
+            "non-manifold ones); set simplify_above: 0 or move the landmark");
+  std::filesystem::remove(file);
+}
+
 TWOSQ_CONFORMANCE(FunctionalMap,
                   twosq::testing::ConformanceCase{
                       .type = "functional_map",
