@@ -26,7 +26,7 @@ Map lift_map(const Mesh& copy1, const simplify::Embedding& embedding1, const Mes
   const double scale = a1 > 0 && a2 > 0 ? std::sqrt(a2 / a1) : 1.0;
   MatrixXf data = dense2.vertices.cast<float>();
   MatrixXf queries = MatrixXf::Zero(Index(n1), 3);
-  Map start(n1, 0), out(n1, -1);
+  Map start(n1, 0);
 #pragma omp parallel for schedule(static) num_threads(std::max(1, threads))
   for (std::size_t i = 0; i < n1; ++i) {
     if (embedding1.owner[i] < 0) continue;
@@ -56,9 +56,9 @@ Map lift_map(const Mesh& copy1, const simplify::Embedding& embedding1, const Mes
     }
     queries.row(Index(i)) = q.cast<float>().transpose();
   }
-  const Map reached = local_descent(data, queries, start, neighbours2, threads);
+  Map out = local_descent(data, queries, start, neighbours2, threads);
   for (std::size_t i = 0; i < n1; ++i)
-    if (embedding1.owner[i] >= 0) out[i] = reached[i];
+    if (embedding1.owner[i] < 0) out[i] = -1;
   return out;
 }
 

@@ -11,6 +11,7 @@
 
 #include "twosq/error.hpp"
 #include "twosq/geometry.hpp"
+#include "twosq/simplify/simplify.hpp"
 #include "twosq/spatial/dense.hpp"
 #include "twosq/spectral/spectral.hpp"
 
@@ -93,15 +94,7 @@ Shape make_shape(const Mesh& mesh, int k, int max_iterations) {
     volume += a.dot(b.cross(c));
   }
   s.outward = volume < 0 ? -1.0 : 1.0;
-  s.neighbours.resize(std::size_t(mesh.num_vertices()));
-  for (Index f = 0; f < mesh.num_triangles(); ++f)
-    for (int a = 0; a < 3; ++a) {
-      auto& ring = s.neighbours[std::size_t(mesh.triangles(f, a))];
-      for (int b = 1; b < 3; ++b) {
-        const int v = mesh.triangles(f, (a + b) % 3);
-        if (std::find(ring.begin(), ring.end(), v) == ring.end()) ring.push_back(v);
-      }
-    }
+  s.neighbours = simplify::one_rings(mesh);
   return s;
 }
 

@@ -36,6 +36,14 @@ FeatureMatrix part_rows(const FeatureMatrix& f, const std::vector<int>& original
   return out;
 }
 
+/// Landmark pairs (lm1[i] of shape 1 with lm2[i] of shape 2) pinned in both point maps.
+void pin_landmarks(const std::vector<int>& lm1, const std::vector<int>& lm2, fmap::Map& p12, fmap::Map& p21) {
+  for (std::size_t i = 0; i < lm1.size(); ++i) {
+    p12[std::size_t(lm1[i])] = lm2[i];
+    p21[std::size_t(lm2[i])] = lm1[i];
+  }
+}
+
 /// The simplified copy of a mesh's surface part, in part ids. A part that is the whole mesh (no vertex outside a
 /// non-degenerate triangle) is the mesh renumbered: its copy is made from the mesh itself, as the descriptors' is, so
 /// that the process's kept copy serves both.
@@ -55,10 +63,6 @@ simplify::Simplified simplified_copy(const Mesh& mesh, const spectral::SurfacePa
 /// The most eigenpairs, spectral sizes and functional-map sizes a config may ask for (the basis of a 100k-vertex
 /// mesh at 1000 eigenpairs is 0.8 GB, and the solver's memory is checked against the budget too).
 constexpr int kMaxEigenpairs = 1000;
-/// simplify_above / simplified_vertices: the largest mesh size a config may name, and the smallest copy (a basis of
-/// the refinement's 60 eigenpairs needs many more vertices than that).
-constexpr Index kMaxVertices = 100000000;
-constexpr Index kMinSimplifiedVertices = 200;
 /// The eigenfunctions of the orientation check's low-pass filter (see fmap::turned_over_region).
 constexpr int kOrientationSmoothing = 20;
 /// The orientation check's score: the share turned over + this × the relative growth of the intrinsic distortion.
@@ -266,12 +270,12 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
               "closest point on its copy, blended from the copy triangle's corners' matches where those lie together "
               "(0: always match the meshes themselves)")
         .at_least(0)
-        .at_most(kMaxVertices);
+        .at_most(simplify::kMaxVertices);
     s.integer("simplified_vertices", &O::simplified_vertices,
               "simplify_above: the vertices of each simplified copy (a mesh with fewer is matched whole); landmarks "
               "are kept")
-        .at_least(kMinSimplifiedVertices)
-        .at_most(kMaxVertices);
+        .at_least(simplify::kMinCopyVertices)
+        .at_most(simplify::kMaxVertices);
     declare_threads(s, &O::threads, "threads");
   }
 
@@ -383,12 +387,7 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
                                const std::vector<int>& lm_s, const std::vector<int>& lm_t, int threads,
                                const fmap::Search& search, MatchTimes& times, Context& context) const {
     const O& o = options();
-    auto pin = [&](fmap::Map& p12, fmap::Map& p21) {
-      for (std::size_t i = 0; i < lm_s.size(); ++i) {
-        p12[std::size_t(lm_s[i])] = lm_t[i];
-        p21[std::size_t(lm_t[i])] = lm_s[i];
-      }
-    };
+    auto pin = [&](fmap::Map& p12, fmap::Map& p21) { pin_landmarks(lm_s, lm_t, p12, p21); };
     const int k = basis_size();
     auto t0 = Clock::now();
     // One basis after the other: side by side they were no faster on 2 cores (0.12–0.18 s for a 5k pair against
@@ -656,12 +655,7 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
     context.metric("unmatched_isolated_vertices", double(isolated));
 
     const auto [lm_s, lm_t] = landmarks(source, target, ps, pt);
-    auto pin = [&](fmap::Map& p12, fmap::Map& p21) {
-      for (std::size_t i = 0; i < lm_s.size(); ++i) {
-        p12[std::size_t(lm_s[i])] = lm_t[i];
-        p21[std::size_t(lm_t[i])] = lm_s[i];
-      }
-    };
+    auto pin = [&](fmap::Map& p12, fmap::Map& p21) { pin_landmarks(lm_s, lm_t, p12, p21); };
 
     FeatureMatrix f1 = part_rows(fs->values, ps.original), f2 = part_rows(ft->values, pt.original);
     fmap::Map p12, p21;
@@ -689,7 +683,7 @@ class FunctionalMap final : public WithOptions<Matcher, FunctionalMapOptions> {
           std::to_string(c2.mesh.num_vertices()) + ", " + format_number(times.simplify_seconds, 3) + " s");
       context.metric("source_simplified_vertices", double(c1.mesh.num_vertices()));
       context.metric("target_simplified_vertices", double(c2.mesh.num_vertices()));
-      // Landmarks are locked, so every one is a vertex of its copy.
+      // Landmarks are locked into the copies; one only on triangles OpenMesh refused is on none.
       auto copy_ids = [&](const simplify::Simplified& c, const spectral::SurfacePart& part,
                           const std::vector<int>& ids) {
         std::vector<int> id(std::size_t(part.mesh.num_vertices()), -1), out;

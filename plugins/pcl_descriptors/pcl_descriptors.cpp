@@ -85,6 +85,14 @@ FillSummary fill_undefined(const Mesh& mesh, std::vector<char> defined, FeatureM
   return summary;
 }
 
+/// Every non-zero row scaled to unit L2 norm (all-zero rows stay zero).
+void normalise_rows(FeatureMatrix& values) {
+  for (Index i = 0; i < values.rows(); ++i) {
+    const float norm = values.row(i).norm();
+    if (norm > 0) values.row(i) /= norm;
+  }
+}
+
 /// What both descriptors share: radius and unit, normalisation, threads, the undefined-row limit.
 struct PclOptions {
   double radius = 0;
@@ -95,10 +103,6 @@ struct PclOptions {
   Index simplify_above = 15000;
   Index simplified_vertices = 6000;
 };
-
-/// simplify_above / simplified_vertices: the largest mesh size a config may name, and the smallest copy.
-constexpr Index kMaxVertices = 100000000;
-constexpr Index kMinSimplifiedVertices = 200;
 
 template <class O>
 void declare_common(OptionSpecs<O>& specs, PclOptions O::*member, const std::string& radius_doc) {
@@ -119,10 +123,10 @@ void declare_common(OptionSpecs<O>& specs, PclOptions O::*member, const std::str
             "fpfh over the copy — and give every vertex the blend of the rows of its closest point's copy triangle "
             "(a kept vertex: its own row; 0: always describe the mesh itself)")
       .at_least(0)
-      .at_most(kMaxVertices);
+      .at_most(simplify::kMaxVertices);
   s.integer("simplified_vertices", &PclOptions::simplified_vertices, "simplify_above: the vertices of the copy")
-      .at_least(kMinSimplifiedVertices)
-      .at_most(kMaxVertices);
+      .at_least(simplify::kMinCopyVertices)
+      .at_most(simplify::kMaxVertices);
 }
 
 /// The descriptor over options O (which hold the common PclOptions in `common`): undefined rows,
@@ -195,11 +199,7 @@ class PclDescriptor : public WithOptions<Descriptor, O> {
     }
     const simplify::Embedding embedding = simplify::embed(mesh, simplify::one_rings(mesh), copy, threads);
     FeatureMatrix values = simplify::blend_rows(embedding, coarse.values);
-    if (o.normalise)
-      for (Index i = 0; i < values.rows(); ++i) {
-        const float norm = values.row(i).norm();
-        if (norm > 0) values.row(i) /= norm;
-      }
+    if (o.normalise) normalise_rows(values);
     return Features{type_, std::move(values)};
   }
 
@@ -239,11 +239,7 @@ class PclDescriptor : public WithOptions<Descriptor, O> {
     }
     context.log(line);
 
-    if (o.normalise)
-      for (Index i = 0; i < n; ++i) {
-        const float norm = values.row(i).norm();
-        if (norm > 0) values.row(i) /= norm;
-      }
+    if (o.normalise) normalise_rows(values);
     return Features{type_, std::move(values)};
   }
 };

@@ -10,6 +10,11 @@
 
 namespace twosq::simplify {
 
+/// Bounds of the stages' simplify_above / simplified_vertices parameters: the largest mesh size a config may name,
+/// and the smallest copy (the functional maps' bases of 60 eigenpairs need many more vertices than that).
+constexpr Index kMaxVertices = 100000000;
+constexpr Index kMinCopyVertices = 200;
+
 struct Simplified {
   Mesh mesh;                  ///< vertices and triangles only
   std::vector<int> original;  ///< per vertex of `mesh`, its id in the input
