@@ -14,6 +14,7 @@ coverage is the share kept).
 import argparse
 import json
 import math
+import os
 import pathlib
 import shutil
 import subprocess
@@ -59,6 +60,13 @@ def subdivide(V, F):
 
 def area(V, F):
     return 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1).sum()
+
+
+def write_atomically(path, text):
+    """Written beside the target under a temporary name, then renamed over it: a killed run leaves the old file."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 def fitted_exponent(points):
@@ -160,13 +168,13 @@ def main():
                 if r["graph"] == graph:
                     text += f"{graph} {r['vertices']} " + " ".join(f"{r[n]:.4f}" for n in names) + \
                             f" {r['whole']:.4f} {r['peak']:.1f} {r['error']:.6f}\n"
-        data.write_text(text)
+        write_atomically(data, text)
         series = []
         for i, graph in enumerate(graphs):
             series.append(f"'{data}' index {i} using 2:7 with linespoints lw 2 title '{graph} whole'")
             for j, n in enumerate(names):
                 series.append(f"'{data}' index {i} using 2:{3 + j} with linespoints dt 2 title '{graph} {n}'")
-        script.write_text("set terminal pngcairo size 900,600 noenhanced\n"
+        write_atomically(script, "set terminal pngcairo size 900,600 noenhanced\n"
                           f"set output '{plot}'\nset logscale xy\nset grid\nset key outside right\n"
                           "set xlabel 'vertices per mesh'\nset ylabel 'seconds'\n"
                           "set title 'classical.yaml and twosquared.yaml on the bull pair, subdivided'\n"
